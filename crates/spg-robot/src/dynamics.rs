@@ -1,0 +1,117 @@
+//! Joint-space mass matrix (composite rigid body algorithm) and gravity torque.
+//!
+//! Both use the poses of the last [`crate::forward_kinematics`] and need every moving body to
+//! have mass ([`RobotModel::check_dynamics`]). Neither allocates.
+
+use nalgebra::{DMatrix, Matrix3, Vector3};
+
+use crate::data::RobotData;
+use crate::error::ModelError;
+use crate::model::{JointKind, RobotModel};
+
+/// Fills the composite (subtree) mass, first moment and rotational inertia about the base origin
+/// of every body, in the base frame.
+fn composite_bodies(model: &RobotModel, data: &mut RobotData) -> Result<(), ModelError> {
+    model.check_dynamics()?;
+    let n = model.dof();
+    let mut mass = 0.0;
+    let mut moment = Vector3::zeros();
+    let mut inertia = Matrix3::zeros();
+    for k in (0..n).rev() {
+        let body = model.bodies[k]
+            .inertia
+            .as_ref()
+            .expect("check_dynamics guarantees an inertia per body");
+        let pose = &data.body_poses[k];
+        let r = pose.rotation.to_rotation_matrix();
+        let c = pose * nalgebra::Point3::from(body.com) - nalgebra::Point3::origin();
+        let about_com = r.matrix() * body.rotational * r.matrix().transpose();
+        mass += body.mass;
+        moment += c * body.mass;
+        inertia += about_com + (Matrix3::identity() * c.norm_squared() - c * c.transpose()) * body.mass;
+        data.composite_mass[k] = mass;
+        data.composite_moment[k] = moment;
+        data.composite_inertia[k] = inertia;
+    }
+    Ok(())
+}
+
+/// The motion subspace of joint `j` as a twist at the base origin: (angular, linear).
+fn motion_subspace(model: &RobotModel, data: &RobotData, j: usize) -> (Vector3<f64>, Vector3<f64>) {
+    let z = data.axes[j];
+    match model.joints[j].kind {
+        JointKind::Prismatic => (Vector3::zeros(), z),
+        _ => (z, data.origins[j].cross(&z)),
+    }
+}
+
+/// Writes the joint-space mass matrix `M(q)` (n × n, symmetric positive definite) into `m`.
+pub fn mass_matrix(
+    model: &RobotModel,
+    data: &mut RobotData,
+    m: &mut DMatrix<f64>,
+) -> Result<(), ModelError> {
+    let n = model.dof();
+    if m.nrows() != n || m.ncols() != n {
+        return Err(ModelError::Dimension {
+            what: "mass matrix rows and columns",
+            expected: n,
+            got: if m.nrows() != n { m.nrows() } else { m.ncols() },
+        });
+    }
+    composite_bodies(model, data)?;
+    for j in 0..n {
+        // Spatial momentum of the composite body j moving with unit speed of joint j.
+        let (w, v) = motion_subspace(model, data, j);
+        let h = data.composite_moment[j];
+        let angular = data.composite_inertia[j] * w + h.cross(&v);
+        let linear = v * data.composite_mass[j] - h.cross(&w);
+        for i in 0..=j {
+            let (wi, vi) = motion_subspace(model, data, i);
+            let mij = wi.dot(&angular) + vi.dot(&linear);
+            m[(i, j)] = mij;
+            m[(j, i)] = mij;
+        }
+    }
+    Ok(())
+}
+
+/// Writes the gravity torque `g(q) = ∂V/∂q` into `tau_g`: the torque that holds the arm still
+/// against gravity (the `τ_g` of paper eq. 1).
+pub fn gravity_torque(
+    model: &RobotModel,
+    data: &mut RobotData,
+    tau_g: &mut [f64],
+) -> Result<(), ModelError> {
+    let n = model.dof();
+    if tau_g.len() != n {
+        return Err(ModelError::Dimension {
+            what: "gravity torque",
+            expected: n,
+            got: tau_g.len(),
+        });
+    }
+    composite_bodies(model, data)?;
+    let g = model.gravity;
+    for (j, tau) in tau_g.iter_mut().enumerate() {
+        let z = data.axes[j];
+        let mass = data.composite_mass[j];
+        *tau = match model.joints[j].kind {
+            JointKind::Prismatic => -g.dot(&z) * mass,
+            _ => -g.dot(&z.cross(&(data.composite_moment[j] - data.origins[j] * mass))),
+        };
+    }
+    Ok(())
+}
+
+/// The potential energy `V(q) = −Σ m_k gᵀ c_k` of the moving bodies (J), zero at the base origin.
+pub fn potential_energy(model: &RobotModel, data: &RobotData) -> Result<f64, ModelError> {
+    model.check_dynamics()?;
+    let mut v = 0.0;
+    for (k, body) in model.bodies.iter().enumerate() {
+        let body = body.inertia.as_ref().expect("checked above");
+        let c = data.body_poses[k] * nalgebra::Point3::from(body.com);
+        v -= body.mass * model.gravity.dot(&c.coords);
+    }
+    Ok(v)
+}
