@@ -28,7 +28,8 @@ fn composite_bodies(model: &RobotModel, data: &mut RobotData) -> Result<(), Mode
         let about_com = r.matrix() * body.rotational * r.matrix().transpose();
         mass += body.mass;
         moment += c * body.mass;
-        inertia += about_com + (Matrix3::identity() * c.norm_squared() - c * c.transpose()) * body.mass;
+        inertia +=
+            about_com + (Matrix3::identity() * c.norm_squared() - c * c.transpose()) * body.mass;
         data.composite_mass[k] = mass;
         data.composite_moment[k] = moment;
         data.composite_inertia[k] = inertia;

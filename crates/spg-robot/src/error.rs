@@ -34,7 +34,9 @@ pub enum ModelError {
         tip: String,
     },
     /// A joint on the chain has a type the model does not support.
-    #[error("joint '{joint}': type '{kind}' is not supported (revolute, continuous, prismatic and fixed are)")]
+    #[error(
+        "joint '{joint}': type '{kind}' is not supported (revolute, continuous, prismatic and fixed are)"
+    )]
     UnsupportedJoint {
         /// The joint.
         joint: String,

@@ -2,10 +2,10 @@
 
 use nalgebra::{Isometry3, Translation3, UnitQuaternion, Vector3};
 
+use crate::Jacobian;
 use crate::data::RobotData;
 use crate::error::ModelError;
 use crate::model::{FrameId, FrameParent, JointKind, RobotModel};
-use crate::Jacobian;
 
 /// Computes the pose of every body and frame, and the joint axes, at `q`. Allocates nothing.
 pub fn forward_kinematics(

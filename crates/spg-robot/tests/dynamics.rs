@@ -32,7 +32,8 @@ fn mass_matrix_from_body_jacobians(model: &RobotModel, q: &[f64]) -> DMatrix<f64
             j_com.fixed_view_mut::<3, 1>(0, c).copy_from(&v);
         }
         let mut mk = Matrix6::zeros();
-        mk.fixed_view_mut::<3, 3>(0, 0).copy_from(&(Matrix3::identity() * inertia.mass));
+        mk.fixed_view_mut::<3, 3>(0, 0)
+            .copy_from(&(Matrix3::identity() * inertia.mass));
         mk.fixed_view_mut::<3, 3>(3, 3)
             .copy_from(&(r.matrix() * inertia.rotational * r.matrix().transpose()));
         let jd = DMatrix::from_iterator(6, n, j_com.iter().copied());
@@ -56,7 +57,10 @@ fn check_mass_matrix(model: &RobotModel, seed: u64) {
         assert!(eig.min() > 0.0, "positive definite, eigenvalues {eig}");
         let reference = mass_matrix_from_body_jacobians(model, &q);
         let err = (&m - reference).amax();
-        assert!(err < 1e-12 * m.amax().max(1.0) * 100.0, "CRBA differs by {err:e}");
+        assert!(
+            err < 1e-12 * m.amax().max(1.0) * 100.0,
+            "CRBA differs by {err:e}"
+        );
     }
 }
 
@@ -90,7 +94,11 @@ fn check_gravity(model: &RobotModel, seed: u64) {
             forward_kinematics(model, &mut data, &qm).unwrap();
             let vm = potential_energy(model, &data).unwrap();
             let numeric = (vp - vm) / (2.0 * h);
-            assert!((g[j] - numeric).abs() < 1e-6, "joint {j}: {} vs {numeric}", g[j]);
+            assert!(
+                (g[j] - numeric).abs() < 1e-6,
+                "joint {j}: {} vs {numeric}",
+                g[j]
+            );
         }
     }
 }
@@ -114,10 +122,22 @@ fn stretched_lbr4_needs_no_gravity_torque_and_a_bent_one_does() {
     gravity_torque(&model, &mut data, &mut g).unwrap();
     assert!(g.iter().all(|t| t.abs() < 1e-12), "{g:?}");
     // Shoulder at 90°: everything above A2 hangs out horizontally.
-    forward_kinematics(&model, &mut data, &[0.0, std::f64::consts::FRAC_PI_2, 0.0, 0.0, 0.0, 0.0, 0.0]).unwrap();
+    forward_kinematics(
+        &model,
+        &mut data,
+        &[0.0, std::f64::consts::FRAC_PI_2, 0.0, 0.0, 0.0, 0.0, 0.0],
+    )
+    .unwrap();
     gravity_torque(&model, &mut data, &mut g).unwrap();
-    let mass_above: f64 = model.bodies()[1..].iter().map(|b| b.inertia.unwrap().mass).sum();
-    assert!(g[1].abs() > mass_above * 9.81 * 0.3, "A2 holds the arm: {}", g[1]);
+    let mass_above: f64 = model.bodies()[1..]
+        .iter()
+        .map(|b| b.inertia.unwrap().mass)
+        .sum();
+    assert!(
+        g[1].abs() > mass_above * 9.81 * 0.3,
+        "A2 holds the arm: {}",
+        g[1]
+    );
 }
 
 #[test]

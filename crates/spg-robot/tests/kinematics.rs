@@ -80,7 +80,12 @@ fn lbr4_elbow_at_ninety_degrees_puts_the_forearm_horizontal() {
     // A4 turns about −y: +90° swings the forearm towards −x.
     let model = lbr4();
     let mut data = RobotData::new(&model);
-    forward_kinematics(&model, &mut data, &[0.0, 0.0, 0.0, std::f64::consts::FRAC_PI_2, 0.0, 0.0, 0.0]).unwrap();
+    forward_kinematics(
+        &model,
+        &mut data,
+        &[0.0, 0.0, 0.0, std::f64::consts::FRAC_PI_2, 0.0, 0.0, 0.0],
+    )
+    .unwrap();
     let tip = data.frame_pose(model.tip_frame()).translation.vector;
     let expected = Vector3::new(-(0.390 + 0.078 + 0.100), 0.0, 0.3105 + 0.400);
     assert!((tip - expected).norm() < 1e-12, "tip {tip}");
@@ -156,8 +161,12 @@ fn wrong_joint_vectors_are_errors() {
     let model = lbr4();
     let mut data = RobotData::new(&model);
     let err = forward_kinematics(&model, &mut data, &[0.0; 6]).unwrap_err();
-    assert!(err.to_string().contains("expected 7 values, got 6"), "{err}");
-    let err = forward_kinematics(&model, &mut data, &[0.0, f64::NAN, 0.0, 0.0, 0.0, 0.0, 0.0]).unwrap_err();
+    assert!(
+        err.to_string().contains("expected 7 values, got 6"),
+        "{err}"
+    );
+    let err = forward_kinematics(&model, &mut data, &[0.0, f64::NAN, 0.0, 0.0, 0.0, 0.0, 0.0])
+        .unwrap_err();
     assert!(err.to_string().contains("value 1 is not finite"), "{err}");
     let mut jac = Matrix6xX::zeros(5);
     assert!(frame_jacobian(&model, &data, model.tip_frame(), &mut jac).is_err());

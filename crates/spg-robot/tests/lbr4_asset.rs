@@ -36,7 +36,10 @@ fn primitive_inertia(geometry: &urdf_rs::Geometry, mass: f64) -> (f64, Matrix3<f
         urdf_rs::Geometry::Cylinder { radius, length } => {
             let v = std::f64::consts::PI * radius * radius * length;
             let side = mass * (3.0 * radius * radius + length * length) / 12.0;
-            (v, Matrix3::from_diagonal(&Vector3::new(side, side, mass * radius * radius / 2.0)))
+            (
+                v,
+                Matrix3::from_diagonal(&Vector3::new(side, side, mass * radius * radius / 2.0)),
+            )
         }
         urdf_rs::Geometry::Sphere { radius } => {
             let v = 4.0 / 3.0 * std::f64::consts::PI * radius.powi(3);
@@ -53,10 +56,18 @@ fn inertials_are_those_of_the_collision_primitives() {
     for link in &robot.links {
         let inertial = &link.inertial;
         if inertial.mass.value == 0.0 {
-            assert!(link.collision.is_empty(), "{} has shapes but no mass", link.name);
+            assert!(
+                link.collision.is_empty(),
+                "{} has shapes but no mass",
+                link.name
+            );
             continue;
         }
-        assert_eq!(inertial.origin.rpy.0, [0.0; 3], "{}: inertial frames are unrotated", link.name);
+        assert_eq!(
+            inertial.origin.rpy.0, [0.0; 3],
+            "{}: inertial frames are unrotated",
+            link.name
+        );
         // Split the mass over the primitives by volume (uniform density).
         let volumes: Vec<f64> = link
             .collision
@@ -75,12 +86,23 @@ fn inertials_are_those_of_the_collision_primitives() {
             let m = mass * v / total;
             let (_, about_centre) = primitive_inertia(&c.geometry, m);
             let d = Vector3::from(c.origin.xyz.0) - com;
-            inertia += about_centre + (Matrix3::identity() * d.norm_squared() - d * d.transpose()) * m;
+            inertia +=
+                about_centre + (Matrix3::identity() * d.norm_squared() - d * d.transpose()) * m;
         }
-        assert!((Vector3::from(inertial.origin.xyz.0) - com).norm() < 1e-8, "{} com", link.name);
+        assert!(
+            (Vector3::from(inertial.origin.xyz.0) - com).norm() < 1e-8,
+            "{} com",
+            link.name
+        );
         let i = &inertial.inertia;
-        let written = Matrix3::new(i.ixx, i.ixy, i.ixz, i.ixy, i.iyy, i.iyz, i.ixz, i.iyz, i.izz);
-        assert!((written - inertia).amax() < 1e-10, "{}: {written} vs {inertia}", link.name);
+        let written = Matrix3::new(
+            i.ixx, i.ixy, i.ixz, i.ixy, i.iyy, i.iyz, i.ixz, i.iyz, i.izz,
+        );
+        assert!(
+            (written - inertia).amax() < 1e-10,
+            "{}: {written} vs {inertia}",
+            link.name
+        );
         checked += 1;
     }
     assert_eq!(checked, 9, "base, seven links and the tool");
@@ -90,7 +112,11 @@ fn inertials_are_those_of_the_collision_primitives() {
 fn the_tool_tip_sphere_is_centred_on_the_tool_tip_frame() {
     let robot = urdf_rs::read_file(lbr4_path()).unwrap();
     let tool = robot.links.iter().find(|l| l.name == "tool").unwrap();
-    let tip_joint = robot.joints.iter().find(|j| j.child.link == "tool_tip").unwrap();
+    let tip_joint = robot
+        .joints
+        .iter()
+        .find(|j| j.child.link == "tool_tip")
+        .unwrap();
     let sphere = tool
         .collision
         .iter()

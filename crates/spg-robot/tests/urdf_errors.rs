@@ -13,9 +13,16 @@ fn err(urdf: &str, base: &str, tip: &str) -> ModelError {
 #[test]
 fn unknown_links_are_named_with_their_role() {
     let e = err(TWISTED_URDF, "nowhere", "tip");
-    assert!(matches!(&e, ModelError::UnknownLink { link, role: "base", .. } if link == "nowhere"), "{e}");
+    assert!(
+        matches!(&e, ModelError::UnknownLink { link, role: "base", .. } if link == "nowhere"),
+        "{e}"
+    );
     let e = err(TWISTED_URDF, "world", "no_tip");
-    assert!(e.to_string().contains("no link named 'no_tip' (asked for as the tip link)"), "{e}");
+    assert!(
+        e.to_string()
+            .contains("no link named 'no_tip' (asked for as the tip link)"),
+        "{e}"
+    );
 }
 
 #[test]
@@ -24,16 +31,29 @@ fn a_tip_that_is_not_below_the_base_is_an_error() {
     assert!(matches!(e, ModelError::TipNotBelowBase { .. }), "{e}");
     // A link on another branch is not below either.
     let e = err(TWISTED_URDF, "side_branch", "tip");
-    assert!(e.to_string().contains("not below base link 'side_branch'"), "{e}");
+    assert!(
+        e.to_string().contains("not below base link 'side_branch'"),
+        "{e}"
+    );
 }
 
 #[test]
 fn unsupported_joint_types_are_named() {
-    let urdf = TWISTED_URDF.replace(r#"<joint name="j2" type="continuous">"#, r#"<joint name="j2" type="floating">"#);
+    let urdf = TWISTED_URDF.replace(
+        r#"<joint name="j2" type="continuous">"#,
+        r#"<joint name="j2" type="floating">"#,
+    );
     let e = err(&urdf, "world", "tip");
-    assert!(e.to_string().contains("joint 'j2': type 'floating' is not supported"), "{e}");
+    assert!(
+        e.to_string()
+            .contains("joint 'j2': type 'floating' is not supported"),
+        "{e}"
+    );
     // The same joint off the chain does not matter.
-    let urdf = TWISTED_URDF.replace(r#"<joint name="side" type="revolute">"#, r#"<joint name="side" type="planar">"#);
+    let urdf = TWISTED_URDF.replace(
+        r#"<joint name="side" type="revolute">"#,
+        r#"<joint name="side" type="planar">"#,
+    );
     assert!(RobotModel::from_urdf_str(&urdf, "world", "tip").is_ok());
 }
 
@@ -45,7 +65,10 @@ fn missing_inertials_fail_only_when_dynamics_are_asked_for() {
     let mut data = RobotData::new(&model);
     forward_kinematics(&model, &mut data, &[0.0; 4]).unwrap();
     let e = mass_matrix(&model, &mut data, &mut DMatrix::zeros(4, 4)).unwrap_err();
-    assert!(matches!(&e, ModelError::MissingInertial { link, joint } if link == "l4" && joint == "j4"), "{e}");
+    assert!(
+        matches!(&e, ModelError::MissingInertial { link, joint } if link == "l4" && joint == "j4"),
+        "{e}"
+    );
     // l2 without mass is fine: the fixed-attached l2b carries the body's mass.
     let urdf = TWISTED_URDF.replace(r#"<mass value="1.5"/>"#, r#"<mass value="0"/>"#);
     let model = RobotModel::from_urdf_str(&urdf, "world", "tip").unwrap();
@@ -56,13 +79,33 @@ fn missing_inertials_fail_only_when_dynamics_are_asked_for() {
 fn inconsistent_limits_and_axes_are_errors() {
     let urdf = TWISTED_URDF.replace(r#"lower="-2" upper="2""#, r#"lower="2" upper="-2""#);
     let e = err(&urdf, "world", "tip");
-    assert!(e.to_string().starts_with("joint 'j1': limit lower = 2 must be below upper = -2"), "{e}");
-    let urdf = TWISTED_URDF.replace(r#"velocity="1" effort="10""#, r#"velocity="-1" effort="10""#);
-    assert!(err(&urdf, "world", "tip").to_string().contains("velocity = -1 is negative"));
+    assert!(
+        e.to_string()
+            .starts_with("joint 'j1': limit lower = 2 must be below upper = -2"),
+        "{e}"
+    );
+    let urdf = TWISTED_URDF.replace(
+        r#"velocity="1" effort="10""#,
+        r#"velocity="-1" effort="10""#,
+    );
+    assert!(
+        err(&urdf, "world", "tip")
+            .to_string()
+            .contains("velocity = -1 is negative")
+    );
     let urdf = TWISTED_URDF.replace(r#"<axis xyz="0 1 0"/>"#, r#"<axis xyz="0 0 0"/>"#);
-    assert!(matches!(err(&urdf, "world", "tip"), ModelError::InvalidAxis { joint, .. } if joint == "j4"));
-    let urdf = TWISTED_URDF.replace(r#"ixx="0.002" ixy="0" ixz="0" iyy="0.003""#, r#"ixx="-0.002" ixy="0" ixz="0" iyy="0.003""#);
-    assert!(err(&urdf, "world", "tip").to_string().contains("link 'l4': inertia tensor is not positive semi-definite"));
+    assert!(
+        matches!(err(&urdf, "world", "tip"), ModelError::InvalidAxis { joint, .. } if joint == "j4")
+    );
+    let urdf = TWISTED_URDF.replace(
+        r#"ixx="0.002" ixy="0" ixz="0" iyy="0.003""#,
+        r#"ixx="-0.002" ixy="0" ixz="0" iyy="0.003""#,
+    );
+    assert!(
+        err(&urdf, "world", "tip")
+            .to_string()
+            .contains("link 'l4': inertia tensor is not positive semi-definite")
+    );
 }
 
 #[test]
@@ -77,15 +120,29 @@ fn a_link_with_two_parents_is_not_a_tree() {
 #[test]
 fn unreadable_files_name_the_file() {
     let e = RobotModel::from_urdf_file("/definitely/missing.urdf", "a", "b").unwrap_err();
-    assert!(e.to_string().starts_with("/definitely/missing.urdf: cannot read URDF"), "{e}");
+    assert!(
+        e.to_string()
+            .starts_with("/definitely/missing.urdf: cannot read URDF"),
+        "{e}"
+    );
     let e = RobotModel::from_urdf_str("<robot name='x'><link name='a'>", "a", "a").unwrap_err();
-    assert!(e.to_string().starts_with("<string>: cannot read URDF"), "{e}");
+    assert!(
+        e.to_string().starts_with("<string>: cannot read URDF"),
+        "{e}"
+    );
     let dir = std::env::temp_dir().join(format!("spg-robot-test-{}", std::process::id()));
     std::fs::create_dir_all(&dir).unwrap();
     let broken = dir.join("broken.urdf");
-    std::fs::write(&broken, "<robot name='x'><joint name='j' type='revolute'></robot>").unwrap();
+    std::fs::write(
+        &broken,
+        "<robot name='x'><joint name='j' type='revolute'></robot>",
+    )
+    .unwrap();
     let e = RobotModel::from_urdf_file(&broken, "a", "b").unwrap_err();
-    assert!(e.to_string().contains("broken.urdf: cannot read URDF"), "{e}");
+    assert!(
+        e.to_string().contains("broken.urdf: cannot read URDF"),
+        "{e}"
+    );
     std::fs::remove_dir_all(&dir).unwrap();
     assert!(RobotModel::from_urdf_file(lbr4_path(), "base_link", "tool_tip").is_ok());
 }

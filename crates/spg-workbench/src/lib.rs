@@ -1,1 +1,13 @@
-//! placeholder
+//! The spg-workbench program: the `spg` command line and the pieces behind its subcommands.
+//!
+//! This is the one crate that may depend on everything else (robot model, SPG core, simulator,
+//! recorder); nothing depends on it.
+
+pub mod commands;
+
+/// The robot description used when none is given, relative to the repository root.
+pub const DEFAULT_URDF: &str = "assets/lbr4/lbr4.urdf";
+/// The default base link of the default robot.
+pub const DEFAULT_BASE: &str = "base_link";
+/// The default task frame of the default robot.
+pub const DEFAULT_TIP: &str = "tool_tip";

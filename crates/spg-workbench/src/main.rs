@@ -1,1 +1,46 @@
-fn main() {}
+//! `spg`: the spg-workbench command-line program.
+
+use std::process::ExitCode;
+
+use anyhow::Result;
+use clap::{Parser, Subcommand};
+use spg_workbench::commands;
+
+/// Hierarchical set-point generation for a simulated joint-impedance LBR-IV.
+#[derive(Debug, Parser)]
+#[command(name = "spg", version, about)]
+struct Cli {
+    #[command(subcommand)]
+    command: Option<Command>,
+}
+
+#[derive(Debug, Subcommand)]
+enum Command {
+    /// Print a URDF chain, the tip pose and the Jacobian at a joint vector.
+    Model(commands::model::ModelArgs),
+}
+
+fn main() -> ExitCode {
+    match run(Cli::parse()) {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(e) => {
+            // `{:#}` prints the whole cause chain on one line, without a backtrace.
+            eprintln!("error: {e:#}");
+            ExitCode::FAILURE
+        }
+    }
+}
+
+fn run(cli: Cli) -> Result<()> {
+    match cli.command {
+        Some(Command::Model(args)) => commands::model::run(&args),
+        // Without a subcommand: the default robot at q = 0.
+        None => commands::model::run(&commands::model::ModelArgs {
+            urdf: spg_workbench::DEFAULT_URDF.into(),
+            base: spg_workbench::DEFAULT_BASE.into(),
+            tip: spg_workbench::DEFAULT_TIP.into(),
+            q: None,
+            json: false,
+        }),
+    }
+}

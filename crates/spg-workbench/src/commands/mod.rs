@@ -1,0 +1,3 @@
+//! One module per `spg` subcommand.
+
+pub mod model;
