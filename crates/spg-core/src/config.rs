@@ -1,0 +1,208 @@
+//! Settings of the set-point generator: sample time, regularisation, IFC gains, limits, tank.
+
+use spg_robot::RobotModel;
+
+use crate::error::SpgError;
+
+/// Joint limits the SPG shapes into bounds on `q̇_v` (paper, after eq. 13).
+#[derive(Clone, Debug, PartialEq)]
+pub struct JointLimitConfig {
+    /// Lower position limits `q_m` (rad).
+    pub lower: Vec<f64>,
+    /// Upper position limits `q_M` (rad).
+    pub upper: Vec<f64>,
+    /// Velocity limits `v_M` (rad/s).
+    pub velocity: Vec<f64>,
+    /// Acceleration limits `a_M` (rad/s²).
+    pub acceleration: Vec<f64>,
+}
+
+impl JointLimitConfig {
+    /// Position and velocity limits from the model, and one acceleration limit for all joints.
+    pub fn from_model(model: &RobotModel, acceleration: f64) -> JointLimitConfig {
+        let j = model.joints();
+        JointLimitConfig {
+            lower: j.iter().map(|j| j.limits.lower).collect(),
+            upper: j.iter().map(|j| j.limits.upper).collect(),
+            velocity: j.iter().map(|j| j.limits.velocity).collect(),
+            acceleration: vec![acceleration; j.len()],
+        }
+    }
+}
+
+/// The per-joint energy tank of Sec. V.
+#[derive(Clone, Debug, PartialEq)]
+pub struct TankConfig {
+    /// Whether the tank bounds `q̇_v` (eqs. 19–20). When off, energies are still tracked and
+    /// reported, for comparison, and may go negative.
+    pub enabled: bool,
+    /// `E_r[0] = E_r,init` per joint (J): the "take-off" energy.
+    pub initial: Vec<f64>,
+    /// The energy ceiling `E_r,max` per joint (J).
+    pub max: Vec<f64>,
+    /// Shuffle power per joint (W): `ΔE_shuffle = P_shuffle ΔT` is credited every step.
+    pub shuffle_power: Vec<f64>,
+}
+
+impl TankConfig {
+    /// The same tank on each of `n` joints, no shuffle.
+    pub fn uniform(n: usize, initial: f64, max: f64) -> TankConfig {
+        TankConfig {
+            enabled: true,
+            initial: vec![initial; n],
+            max: vec![max; n],
+            shuffle_power: vec![0.0; n],
+        }
+    }
+}
+
+/// Everything the SPG needs to know about the IFC robot and its own loop.
+#[derive(Clone, Debug, PartialEq)]
+pub struct SpgConfig {
+    /// SPG sample time `ΔT` (s); 2 ms in the paper (500 Hz).
+    pub dt: f64,
+    /// Regularisation `ρ` of eq. 10.
+    pub rho: f64,
+    /// IFC joint stiffness, the diagonal of `K` (Nm/rad).
+    pub stiffness: Vec<f64>,
+    /// IFC joint damping, the diagonal of `D` (Nms/rad); the tank's `ΔE_D,min` needs it.
+    pub damping: Vec<f64>,
+    /// Joint limits shaped into `q̇_v` bounds.
+    pub limits: JointLimitConfig,
+    /// The energy tank.
+    pub tank: TankConfig,
+    /// How far a higher level's rows may move beyond its optimal slack in a lower level's QP,
+    /// in task-velocity units. An interior-point solver needs a feasible set with interior; this
+    /// is the solver tolerance, not a task tolerance.
+    pub hold_tolerance: f64,
+    /// Iteration limit of each level's QP.
+    pub max_iterations: u32,
+}
+
+impl SpgConfig {
+    /// The paper's settings for a model: ΔT = 2 ms, ρ = 0.01, the given K and D on every joint,
+    /// the model's position and velocity limits, `a_M` = 10 rad/s², a tank of 2 J per joint
+    /// (ceiling 5 J, no shuffle).
+    pub fn paper(model: &RobotModel, stiffness: f64, damping: f64) -> SpgConfig {
+        let n = model.dof();
+        SpgConfig {
+            dt: 0.002,
+            rho: 0.01,
+            stiffness: vec![stiffness; n],
+            damping: vec![damping; n],
+            limits: JointLimitConfig::from_model(model, 10.0),
+            tank: TankConfig::uniform(n, 2.0, 5.0),
+            hold_tolerance: 1e-6,
+            max_iterations: 100,
+        }
+    }
+
+    /// Checks sizes and ranges against a model with `n` joints.
+    pub fn validate(&self, n: usize) -> Result<(), SpgError> {
+        positive("dt", self.dt)?;
+        if !(self.rho.is_finite() && self.rho > 0.0) {
+            return Err(SpgError::config(
+                "rho",
+                format!("must be positive and finite, got {}", self.rho),
+            ));
+        }
+        positive("hold_tolerance", self.hold_tolerance)?;
+        if self.max_iterations == 0 {
+            return Err(SpgError::config("max_iterations", "must be at least 1"));
+        }
+        let vectors: [(&str, &Vec<f64>, Check); 9] = [
+            ("stiffness", &self.stiffness, Check::Positive),
+            ("damping", &self.damping, Check::NonNegative),
+            ("limits.lower", &self.limits.lower, Check::Any),
+            ("limits.upper", &self.limits.upper, Check::Any),
+            (
+                "limits.velocity",
+                &self.limits.velocity,
+                Check::PositiveOrInf,
+            ),
+            (
+                "limits.acceleration",
+                &self.limits.acceleration,
+                Check::PositiveOrInf,
+            ),
+            ("tank.initial", &self.tank.initial, Check::NonNegative),
+            ("tank.max", &self.tank.max, Check::NonNegative),
+            (
+                "tank.shuffle_power",
+                &self.tank.shuffle_power,
+                Check::NonNegative,
+            ),
+        ];
+        for (name, v, check) in vectors {
+            if v.len() != n {
+                return Err(SpgError::config(
+                    name,
+                    format!("expected {n} values, got {}", v.len()),
+                ));
+            }
+            for (i, &x) in v.iter().enumerate() {
+                let ok = match check {
+                    Check::Positive => x.is_finite() && x > 0.0,
+                    Check::NonNegative => x.is_finite() && x >= 0.0,
+                    Check::PositiveOrInf => x > 0.0 && !x.is_nan(),
+                    Check::Any => !x.is_nan(),
+                };
+                if !ok {
+                    return Err(SpgError::config(
+                        format!("{name}[{i}]"),
+                        format!("{} value, got {x}", check.describe()),
+                    ));
+                }
+            }
+        }
+        for i in 0..n {
+            let (lo, hi) = (self.limits.lower[i], self.limits.upper[i]);
+            if lo >= hi {
+                return Err(SpgError::config(
+                    format!("limits.lower[{i}]"),
+                    format!("must be below limits.upper[{i}] ({lo} >= {hi})"),
+                ));
+            }
+            if self.tank.initial[i] > self.tank.max[i] {
+                return Err(SpgError::config(
+                    format!("tank.initial[{i}]"),
+                    format!(
+                        "{} exceeds the ceiling tank.max[{i}] = {}",
+                        self.tank.initial[i], self.tank.max[i]
+                    ),
+                ));
+            }
+        }
+        Ok(())
+    }
+}
+
+#[derive(Clone, Copy)]
+enum Check {
+    Positive,
+    NonNegative,
+    PositiveOrInf,
+    Any,
+}
+
+impl Check {
+    fn describe(self) -> &'static str {
+        match self {
+            Check::Positive => "must be a positive finite",
+            Check::NonNegative => "must be a non-negative finite",
+            Check::PositiveOrInf => "must be a positive (or infinite)",
+            Check::Any => "must be a number, not a NaN",
+        }
+    }
+}
+
+fn positive(field: &str, v: f64) -> Result<(), SpgError> {
+    if v.is_finite() && v > 0.0 {
+        Ok(())
+    } else {
+        Err(SpgError::config(
+            field,
+            format!("must be positive and finite, got {v}"),
+        ))
+    }
+}

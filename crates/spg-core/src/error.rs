@@ -1,0 +1,44 @@
+//! Configuration errors of the set-point generator.
+
+/// A set-point generator that cannot be built as specified.
+///
+/// Runtime trouble (a QP that fails, NaN in the measured state) is not an error: the step holds
+/// the set-point and says so in its [`crate::StepReport`].
+#[derive(Debug, thiserror::Error)]
+pub enum SpgError {
+    /// A configuration value is out of range.
+    #[error("{field}: {reason}")]
+    Config {
+        /// The offending field, e.g. `stiffness[3]` or `dt`.
+        field: String,
+        /// What is wrong.
+        reason: String,
+    },
+    /// A task is inconsistent.
+    #[error("task '{task}': {reason}")]
+    Task {
+        /// The task's name.
+        task: String,
+        /// What is wrong.
+        reason: String,
+    },
+    /// The robot model refused something (wrong length, unknown frame, missing inertials).
+    #[error(transparent)]
+    Model(#[from] spg_robot::ModelError),
+}
+
+impl SpgError {
+    pub(crate) fn config(field: impl Into<String>, reason: impl Into<String>) -> SpgError {
+        SpgError::Config {
+            field: field.into(),
+            reason: reason.into(),
+        }
+    }
+
+    pub(crate) fn task(task: &str, reason: impl Into<String>) -> SpgError {
+        SpgError::Task {
+            task: task.to_string(),
+            reason: reason.into(),
+        }
+    }
+}

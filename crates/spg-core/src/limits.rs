@@ -1,0 +1,144 @@
+//! Joint-limit shaping of the `q̇_v` bounds (paper, after eq. 13, as corrected in the project's
+//! reading notes) and their intersection with the energy tank's interval.
+//!
+//! For joint i with set-point `q_v`, last commanded velocity `q̇_v`, limits `q_m, q_M, v_M, a_M`
+//! and sample time `ΔT`:
+//! ```text
+//! q̇_vm = max{ (q_m − q_v)/ΔT, −v_M, q̇_v − a_M ΔT, −sqrt(2 a_M (q_v − q_m)) }
+//! q̇_vM = min{ (q_M − q_v)/ΔT,  v_M, q̇_v + a_M ΔT,  sqrt(2 a_M (q_M − q_v)) }
+//! ```
+//! The square roots are braking distances (arguments clamped at 0). When terms contradict each
+//! other the more important one wins, in this order: the energy tank (passivity), then position
+//! and braking (a joint never leaves its limits), then velocity, then acceleration. Every term but
+//! the acceleration one contains 0 while `q_v` is within its limits, so in normal operation only
+//! the acceleration bound can be overruled (after a disturbance, as the notes foresee).
+
+/// The term that set a bound.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
+pub enum BoundSource {
+    /// Nothing bounds this side (the solver sees `±UNBOUNDED`).
+    #[default]
+    Unbounded,
+    /// The energy tank (eqs. 19–20).
+    Tank,
+    /// The position limit reached within one sample.
+    Position,
+    /// The braking distance to the position limit.
+    Braking,
+    /// The velocity limit.
+    Velocity,
+    /// The acceleration limit.
+    Acceleration,
+}
+
+/// The magnitude standing in for "no bound" on `q̇_v` (rad/s) in the QPs.
+pub const UNBOUNDED: f64 = 1e6;
+
+/// An interval on one joint's `q̇_v`, with the term that set each side.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Interval {
+    /// Lower bound.
+    pub lower: f64,
+    /// Upper bound.
+    pub upper: f64,
+    /// What set the lower bound.
+    pub lower_source: BoundSource,
+    /// What set the upper bound.
+    pub upper_source: BoundSource,
+}
+
+impl Interval {
+    /// `[−UNBOUNDED, UNBOUNDED]`.
+    pub fn unbounded() -> Interval {
+        Interval {
+            lower: -UNBOUNDED,
+            upper: UNBOUNDED,
+            lower_source: BoundSource::Unbounded,
+            upper_source: BoundSource::Unbounded,
+        }
+    }
+
+    /// Narrows the interval by `[lower, upper]`, set by `lower_source` and `upper_source`. If the
+    /// two do not overlap, the current interval wins: it collapses to its point nearest the new
+    /// one.
+    pub fn narrow(
+        self,
+        lower: f64,
+        lower_source: BoundSource,
+        upper: f64,
+        upper_source: BoundSource,
+    ) -> Interval {
+        let mut out = self;
+        if lower > self.lower {
+            out.lower = lower;
+            out.lower_source = lower_source;
+        }
+        if upper < self.upper {
+            out.upper = upper;
+            out.upper_source = upper_source;
+        }
+        if out.lower <= out.upper {
+            return out;
+        }
+        // No overlap: keep the higher-priority interval's nearest point.
+        let point = if upper < self.lower {
+            self.lower
+        } else {
+            self.upper
+        };
+        let src = if upper < self.lower {
+            self.lower_source
+        } else {
+            self.upper_source
+        };
+        Interval {
+            lower: point,
+            upper: point,
+            lower_source: src,
+            upper_source: src,
+        }
+    }
+
+    /// Clamps a value into the interval.
+    pub fn clamp(&self, v: f64) -> f64 {
+        v.clamp(self.lower, self.upper)
+    }
+}
+
+/// The limits of one joint.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct JointLimit {
+    /// `q_m`.
+    pub lower: f64,
+    /// `q_M`.
+    pub upper: f64,
+    /// `v_M`.
+    pub velocity: f64,
+    /// `a_M`.
+    pub acceleration: f64,
+}
+
+/// The bounds on one joint's next `q̇_v`, starting from the tank's interval `tank` (or
+/// [`Interval::unbounded`] without a tank).
+pub fn shape(q_v: f64, qdot_v: f64, limit: &JointLimit, dt: f64, tank: Interval) -> Interval {
+    let a = limit.acceleration;
+    let brake_lower = -(2.0 * a * (q_v - limit.lower)).max(0.0).sqrt();
+    let brake_upper = (2.0 * a * (limit.upper - q_v)).max(0.0).sqrt();
+    let pos_lower = (limit.lower - q_v) / dt;
+    let pos_upper = (limit.upper - q_v) / dt;
+    // Position and braking have the same rank: take the tighter of the two per side.
+    let (lower, lower_src) = if pos_lower >= brake_lower {
+        (pos_lower, BoundSource::Position)
+    } else {
+        (brake_lower, BoundSource::Braking)
+    };
+    let (upper, upper_src) = if pos_upper <= brake_upper {
+        (pos_upper, BoundSource::Position)
+    } else {
+        (brake_upper, BoundSource::Braking)
+    };
+    use BoundSource::{Acceleration, Velocity};
+    tank.narrow(lower, lower_src, upper, upper_src)
+        .narrow(-limit.velocity, Velocity, limit.velocity, Velocity)
+        .narrow(qdot_v - a * dt, Acceleration, qdot_v + a * dt, Acceleration)
+}

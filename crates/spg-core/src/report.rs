@@ -1,0 +1,124 @@
+//! What one SPG step did: per level, per task, per joint.
+
+pub use crate::limits::BoundSource;
+use crate::qp::QpStatus;
+
+/// How a level fared this step.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
+pub enum LevelStatus {
+    /// Not reached (a higher level failed, or the step was held).
+    #[default]
+    Skipped,
+    /// Solved.
+    Solved,
+    /// Solved to reduced accuracy.
+    AlmostSolved,
+    /// Not solved; Clarabel's status.
+    Failed(clarabel::solver::SolverStatus),
+}
+
+impl From<QpStatus> for LevelStatus {
+    fn from(s: QpStatus) -> LevelStatus {
+        match s {
+            QpStatus::Solved => LevelStatus::Solved,
+            QpStatus::AlmostSolved => LevelStatus::AlmostSolved,
+            QpStatus::Failed(f) => LevelStatus::Failed(f),
+        }
+    }
+}
+
+/// One level's solve.
+#[derive(Clone, Debug, Default)]
+pub struct LevelReport {
+    /// The level's name.
+    pub name: String,
+    /// Status.
+    pub status: LevelStatus,
+    /// Interior-point iterations.
+    pub iterations: u32,
+    /// Euclidean norm of the level's optimal slack `s*`.
+    pub slack_norm: f64,
+    /// Wall time of assembly and solve (s).
+    pub seconds: f64,
+}
+
+/// One task's value and bounds (in its subspace coordinates).
+#[derive(Clone, Debug, Default)]
+pub struct TaskReport {
+    /// The task's name.
+    pub name: String,
+    /// Its type (`joint_position`, `cartesian_pose`, `joint_torque`, `wrench`).
+    pub kind: &'static str,
+    /// Its priority level (0 = highest).
+    pub level: usize,
+    /// `σ` at this step, before the increment.
+    pub sigma: Vec<f64>,
+    /// `σ_m` (−∞ where unbounded).
+    pub lower: Vec<f64>,
+    /// `σ_M` (+∞ where unbounded).
+    pub upper: Vec<f64>,
+    /// The level's optimal slack for this task's rows.
+    pub slack: Vec<f64>,
+}
+
+/// The bounds on one joint's `q̇_v` and what set them.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct JointBoundReport {
+    /// `q̇_vm`.
+    pub lower: f64,
+    /// `q̇_vM`.
+    pub upper: f64,
+    /// What set `q̇_vm`.
+    pub lower_source: BoundSource,
+    /// What set `q̇_vM`.
+    pub upper_source: BoundSource,
+}
+
+/// What the step did with the set-point.
+#[derive(Clone, Debug, PartialEq, Default)]
+pub enum StepOutcome {
+    /// Every level solved.
+    #[default]
+    Solved,
+    /// Level `failed_level` was not solved: the step used the solution of the level above it
+    /// (or `q̇_v = 0` for the first level) and skipped the levels below.
+    Fallback {
+        /// Index of the level that failed.
+        failed_level: usize,
+    },
+    /// The input was unusable; the set-point was held (`q̇_v = 0`) and the tank left alone.
+    Held {
+        /// Why.
+        reason: String,
+    },
+}
+
+/// The report of one [`crate::SetPointGenerator::step`]. Its buffers are reused step after step.
+#[derive(Clone, Debug, Default)]
+pub struct StepReport {
+    /// Step time (s).
+    pub t: f64,
+    /// What happened.
+    pub outcome: StepOutcome,
+    /// Per level, highest priority first.
+    pub levels: Vec<LevelReport>,
+    /// Per task, in stack order.
+    pub tasks: Vec<TaskReport>,
+    /// The `q̇_v` bounds per joint.
+    pub joint_bounds: Vec<JointBoundReport>,
+    /// The applied `q̇_v`.
+    pub qdot_v: Vec<f64>,
+    /// The new set-point `q_v` after the step.
+    pub q_v: Vec<f64>,
+    /// `τ_s = K(q_v − q)` before the increment.
+    pub tau_s: Vec<f64>,
+    /// Tank energy `E_r` per joint after the step (J).
+    pub tank_energy: Vec<f64>,
+}
+
+impl StepReport {
+    /// Total wall time of the level solves this step (s).
+    pub fn qp_seconds(&self) -> f64 {
+        self.levels.iter().map(|l| l.seconds).sum()
+    }
+}

@@ -1,0 +1,31 @@
+//! Joint position task: `σ = q_v`, `A = I_n` (eq. 5), `γ = 0`.
+
+use super::{TaskContext, TaskFunction, TaskValue};
+
+/// The virtual joint positions.
+pub struct JointPosition {
+    n: usize,
+}
+
+impl JointPosition {
+    /// For a robot with `n` joints.
+    pub fn new(n: usize) -> JointPosition {
+        JointPosition { n }
+    }
+}
+
+impl TaskFunction for JointPosition {
+    fn kind(&self) -> &'static str {
+        "joint_position"
+    }
+
+    fn dim(&self) -> usize {
+        self.n
+    }
+
+    fn evaluate(&mut self, ctx: &TaskContext<'_>, out: &mut TaskValue) {
+        out.sigma.as_mut_slice().copy_from_slice(ctx.q_v);
+        out.jacobian.fill_with_identity();
+        out.gamma.fill(0.0);
+    }
+}

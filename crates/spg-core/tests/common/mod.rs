@@ -1,0 +1,101 @@
+//! Test robots and stacks for the SPG tests.
+#![allow(dead_code)]
+
+use spg_core::task::cartesian_pose::{CartesianPose, OrientationReference};
+use spg_core::task::joint_position::JointPosition;
+use spg_core::task::joint_torque::JointTorque;
+use spg_core::task::wrench::Wrench;
+use spg_core::{Bounds, JointLimitConfig, SpgConfig, Subspace, TankConfig, Task, Trajectory};
+use spg_robot::{PinvDamping, RobotModel};
+
+/// A planar chain of `n` revolute joints about z, 0.5 m links along x, 1 kg each.
+pub fn planar(n: usize) -> RobotModel {
+    let mut s = String::from("<robot name='planar'><link name='base'/>");
+    let mut parent = "base".to_string();
+    for i in 0..n {
+        let link = format!("l{i}");
+        s += &format!(
+            "<link name='{link}'><inertial><origin xyz='0.25 0 0'/><mass value='1'/>\
+             <inertia ixx='0.001' ixy='0' ixz='0' iyy='0.02' iyz='0' izz='0.02'/></inertial></link>\
+             <joint name='j{i}' type='revolute'><parent link='{parent}'/><child link='{link}'/>\
+             <origin xyz='{x} 0 0'/><axis xyz='0 0 1'/>\
+             <limit lower='-2.5' upper='2.5' velocity='2' effort='100'/></joint>",
+            x = if i == 0 { 0.0 } else { 0.5 }
+        );
+        parent = link;
+    }
+    s += &format!(
+        "<link name='tip'/><joint name='tip_joint' type='fixed'><parent link='{parent}'/>\
+         <child link='tip'/><origin xyz='0.5 0 0'/></joint></robot>"
+    );
+    RobotModel::from_urdf_str(&s, "base", "tip").unwrap()
+}
+
+pub fn lbr4() -> RobotModel {
+    let path = concat!(env!("CARGO_MANIFEST_DIR"), "/../../assets/lbr4/lbr4.urdf");
+    RobotModel::from_urdf_file(path, "base_link", "tool_tip").unwrap()
+}
+
+/// Settings in which neither the limits nor the tank interfere.
+pub fn loose_config(model: &RobotModel) -> SpgConfig {
+    let n = model.dof();
+    SpgConfig {
+        dt: 0.002,
+        rho: 0.01,
+        stiffness: vec![200.0; n],
+        damping: vec![10.0; n],
+        limits: JointLimitConfig {
+            lower: vec![-10.0; n],
+            upper: vec![10.0; n],
+            velocity: vec![f64::INFINITY; n],
+            acceleration: vec![f64::INFINITY; n],
+        },
+        tank: TankConfig {
+            enabled: false,
+            ..TankConfig::uniform(n, 1e6, 1e6)
+        },
+        hold_tolerance: 1e-7,
+        max_iterations: 100,
+    }
+}
+
+pub fn constant(v: &[f64]) -> Trajectory {
+    Trajectory::Constant(v.to_vec())
+}
+
+pub fn joint_task(name: &str, n: usize, rows: &[usize], bounds: Bounds, gain: f64) -> Task {
+    Task::new(name, Box::new(JointPosition::new(n)), bounds)
+        .with_subspace(Subspace::rows(n, rows).unwrap())
+        .with_gain(vec![gain])
+}
+
+pub fn torque_task(name: &str, n: usize, bounds: Bounds, gain: f64) -> Task {
+    Task::new(name, Box::new(JointTorque::new(n)), bounds).with_gain(vec![gain])
+}
+
+pub fn wrench_task(
+    model: &RobotModel,
+    name: &str,
+    axes: &[usize],
+    bounds: Bounds,
+    gain: f64,
+) -> Task {
+    let f = Wrench::new(model, "tool_tip", PinvDamping::default()).unwrap();
+    Task::new(name, Box::new(f), bounds)
+        .with_subspace(Subspace::cartesian(&nalgebra::Rotation3::identity(), axes).unwrap())
+        .with_gain(vec![gain])
+}
+
+pub fn pose_task(
+    model: &RobotModel,
+    name: &str,
+    frame: &str,
+    axes: &[usize],
+    bounds: Bounds,
+    gain: f64,
+) -> Task {
+    let f = CartesianPose::new(model, frame, OrientationReference::Initial).unwrap();
+    Task::new(name, Box::new(f), bounds)
+        .with_subspace(Subspace::cartesian(&nalgebra::Rotation3::identity(), axes).unwrap())
+        .with_gain(vec![gain])
+}
