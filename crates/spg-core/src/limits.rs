@@ -7,7 +7,10 @@
 //! q̇_vm = max{ (q_m − q_v)/ΔT, −v_M, q̇_v − a_M ΔT, −sqrt(2 a_M (q_v − q_m)) }
 //! q̇_vM = min{ (q_M − q_v)/ΔT,  v_M, q̇_v + a_M ΔT,  sqrt(2 a_M (q_M − q_v)) }
 //! ```
-//! The square roots are braking distances (arguments clamped at 0). When terms contradict each
+//! The square roots are braking velocities: the fastest motion from which the joint can still
+//! stop at its limit decelerating at `a_M`. They are implemented in their exact discrete-time
+//! form ([`braking_velocity`]), which tends to `sqrt(2 a_M d)` as `ΔT → 0` but, unlike it, can
+//! be followed step by step without ever decelerating harder than `a_M`. When terms contradict each
 //! other the more important one wins, in this order: the energy tank (passivity), then position
 //! and braking (a joint never leaves its limits), then velocity, then acceleration. Every term but
 //! the acceleration one contains 0 while `q_v` is within its limits, so in normal operation only
@@ -122,8 +125,8 @@ pub struct JointLimit {
 /// [`Interval::unbounded`] without a tank).
 pub fn shape(q_v: f64, qdot_v: f64, limit: &JointLimit, dt: f64, tank: Interval) -> Interval {
     let a = limit.acceleration;
-    let brake_lower = -(2.0 * a * (q_v - limit.lower)).max(0.0).sqrt();
-    let brake_upper = (2.0 * a * (limit.upper - q_v)).max(0.0).sqrt();
+    let brake_lower = -braking_velocity(q_v - limit.lower, a, dt);
+    let brake_upper = braking_velocity(limit.upper - q_v, a, dt);
     let pos_lower = (limit.lower - q_v) / dt;
     let pos_upper = (limit.upper - q_v) / dt;
     // Position and braking have the same rank: take the tighter of the two per side.
@@ -141,4 +144,37 @@ pub fn shape(q_v: f64, qdot_v: f64, limit: &JointLimit, dt: f64, tank: Interval)
     tank.narrow(lower, lower_src, upper, upper_src)
         .narrow(-limit.velocity, Velocity, limit.velocity, Velocity)
         .narrow(qdot_v - a * dt, Acceleration, qdot_v + a * dt, Acceleration)
+}
+
+/// The largest velocity `v` for this step from which a joint `distance` away from its limit can
+/// still stop before it, changing velocity by at most `a ΔT` per step.
+///
+/// Commanding `v` and then `v − aΔT, v − 2aΔT, …` covers `D(v) = ΔT Σ_k max(v − k aΔT, 0)`; this
+/// returns the inverse `D⁻¹(distance)`. Because `D(v) − vΔT = D(v − aΔT)`, a joint that rides this
+/// bound slows down by exactly `aΔT` per step and comes to rest at the limit. For `ΔT → 0` it is
+/// the paper's `sqrt(2 a d)`. Infinite `a`: unbounded; `distance ≤ 0`: 0.
+pub fn braking_velocity(distance: f64, a: f64, dt: f64) -> f64 {
+    if a.is_infinite() {
+        return if distance > 0.0 { f64::INFINITY } else { 0.0 };
+    }
+    if distance.is_nan() || distance <= 0.0 {
+        return 0.0;
+    }
+    if distance.is_infinite() {
+        return f64::INFINITY;
+    }
+    let step = a * dt; // velocity change per step
+    let u = distance / (step * dt); // distance in units of a ΔT²
+    // v = (N + f) aΔT covers aΔT²(N + 1)(N/2 + f) with N whole and 0 ≤ f < 1.
+    let mut whole = ((1.0 + 8.0 * u).sqrt() - 1.0) / 2.0;
+    whole = whole.floor();
+    // Guard the floor against rounding: (N+1)N/2 ≤ u < (N+1)(N+2)/2.
+    while whole > 0.0 && (whole + 1.0) * whole / 2.0 > u {
+        whole -= 1.0;
+    }
+    while (whole + 2.0) * (whole + 1.0) / 2.0 <= u {
+        whole += 1.0;
+    }
+    let frac = (u / (whole + 1.0) - whole / 2.0).clamp(0.0, 1.0);
+    (whole + frac) * step
 }

@@ -15,6 +15,10 @@
 //! The sparsity pattern is fixed when the level is built. The solver is created on the first
 //! solve (so its equilibration sees real data) and then only updated in place
 //! (`update_A`, `update_b`): Clarabel has no warm start, but reuses its factorisation structure.
+//!
+//! Solver settings: presolve off (it would forbid in-place updates), iterative refinement off and
+//! gap/feasibility tolerances of 1e-7 — on the five-level Table I stack this halves the step time
+//! against Clarabel's defaults while changing the solution by less than 1e-7 (`benches/spg_step.rs`).
 
 use std::time::Instant;
 
@@ -184,6 +188,10 @@ impl LevelQp {
             .verbose(false)
             .presolve_enable(false)
             .max_iter(max_iterations)
+            .iterative_refinement_enable(false)
+            .tol_gap_abs(1e-7)
+            .tol_gap_rel(1e-7)
+            .tol_feas(1e-7)
             .build()
             .expect("valid Clarabel settings");
         LevelQp {

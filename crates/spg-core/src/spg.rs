@@ -343,13 +343,13 @@ impl SetPointGenerator {
         }
 
         // Apply: clamp into the bounds (solver tolerance), debit the tank, integrate q_v.
-        for i in 0..n {
-            self.report.tau_s[i] = cfg.stiffness[i] * (self.q_v[i] - q[i]);
+        for (i, &q_i) in q.iter().enumerate() {
+            self.report.tau_s[i] = cfg.stiffness[i] * (self.q_v[i] - q_i);
             let qdot_v = self.bounds[i].clamp(self.qdot_v[i]);
             self.qdot_v[i] = qdot_v;
             let delta = qdot_v * dt;
             self.tank
-                .debit(i, cfg.stiffness[i], self.q_v[i] - q[i], delta);
+                .debit(i, cfg.stiffness[i], self.q_v[i] - q_i, delta);
             self.q_v[i] += delta;
         }
         q_prev.copy_from_slice(q);

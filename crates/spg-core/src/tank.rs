@@ -13,8 +13,8 @@
 
 use crate::limits::{BoundSource, Interval};
 
-/// Relative shrinkage of the tank interval's radius, so that rounding in `ΔE_K` can never take
-/// the tank below zero.
+/// Relative shrinkage of the tank interval towards 0 (which it always contains; `ΔE_K` is convex
+/// in `δ` and 0 at `δ = 0`), so that rounding in `ΔE_K` can never take the tank below zero.
 const MARGIN: f64 = 1e-9;
 
 /// `ΔE_D,min = D Δq_meas² / ΔT`: the least energy the IFC damper can have dissipated while the
@@ -28,12 +28,13 @@ pub fn spring_energy_change(stiffness: f64, deflection: f64, increment: f64) -> 
     0.5 * stiffness * ((deflection + increment).powi(2) - deflection * deflection)
 }
 
-/// The interval of increments `δ` with `ΔE_K ≤ available` (eqs. 19–20), shrunk by a relative
-/// `1e-9` of its radius.
+/// The interval of increments `δ` with `ΔE_K ≤ available` (eqs. 19–20), shrunk towards 0 by a
+/// relative `1e-9`.
 pub fn increment_interval(available: f64, stiffness: f64, deflection: f64) -> (f64, f64) {
-    let radius =
-        (2.0 * available.max(0.0) / stiffness + deflection * deflection).sqrt() * (1.0 - MARGIN);
-    (-radius - deflection, radius - deflection)
+    let radius = (2.0 * available.max(0.0) / stiffness + deflection * deflection).sqrt();
+    let lower = (-radius - deflection).min(0.0);
+    let upper = (radius - deflection).max(0.0);
+    (lower * (1.0 - MARGIN), upper * (1.0 - MARGIN))
 }
 
 /// The tank state of every joint.

@@ -92,11 +92,8 @@ impl Trajectory {
                 if u.len() != center.len() || v.len() != center.len() {
                     return Err("circle: center, u and v must have the same length".into());
                 }
-                if !(finite(center) && finite(u) && finite(v))
-                    || ![*radius, *frequency, *phase, *t0]
-                        .iter()
-                        .all(|x| x.is_finite())
-                {
+                let scalars = [*radius, *frequency, *phase, *t0];
+                if !(finite(center) && finite(u) && finite(v) && finite(&scalars)) {
                     return Err("circle: parameters must be finite".into());
                 }
                 let dot = |a: &[f64], b: &[f64]| a.iter().zip(b).map(|(x, y)| x * y).sum::<f64>();

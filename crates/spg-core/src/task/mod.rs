@@ -250,16 +250,15 @@ impl Task {
             lower: Trajectory::Constant(lo),
             upper: Trajectory::Constant(hi),
         } = &self.bounds
+            && let Some(i) = (0..m).find(|&i| lo[i] > hi[i])
         {
-            if let Some(i) = (0..m).find(|&i| lo[i] > hi[i]) {
-                return Err(SpgError::task(
-                    &self.name,
-                    format!(
-                        "lower bound {} exceeds upper bound {} in row {i}",
-                        lo[i], hi[i]
-                    ),
-                ));
-            }
+            return Err(SpgError::task(
+                &self.name,
+                format!(
+                    "lower bound {} exceeds upper bound {} in row {i}",
+                    lo[i], hi[i]
+                ),
+            ));
         }
         if self.gain.len() == 1 {
             self.gain = vec![self.gain[0]; m];

@@ -1,0 +1,165 @@
+//! `spg_step/table1_c`: one SPG step of the paper's Table I, specification c — five levels
+//! (torque limits ±50 Nm, orientation, wrench with x equality and y/z inequality, circular
+//! position trajectory, joint posture) on the 7-joint LBR-IV, in contact (q held by a rigid
+//! table while the springs press on it).
+//!
+//! Before measuring, it prints the mean per-level solve time and the heap allocations per step.
+
+// A counting global allocator needs `unsafe impl GlobalAlloc`.
+#![allow(unsafe_code)]
+
+use std::alloc::{GlobalAlloc, Layout, System};
+use std::hint::black_box;
+use std::sync::atomic::{AtomicUsize, Ordering};
+
+use criterion::{Criterion, criterion_group, criterion_main};
+use nalgebra::{Matrix3, Rotation3, Vector3};
+use spg_core::task::cartesian_pose::{CartesianPose, OrientationReference};
+use spg_core::task::joint_position::JointPosition;
+use spg_core::task::joint_torque::JointTorque;
+use spg_core::task::wrench::Wrench;
+use spg_core::{
+    Bounds, Level, SetPointGenerator, SpgConfig, Stack, StepOutcome, Subspace, Task, Trajectory,
+};
+use spg_robot::{PinvDamping, RobotData, RobotModel, forward_kinematics};
+
+struct Counting;
+static ALLOCATIONS: AtomicUsize = AtomicUsize::new(0);
+
+unsafe impl GlobalAlloc for Counting {
+    unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
+        ALLOCATIONS.fetch_add(1, Ordering::Relaxed);
+        unsafe { System.alloc(layout) }
+    }
+    unsafe fn dealloc(&self, ptr: *mut u8, layout: Layout) {
+        unsafe { System.dealloc(ptr, layout) }
+    }
+    unsafe fn realloc(&self, ptr: *mut u8, layout: Layout, new_size: usize) -> *mut u8 {
+        ALLOCATIONS.fetch_add(1, Ordering::Relaxed);
+        unsafe { System.realloc(ptr, layout, new_size) }
+    }
+}
+
+#[global_allocator]
+static GLOBAL: Counting = Counting;
+
+/// Tool pointing down onto a table at x = 0.54 m in front of the robot.
+const Q_CONTACT: [f64; 7] = [0.0, 0.6, 0.0, -1.6, 0.0, 0.9416, 0.0];
+
+fn table1_c() -> SetPointGenerator {
+    let path = concat!(env!("CARGO_MANIFEST_DIR"), "/../../assets/lbr4/lbr4.urdf");
+    let model = RobotModel::from_urdf_file(path, "base_link", "tool_tip").unwrap();
+    let mut data = RobotData::new(&model);
+    forward_kinematics(&model, &mut data, &Q_CONTACT).unwrap();
+    let tip = data.frame_pose(model.tip_frame()).translation.vector;
+    // Task frame: x along the table normal into the table (−z of the base), y along the base y.
+    let task_frame = Rotation3::from_matrix_unchecked(Matrix3::from_columns(&[
+        -Vector3::z(),
+        Vector3::y(),
+        Vector3::x(),
+    ]));
+    let in_task = task_frame.inverse() * tip;
+    let n = model.dof();
+    let torque = Task::new(
+        "torque_limits",
+        Box::new(JointTorque::new(n)),
+        Bounds::Range {
+            lower: Trajectory::Constant(vec![-50.0; n]),
+            upper: Trajectory::Constant(vec![50.0; n]),
+        },
+    )
+    .with_gain(vec![20.0]);
+    let orientation = Task::new(
+        "orientation",
+        Box::new(CartesianPose::new(&model, "tool_tip", OrientationReference::Initial).unwrap()),
+        Bounds::Equal(Trajectory::Constant(vec![0.0; 3])),
+    )
+    .with_subspace(Subspace::cartesian(&Rotation3::identity(), &[3, 4, 5]).unwrap())
+    .with_gain(vec![10.0]);
+    let wrench = Task::new(
+        "wrench",
+        Box::new(Wrench::new(&model, "tool_tip", PinvDamping::default()).unwrap()),
+        Bounds::Range {
+            lower: Trajectory::Constant(vec![10.0, -10.0, -10.0]),
+            upper: Trajectory::Constant(vec![10.0, 10.0, 10.0]),
+        },
+    )
+    .with_subspace(Subspace::cartesian(&task_frame, &[0, 1, 2]).unwrap())
+    .with_gain(vec![5.0]);
+    let circle = Trajectory::Circle {
+        center: vec![in_task.x, in_task.y - 0.1, in_task.z],
+        u: vec![0.0, 1.0, 0.0],
+        v: vec![0.0, 0.0, 1.0],
+        radius: 0.1,
+        frequency: 0.1,
+        phase: 0.0,
+        t0: 0.0,
+    };
+    let position = Task::new(
+        "position",
+        Box::new(CartesianPose::new(&model, "tool_tip", OrientationReference::Initial).unwrap()),
+        Bounds::Equal(circle),
+    )
+    .with_subspace(Subspace::cartesian(&task_frame, &[0, 1, 2]).unwrap())
+    .with_gain(vec![10.0]);
+    let posture = Task::new(
+        "posture",
+        Box::new(JointPosition::new(n)),
+        Bounds::Equal(Trajectory::Constant(vec![0.0; n])),
+    )
+    .with_gain(vec![1.0]);
+    let levels = vec![
+        Level::new("1 torque limits", vec![torque]),
+        Level::new("2 orientation", vec![orientation]),
+        Level::new("3 wrench", vec![wrench]),
+        Level::new("4 position", vec![position]),
+        Level::new("5 posture", vec![posture]),
+    ];
+    let config = SpgConfig::paper(&model, 200.0, 10.0);
+    SetPointGenerator::new(model, config, Stack { levels }, &Q_CONTACT).unwrap()
+}
+
+fn spg_step(c: &mut Criterion) {
+    let mut spg = table1_c();
+    // Load the springs against the table (q held) until the wrench task is in contact.
+    let mut t = 0.0;
+    for _ in 0..500 {
+        let r = spg.step(t, &Q_CONTACT, Some(&[0.0; 7]));
+        assert_eq!(r.outcome, StepOutcome::Solved);
+        t += 0.002;
+    }
+    let steps = 500;
+    let mut per_level = vec![0.0; spg.report().levels.len()];
+    let before = ALLOCATIONS.load(Ordering::Relaxed);
+    for _ in 0..steps {
+        let r = spg.step(t, &Q_CONTACT, Some(&[0.0; 7]));
+        for (acc, l) in per_level.iter_mut().zip(&r.levels) {
+            *acc += l.seconds;
+        }
+        t += 0.002;
+    }
+    let allocations = (ALLOCATIONS.load(Ordering::Relaxed) - before) as f64 / steps as f64;
+    eprintln!("spg_step/table1_c: heap allocations per step: {allocations:.1}");
+    for (l, total) in spg.report().levels.iter().zip(&per_level) {
+        eprintln!(
+            "  {:<16} mean {:>7.1} µs, {} iterations at the last step",
+            l.name,
+            total / steps as f64 * 1e6,
+            l.iterations
+        );
+    }
+    eprintln!("  wrench task σ = {:?}", spg.report().tasks[2].sigma);
+
+    let mut group = c.benchmark_group("spg_step");
+    group.bench_function("table1_c", |b| {
+        b.iter(|| {
+            t += 0.002;
+            let r = spg.step(t, black_box(&Q_CONTACT), Some(&[0.0; 7]));
+            black_box(r.qdot_v[0]);
+        })
+    });
+    group.finish();
+}
+
+criterion_group!(benches, spg_step);
+criterion_main!(benches);

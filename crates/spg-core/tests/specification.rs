@@ -1,0 +1,338 @@
+//! Building blocks of a task specification: trajectories, subspaces, and the errors of a bad one.
+
+mod common;
+
+use common::*;
+use nalgebra::{DMatrix, Rotation3, Vector3};
+use spg_core::{Bounds, Level, SetPointGenerator, SpgError, Stack, Subspace, Trajectory};
+
+fn check_rate(tr: &Trajectory, times: &[f64]) {
+    tr.validate().unwrap();
+    let m = tr.dim();
+    let (mut v, mut r, mut vp, mut vm, mut dummy) = (
+        vec![0.0; m],
+        vec![0.0; m],
+        vec![0.0; m],
+        vec![0.0; m],
+        vec![0.0; m],
+    );
+    let h = 1e-6;
+    for &t in times {
+        tr.evaluate(t, &mut v, &mut r);
+        tr.evaluate(t + h, &mut vp, &mut dummy);
+        tr.evaluate(t - h, &mut vm, &mut dummy);
+        for i in 0..m {
+            let numeric = (vp[i] - vm[i]) / (2.0 * h);
+            assert!(
+                (numeric - r[i]).abs() < 1e-5,
+                "{tr:?} at t = {t}: rate {} vs {numeric}",
+                r[i]
+            );
+        }
+    }
+}
+
+#[test]
+fn trajectory_rates_are_their_time_derivatives() {
+    check_rate(&Trajectory::Constant(vec![1.0, -2.0]), &[0.0, 1.0]);
+    check_rate(
+        &Trajectory::Ramp {
+            from: vec![0.0, 1.0],
+            to: vec![2.0, -1.0],
+            t0: 1.0,
+            t1: 3.0,
+        },
+        &[0.5, 1.5, 2.9, 4.0],
+    );
+    check_rate(
+        &Trajectory::Circle {
+            center: vec![0.5, 0.0, 0.3],
+            u: vec![0.0, 1.0, 0.0],
+            v: vec![0.0, 0.0, 1.0],
+            radius: 0.1,
+            frequency: 0.2,
+            phase: 0.3,
+            t0: 1.0,
+        },
+        &[0.5, 1.2, 3.7],
+    );
+    check_rate(
+        &Trajectory::Waypoints {
+            times: vec![0.0, 1.0, 3.0],
+            points: vec![vec![0.0], vec![1.0], vec![-1.0]],
+        },
+        &[-1.0, 0.5, 1.5, 2.5, 4.0],
+    );
+}
+
+#[test]
+fn trajectory_values() {
+    let mut v = [0.0; 2];
+    let mut r = [0.0; 2];
+    let ramp = Trajectory::Ramp {
+        from: vec![0.0, 1.0],
+        to: vec![2.0, -1.0],
+        t0: 1.0,
+        t1: 3.0,
+    };
+    ramp.evaluate(2.0, &mut v, &mut r);
+    assert_eq!(v, [1.0, 0.0]);
+    ramp.evaluate(10.0, &mut v, &mut r);
+    assert_eq!((v, r), ([2.0, -1.0], [0.0, 0.0]));
+    let circle = Trajectory::Circle {
+        center: vec![1.0, 2.0],
+        u: vec![1.0, 0.0],
+        v: vec![0.0, 1.0],
+        radius: 0.5,
+        frequency: 1.0,
+        phase: 0.0,
+        t0: 0.0,
+    };
+    circle.evaluate(0.25, &mut v, &mut r);
+    assert!(
+        (v[0] - 1.0).abs() < 1e-12 && (v[1] - 2.5).abs() < 1e-12,
+        "{v:?}"
+    );
+    let wp = Trajectory::Waypoints {
+        times: vec![0.0, 2.0],
+        points: vec![vec![0.0, 0.0], vec![4.0, -2.0]],
+    };
+    wp.evaluate(0.5, &mut v, &mut r);
+    assert_eq!((v, r), ([1.0, -0.5], [2.0, -1.0]));
+}
+
+#[test]
+fn bad_trajectories_say_why() {
+    let cases = [
+        (
+            Trajectory::Ramp {
+                from: vec![0.0],
+                to: vec![1.0],
+                t0: 2.0,
+                t1: 1.0,
+            },
+            "t1 = 1 must be after t0 = 2",
+        ),
+        (
+            Trajectory::Ramp {
+                from: vec![0.0],
+                to: vec![1.0, 2.0],
+                t0: 0.0,
+                t1: 1.0,
+            },
+            "from has 1 values, to has 2",
+        ),
+        (
+            Trajectory::Circle {
+                center: vec![0.0; 2],
+                u: vec![1.0, 0.0],
+                v: vec![1.0, 0.0],
+                radius: 1.0,
+                frequency: 1.0,
+                phase: 0.0,
+                t0: 0.0,
+            },
+            "orthogonal unit vectors",
+        ),
+        (
+            Trajectory::Waypoints {
+                times: vec![0.0, 0.0],
+                points: vec![vec![0.0], vec![1.0]],
+            },
+            "strictly increasing",
+        ),
+        (Trajectory::Constant(vec![f64::NAN]), "NaN"),
+    ];
+    for (tr, message) in cases {
+        let err = tr.validate().unwrap_err();
+        assert!(err.contains(message), "{err}");
+    }
+}
+
+#[test]
+fn subspaces_select_and_rotate() {
+    let r = Rotation3::from_axis_angle(&Vector3::z_axis(), std::f64::consts::FRAC_PI_2);
+    let s = Subspace::cartesian(&r, &[0, 5]).unwrap();
+    assert_eq!((s.full_dim(), s.dim()), (6, 2));
+    // The task frame's x axis is the base's y axis; its z rotation is the base's z rotation.
+    let m = s.matrix();
+    assert!((m[(1, 0)] - 1.0).abs() < 1e-15 && m[(0, 0)].abs() < 1e-15);
+    assert!((m[(5, 1)] - 1.0).abs() < 1e-15);
+    assert!(
+        Subspace::explicit(DMatrix::from_row_slice(2, 1, &[1.0, 1.0]))
+            .unwrap_err()
+            .contains("orthonormal")
+    );
+    assert!(
+        Subspace::rows(7, &[7])
+            .unwrap_err()
+            .contains("row 7 is outside")
+    );
+    assert!(Subspace::cartesian(&r, &[6]).is_err());
+    assert!(Subspace::explicit(DMatrix::zeros(6, 0)).is_err());
+}
+
+fn build_err(levels: Vec<Level>) -> SpgError {
+    let model = planar(2);
+    let config = loose_config(&model);
+    match SetPointGenerator::new(model, config, Stack { levels }, &[0.0, 0.0]) {
+        Ok(_) => panic!("must fail"),
+        Err(e) => e,
+    }
+}
+
+#[test]
+fn inconsistent_specifications_are_errors_naming_the_task() {
+    let range = |lo: f64, hi: f64| Bounds::Range {
+        lower: constant(&[lo]),
+        upper: constant(&[hi]),
+    };
+    let cases: Vec<(Vec<Level>, &str)> = vec![
+        (
+            vec![Level::new(
+                "a",
+                vec![joint_task("crossed", 2, &[0], range(1.0, -1.0), 1.0)],
+            )],
+            "task 'crossed': lower bound 1 exceeds upper bound -1 in row 0",
+        ),
+        (
+            vec![Level::new(
+                "a",
+                vec![joint_task(
+                    "short",
+                    2,
+                    &[0, 1],
+                    Bounds::Equal(constant(&[1.0])),
+                    1.0,
+                )],
+            )],
+            "task 'short': bounds have 1 values, the task has 2 rows",
+        ),
+        (
+            vec![Level::new(
+                "a",
+                vec![joint_task(
+                    "inf",
+                    2,
+                    &[0],
+                    Bounds::Upper(constant(&[f64::INFINITY])),
+                    1.0,
+                )],
+            )],
+            "task 'inf': an infinite bound",
+        ),
+        (
+            vec![Level::new(
+                "a",
+                vec![joint_task(
+                    "neg",
+                    2,
+                    &[0],
+                    Bounds::Equal(constant(&[0.0])),
+                    -1.0,
+                )],
+            )],
+            "task 'neg': gain -1",
+        ),
+        (
+            vec![Level::new(
+                "a",
+                vec![
+                    joint_task("twice", 2, &[0], Bounds::Equal(constant(&[0.0])), 1.0),
+                    joint_task("twice", 2, &[1], Bounds::Equal(constant(&[0.0])), 1.0),
+                ],
+            )],
+            "task 'twice': the name is used twice",
+        ),
+        (
+            vec![Level::new("empty", vec![])],
+            "stack level 0 ('empty'): has no tasks",
+        ),
+        (vec![], "stack: has no levels"),
+    ];
+    for (levels, message) in cases {
+        let e = build_err(levels);
+        assert!(e.to_string().contains(message), "{e}");
+    }
+    // A Cartesian subspace on a joint task.
+    let t = joint_task("x", 2, &[0], Bounds::Equal(constant(&[0.0])), 1.0)
+        .with_subspace(Subspace::cartesian(&Rotation3::identity(), &[0]).unwrap());
+    assert!(
+        build_err(vec![Level::new("a", vec![t])])
+            .to_string()
+            .contains("S has 6 rows, a joint_position task needs 2")
+    );
+}
+
+#[test]
+fn bad_configurations_name_the_field() {
+    let model = planar(2);
+    let task = || {
+        vec![Level::new(
+            "a",
+            vec![joint_task(
+                "q",
+                2,
+                &[0],
+                Bounds::Equal(constant(&[0.0])),
+                1.0,
+            )],
+        )]
+    };
+    type Edit = Box<dyn Fn(&mut spg_core::SpgConfig)>;
+    let cases: Vec<(Edit, &str)> = vec![
+        (Box::new(|c| c.dt = 0.0), "dt: must be positive"),
+        (Box::new(|c| c.rho = f64::NAN), "rho: must be positive"),
+        (
+            Box::new(|c| c.stiffness[1] = -200.0),
+            "stiffness[1]: must be a positive finite value, got -200",
+        ),
+        (
+            Box::new(|c| c.damping = vec![1.0]),
+            "damping: expected 2 values, got 1",
+        ),
+        (
+            Box::new(|c| c.limits.lower[0] = 20.0),
+            "limits.lower[0]: must be below limits.upper[0]",
+        ),
+        (
+            Box::new(|c| c.tank.initial[0] = 2e6),
+            "tank.initial[0]: 2000000 exceeds the ceiling",
+        ),
+        (
+            Box::new(|c| c.limits.velocity[0] = 0.0),
+            "limits.velocity[0]: must be a positive (or infinite) value",
+        ),
+    ];
+    for (edit, message) in cases {
+        let mut config = loose_config(&model);
+        edit(&mut config);
+        let e =
+            SetPointGenerator::new(model.clone(), config, Stack { levels: task() }, &[0.0, 0.0])
+                .err()
+                .unwrap();
+        assert!(e.to_string().contains(message), "{e}");
+    }
+    let e = SetPointGenerator::new(
+        model.clone(),
+        loose_config(&model),
+        Stack { levels: task() },
+        &[0.0, 11.0],
+    )
+    .err()
+    .unwrap();
+    assert!(
+        e.to_string()
+            .contains("q_v0[1]: 11 is outside the joint limits"),
+        "{e}"
+    );
+    let e = SetPointGenerator::new(
+        model.clone(),
+        loose_config(&model),
+        Stack { levels: task() },
+        &[0.0],
+    )
+    .err()
+    .unwrap();
+    assert!(e.to_string().contains("expected 2 values, got 1"), "{e}");
+}
