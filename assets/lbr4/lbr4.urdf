@@ -157,13 +157,13 @@
   </joint>
   <link name="tool">
     <inertial>
-      <origin xyz="0 0 0.0492207792" rpy="0 0 0"/>
+      <origin xyz="0 0 0.0624038462" rpy="0 0 0"/>
       <mass value="0.25"/>
-      <inertia ixx="0.000242954264" ixy="0" ixz="0" iyy="0.000242954264" iyz="0" izz="4.67857143e-05"/>
+      <inertia ixx="0.000297369483" ixy="0" ixz="0" iyy="0.000297369483" iyz="0" izz="1.59615385e-05"/>
     </inertial>
     <visual>
       <origin xyz="0 0 0.0425" rpy="0 0 0"/>
-      <geometry><cylinder radius="0.02" length="0.085"/></geometry>
+      <geometry><cylinder radius="0.01" length="0.085"/></geometry>
       <material name="dark"/>
     </visual>
     <visual>
@@ -173,7 +173,7 @@
     </visual>
     <collision>
       <origin xyz="0 0 0.0425" rpy="0 0 0"/>
-      <geometry><cylinder radius="0.02" length="0.085"/></geometry>
+      <geometry><cylinder radius="0.01" length="0.085"/></geometry>
     </collision>
     <collision>
       <origin xyz="0 0 0.1" rpy="0 0 0"/>

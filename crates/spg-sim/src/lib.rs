@@ -1,6 +1,21 @@
 //! The simulated IFC robot ("IFC-robot block" of the paper's Fig. 2): a rapier3d multibody
-//! LBR-IV whose joints are spring-damper motors, gravity compensated, in contact with a table and
-//! obstacles. It takes set-points `q_v` and returns the joint state.
+//! loaded from the URDF, whose joints are ForceBased spring-damper motors
+//! `τ = K(q_v − q) − D q̇` (clamped at the effort limit), gravity compensated exactly, touching a
+//! static table and obstacles. It takes set-points `q_v` (held between SPG steps) and returns the
+//! joint state, the applied torques, the contact wrenches on the tool and the energy the IFC
+//! delivered.
 //!
-//! Not built yet. It may depend on rapier3d, rapier3d-urdf, parry3d and the robot model; it
-//! must not depend on the set-point generator or the recorder.
+//! Depends on rapier3d, rapier3d-urdf, parry3d and the robot model; it must not depend on the
+//! set-point generator or the recorder.
+
+mod config;
+mod environment;
+mod error;
+mod readout;
+mod sim;
+
+pub use config::{SimConfig, damping_for_ratio};
+pub use environment::{Obstacle, Shape};
+pub use error::SimError;
+pub use readout::{ContactReading, Readout};
+pub use sim::Simulation;

@@ -1,0 +1,66 @@
+//! `sim_step/contact`: one 1 ms physics step (4 substeps) of the LBR-IV with the tool tip in
+//! sliding contact on the table, readouts included (joint state, IFC torque and energy, contact
+//! wrenches).
+
+use std::hint::black_box;
+
+use criterion::{Criterion, criterion_group, criterion_main};
+use nalgebra::Vector3;
+use spg_robot::{RobotData, RobotModel, forward_kinematics};
+use spg_sim::{Obstacle, SimConfig, Simulation};
+
+const URDF: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/../../assets/lbr4/lbr4.urdf");
+/// Tool pointing straight down onto the table.
+const Q_DOWN: [f64; 7] = [0.0, 0.6, 0.0, -1.6, 0.0, 0.9416, 0.0];
+
+fn sim_step(c: &mut Criterion) {
+    let model = RobotModel::from_urdf_file(URDF, "base_link", "tool_tip").unwrap();
+    let mut data = RobotData::new(&model);
+    forward_kinematics(&model, &mut data, &Q_DOWN).unwrap();
+    let tip = data.frame_pose(model.tip_frame()).translation.vector;
+    let mut config = SimConfig::new(URDF, &model, "tool_tip", 200.0, 0.7, Q_DOWN.to_vec()).unwrap();
+    let mut table = Obstacle::table(tip.x, tip.y, tip.z - 0.015, Vector3::new(0.6, 0.8, 0.1));
+    table.friction = 0.3;
+    config.obstacles.push(table);
+    let mut sim = Simulation::new(config).unwrap();
+    // Press down (A2 and A4 bend further) and start sliding sideways (A1 turns).
+    // A1 swings back and forth between ±0.15 rad at 0.1 rad/s: the tip keeps sliding.
+    let mut q_v = Q_DOWN;
+    q_v[1] += 0.05;
+    q_v[3] -= 0.05;
+    let mut k: u64 = 0;
+    let mut swing = move || {
+        k += 1;
+        let phase = (k % 6000) as f64 * 1e-4; // 0 … 0.6 rad of travel per cycle
+        if phase < 0.3 {
+            phase - 0.15
+        } else {
+            0.45 - phase
+        }
+    };
+    for _ in 0..500 {
+        q_v[0] = swing();
+        sim.set_setpoint(&q_v).unwrap();
+        sim.step();
+    }
+    assert!(sim.readout().tool_wrench()[2] > 1.0, "in contact");
+
+    let mut group = c.benchmark_group("sim_step");
+    group.bench_function("contact", |b| {
+        b.iter(|| {
+            q_v[0] = swing();
+            sim.set_setpoint(black_box(&q_v)).unwrap();
+            black_box(sim.step().q[0]);
+        })
+    });
+    group.finish();
+    let r = sim.readout();
+    eprintln!(
+        "sim_step/contact: still in contact: normal force {:.1} N, {} contact pairs",
+        r.tool_wrench()[2],
+        r.contacts.len()
+    );
+}
+
+criterion_group!(benches, sim_step);
+criterion_main!(benches);

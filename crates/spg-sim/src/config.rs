@@ -1,0 +1,137 @@
+//! Settings of the simulated IFC robot.
+
+use std::path::PathBuf;
+
+use spg_robot::{RobotData, RobotModel, forward_kinematics, mass_matrix};
+
+use crate::environment::Obstacle;
+use crate::error::SimError;
+
+/// Everything the simulation is built from.
+#[derive(Clone, Debug)]
+pub struct SimConfig {
+    /// The URDF (the same file drives the SPG's model).
+    pub urdf: PathBuf,
+    /// The chain's base link (fixed at the world origin).
+    pub base_link: String,
+    /// The task frame: contact wrenches on the tool are expressed at its origin.
+    pub tip_link: String,
+    /// IFC stiffness `K` per joint (Nm/rad).
+    pub stiffness: Vec<f64>,
+    /// IFC damping `D` per joint (Nms/rad).
+    pub damping: Vec<f64>,
+    /// Initial joint configuration, set exactly (rad).
+    pub q0: Vec<f64>,
+    /// Physics step (s).
+    pub dt: f64,
+    /// Solver substeps per physics step.
+    pub substeps: usize,
+    /// How long a set-point is held (zero-order hold, s): a multiple of `dt`.
+    pub setpoint_period: f64,
+    /// The table and obstacles.
+    pub obstacles: Vec<Obstacle>,
+}
+
+impl SimConfig {
+    /// The paper's IFC on a model: K on every joint, D for a damping ratio `zeta` at the
+    /// stretched arm (`D_i = 2 ζ sqrt(K_i M_ii(0))`), 1 ms physics steps with 4 substeps, set-points
+    /// held for 2 ms, no obstacles.
+    pub fn new(
+        urdf: impl Into<PathBuf>,
+        model: &RobotModel,
+        tip_link: &str,
+        stiffness: f64,
+        zeta: f64,
+        q0: Vec<f64>,
+    ) -> Result<SimConfig, SimError> {
+        let n = model.dof();
+        let damping = damping_for_ratio(model, &vec![stiffness; n], zeta)?;
+        Ok(SimConfig {
+            urdf: urdf.into(),
+            base_link: model.frames()[model.base_frame().index()].name.clone(),
+            tip_link: tip_link.to_string(),
+            stiffness: vec![stiffness; n],
+            damping,
+            q0,
+            dt: 0.001,
+            substeps: 4,
+            setpoint_period: 0.002,
+            obstacles: Vec::new(),
+        })
+    }
+
+    /// Physics steps per set-point.
+    pub fn steps_per_setpoint(&self) -> usize {
+        (self.setpoint_period / self.dt).round() as usize
+    }
+
+    /// Checks the numbers against a chain of `n` joints.
+    pub fn validate(&self, n: usize) -> Result<(), SimError> {
+        let positive = |field: &str, v: f64| {
+            if v.is_finite() && v > 0.0 {
+                Ok(())
+            } else {
+                Err(SimError::config(
+                    field,
+                    format!("must be positive and finite, got {v}"),
+                ))
+            }
+        };
+        positive("dt", self.dt)?;
+        positive("setpoint_period", self.setpoint_period)?;
+        let ratio = self.setpoint_period / self.dt;
+        if (ratio - ratio.round()).abs() > 1e-9 || ratio.round() < 1.0 {
+            return Err(SimError::config(
+                "setpoint_period",
+                format!(
+                    "{} s is not a whole multiple of dt = {} s",
+                    self.setpoint_period, self.dt
+                ),
+            ));
+        }
+        if self.substeps == 0 {
+            return Err(SimError::config("substeps", "must be at least 1"));
+        }
+        for (name, v, strict) in [
+            ("stiffness", &self.stiffness, true),
+            ("damping", &self.damping, false),
+            ("q0", &self.q0, false),
+        ] {
+            if v.len() != n {
+                return Err(SimError::config(
+                    name,
+                    format!("expected {n} values, got {}", v.len()),
+                ));
+            }
+            for (i, &x) in v.iter().enumerate() {
+                let ok = x.is_finite() && (name == "q0" || if strict { x > 0.0 } else { x >= 0.0 });
+                if !ok {
+                    return Err(SimError::config(
+                        format!("{name}[{i}]"),
+                        format!("invalid value {x}"),
+                    ));
+                }
+            }
+        }
+        for (i, o) in self.obstacles.iter().enumerate() {
+            o.validate(&format!("obstacles[{i}] ('{}')", o.name))?;
+        }
+        Ok(())
+    }
+}
+
+/// `D_i = 2 ζ sqrt(K_i M_ii)` with the mass matrix of the stretched arm (q = 0).
+pub fn damping_for_ratio(
+    model: &RobotModel,
+    stiffness: &[f64],
+    zeta: f64,
+) -> Result<Vec<f64>, SimError> {
+    let n = model.dof();
+    let mut data = RobotData::new(model);
+    forward_kinematics(model, &mut data, &vec![0.0; n])?;
+    let mut m = nalgebra::DMatrix::zeros(n, n);
+    mass_matrix(model, &mut data, &mut m)?;
+    Ok((0..n)
+        .map(|i| 2.0 * zeta * (stiffness[i] * m[(i, i)]).sqrt())
+        .collect())
+}

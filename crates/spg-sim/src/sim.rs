@@ -1,0 +1,466 @@
+//! The simulated IFC robot: loading, set-points, stepping, readouts.
+
+use nalgebra::{Isometry3, Translation3, UnitQuaternion, Vector3};
+use rapier3d::prelude::*;
+use rapier3d::utils::OrthonormalBasis;
+use rapier3d_urdf::{UrdfLoaderOptions, UrdfMultibodyOptions, UrdfRobot};
+use spg_robot::{FrameParent, JointKind, RobotModel};
+
+use crate::config::SimConfig;
+use crate::environment::{Obstacle, Shape};
+use crate::error::SimError;
+use crate::readout::{ContactReading, Readout};
+
+/// One actuated joint in the engine.
+struct EngineJoint {
+    handle: MultibodyJointHandle,
+    link_id: usize,
+    axis: JointAxis,
+    coordinate: usize,
+    effort: f64,
+}
+
+/// The rapier multibody LBR-IV (or any URDF chain) under joint impedance control, with gravity
+/// compensated exactly (`gravity_scale = 0` on every robot link: the `+τ_g` of eq. 1), touching
+/// a static environment.
+pub struct Simulation {
+    world: PhysicsWorld,
+    model: RobotModel,
+    config: SimConfig,
+    joints: Vec<EngineJoint>,
+    link_names: Vec<String>,
+    link_bodies: Vec<RigidBodyHandle>,
+    tool_links: Vec<bool>,
+    collider_link: std::collections::HashMap<ColliderHandle, usize>,
+    obstacle_colliders: Vec<ColliderHandle>,
+    tip: (RigidBodyHandle, Isometry3<f64>),
+    q_v: Vec<f64>,
+    readout: Readout,
+}
+
+fn to_na(v: Vector) -> Vector3<f64> {
+    Vector3::new(v.x as f64, v.y as f64, v.z as f64)
+}
+
+fn to_iso(p: &Pose) -> Isometry3<f64> {
+    let q = p.rotation;
+    Isometry3::from_parts(
+        Translation3::from(to_na(p.translation)),
+        UnitQuaternion::new_normalize(nalgebra::Quaternion::new(
+            q.w as f64, q.x as f64, q.y as f64, q.z as f64,
+        )),
+    )
+}
+
+fn to_pose(iso: &Isometry3<f64>) -> Pose {
+    let t = iso.translation.vector;
+    let q = iso.rotation;
+    Pose::from_parts(
+        Vector::new(t.x as f32, t.y as f32, t.z as f32),
+        Rotation::from_xyzw(q.i as f32, q.j as f32, q.k as f32, q.w as f32).normalize(),
+    )
+}
+
+impl Simulation {
+    /// Loads the URDF into the engine, attaches the IFC motors, builds the environment and sets
+    /// `q0` exactly.
+    pub fn new(config: SimConfig) -> Result<Simulation, SimError> {
+        let text = std::fs::read_to_string(&config.urdf).map_err(|e| SimError::Urdf {
+            path: config.urdf.clone(),
+            message: e.to_string(),
+        })?;
+        let robot =
+            rapier3d_urdf::urdf_rs::read_from_string(&text).map_err(|e| SimError::Urdf {
+                path: config.urdf.clone(),
+                message: e.to_string(),
+            })?;
+        let model = RobotModel::from_urdf(&robot, &config.base_link, &config.tip_link)?;
+        let n = model.dof();
+        config.validate(n)?;
+        model.check_joint_vector("q0", &config.q0)?;
+
+        let mut world = PhysicsWorld::new();
+        world.gravity = Vector::new(0.0, 0.0, -9.81);
+        world.integration_parameters.dt = config.dt as f32;
+        world.integration_parameters.num_solver_iterations = config.substeps;
+        // Exact per-step contact readouts: recompute contacts every step.
+        world.integration_parameters.contact_recycling = false;
+
+        let options = UrdfLoaderOptions {
+            make_roots_fixed: true,
+            // Robot contacts: friction 1 and restitution 1, which the obstacles' `Multiply`
+            // rule turns into exactly the obstacle's coefficients.
+            collider_blueprint: ColliderBuilder::default()
+                .density(0.0)
+                .friction(1.0)
+                .restitution(1.0),
+            rigid_body_blueprint: RigidBodyBuilder::dynamic()
+                .gravity_scale(0.0)
+                .can_sleep(false),
+            ..UrdfLoaderOptions::default()
+        };
+        let urdf_robot = UrdfRobot::from_robot(&robot, options, std::path::Path::new("."));
+        let link_names: Vec<String> = urdf_robot
+            .links
+            .iter()
+            .map(|l| robot.links[l.urdf_link_index].name.clone())
+            .collect();
+        let joint_names: Vec<String> = urdf_robot
+            .joints
+            .iter()
+            .map(|j| robot.joints[j.source_urdf_joint_index()].name.clone())
+            .collect();
+        // All self-contacts off: neighbouring links overlap by construction, and the wrist's
+        // primitives overlap across one link too; self-collision is not simulated.
+        let handles = urdf_robot.insert_using_multibody_joints(
+            &mut world.bodies,
+            &mut world.colliders,
+            &mut world.multibody_joints,
+            UrdfMultibodyOptions::DISABLE_SELF_CONTACTS,
+        );
+        let link_bodies: Vec<RigidBodyHandle> = handles.links.iter().map(|l| l.body).collect();
+        let mut collider_link = std::collections::HashMap::new();
+        for (i, l) in handles.links.iter().enumerate() {
+            for c in &l.colliders {
+                collider_link.insert(c.handle, i);
+            }
+        }
+
+        // The engine joints of the chain, in chain order.
+        let mut joints = Vec::with_capacity(n);
+        for joint in model.joints() {
+            let k = joint_names.iter().position(|name| *name == joint.name);
+            let handle =
+                k.and_then(|k| handles.joints[k].joint)
+                    .ok_or_else(|| SimError::MissingJoint {
+                        joint: joint.name.clone(),
+                    })?;
+            let (axis, coordinate) = match joint.kind {
+                JointKind::Prismatic => (JointAxis::LinX, 0),
+                _ => (JointAxis::AngX, 3),
+            };
+            let (_, link_id) = world.multibody_joints.get(handle).expect("inserted above");
+            joints.push(EngineJoint {
+                handle,
+                link_id,
+                axis,
+                coordinate,
+                effort: joint.limits.effort,
+            });
+        }
+
+        // The tool: every link of the body that carries the task frame.
+        let tip_frame = model.frame(model.tip_frame());
+        let tool_names: Vec<&String> = match tip_frame.parent {
+            FrameParent::Body(b) => model.bodies()[b].links.iter().collect(),
+            FrameParent::Base => Vec::new(),
+        };
+        let tool_links: Vec<bool> = link_names
+            .iter()
+            .map(|name| tool_names.contains(&name))
+            .collect();
+        // The task frame in the frame of an engine body it is rigidly attached to.
+        let tip = {
+            let (b, offset) = match tip_frame.parent {
+                FrameParent::Body(b) => (b, tip_frame.offset),
+                FrameParent::Base => (usize::MAX, tip_frame.offset),
+            };
+            let carrier = if b == usize::MAX {
+                &config.base_link
+            } else {
+                &model.bodies()[b].links[0]
+            };
+            let i = link_names
+                .iter()
+                .position(|name| name == carrier)
+                .ok_or_else(|| SimError::MissingJoint {
+                    joint: format!("(body of link {carrier})"),
+                })?;
+            (link_bodies[i], offset)
+        };
+
+        let obstacle_colliders = config
+            .obstacles
+            .iter()
+            .map(|o| insert_obstacle(&mut world, o))
+            .collect();
+
+        let mut sim = Simulation {
+            world,
+            model,
+            q_v: config.q0.clone(),
+            readout: Readout {
+                time: 0.0,
+                q: config.q0.clone(),
+                qdot: vec![0.0; n],
+                tau: vec![0.0; n],
+                energy: vec![0.0; n],
+                contacts: Vec::new(),
+            },
+            config,
+            joints,
+            link_names,
+            link_bodies,
+            tool_links,
+            collider_link,
+            obstacle_colliders,
+            tip,
+        };
+        sim.attach_motors();
+        sim.set_configuration();
+        Ok(sim)
+    }
+
+    fn attach_motors(&mut self) {
+        for (i, j) in self.joints.iter().enumerate() {
+            let (mb, _) = self
+                .world
+                .multibody_joints
+                .get_mut(j.handle)
+                .expect("valid handle");
+            let data = &mut mb.link_mut(j.link_id).expect("valid link").joint.data;
+            data.set_motor_model(j.axis, MotorModel::ForceBased);
+            data.set_motor_position(
+                j.axis,
+                self.q_v[i] as f32,
+                self.config.stiffness[i] as f32,
+                self.config.damping[i] as f32,
+            );
+            let max = if j.effort.is_finite() {
+                j.effort as f32
+            } else {
+                f32::MAX
+            };
+            data.set_motor_max_force(j.axis, max);
+        }
+    }
+
+    /// Puts the joints at `q0` with zero velocity, exactly.
+    fn set_configuration(&mut self) {
+        let first = self.joints[0].handle;
+        let (mb, _) = self
+            .world
+            .multibody_joints
+            .get_mut(first)
+            .expect("valid handle");
+        mb.forward_kinematics(&self.world.bodies, true);
+        // The engine adds 0.1 Nms/rad to every angular DoF by default: the IFC's D is all.
+        mb.damping_mut().fill(0.0);
+        let mut disp = vec![0.0f32; mb.ndofs()];
+        for (i, j) in self.joints.iter().enumerate() {
+            let link = mb.link(j.link_id).expect("valid link");
+            let current = link.joint().coords()[j.coordinate];
+            disp[link.assembly_id()] = self.config.q0[i] as f32 - current;
+        }
+        mb.apply_displacements(&disp);
+        mb.generalized_velocity_mut().fill(0.0);
+        mb.forward_kinematics(&self.world.bodies, true);
+        mb.update_rigid_bodies(&mut self.world.bodies, true);
+        self.read_joints();
+    }
+
+    /// The robot model built from the same URDF.
+    pub fn model(&self) -> &RobotModel {
+        &self.model
+    }
+
+    /// The configuration.
+    pub fn config(&self) -> &SimConfig {
+        &self.config
+    }
+
+    /// Names of the engine's robot links (URDF names), indexed like [`ContactReading::link`].
+    pub fn link_names(&self) -> &[String] {
+        &self.link_names
+    }
+
+    /// The state after the last step.
+    pub fn readout(&self) -> &Readout {
+        &self.readout
+    }
+
+    /// The set-point in force.
+    pub fn setpoint(&self) -> &[f64] {
+        &self.q_v
+    }
+
+    /// Commands a new set-point `q_v`; it holds until the next call (zero-order hold).
+    /// Non-finite values or a wrong length are refused and the old set-point stays.
+    pub fn set_setpoint(&mut self, q_v: &[f64]) -> Result<(), SimError> {
+        self.model.check_joint_vector("set-point q_v", q_v)?;
+        self.q_v.copy_from_slice(q_v);
+        for (i, j) in self.joints.iter().enumerate() {
+            let (mb, _) = self
+                .world
+                .multibody_joints
+                .get_mut(j.handle)
+                .expect("valid handle");
+            let data = &mut mb.link_mut(j.link_id).expect("valid link").joint.data;
+            data.set_motor_position(
+                j.axis,
+                q_v[i] as f32,
+                self.config.stiffness[i] as f32,
+                self.config.damping[i] as f32,
+            );
+        }
+        Ok(())
+    }
+
+    /// One physics step of `dt`; updates the readout.
+    pub fn step(&mut self) -> &Readout {
+        self.world.step();
+        let dt = self.config.dt;
+        self.readout.time += dt;
+        self.read_joints();
+        for i in 0..self.model.dof() {
+            self.readout.energy[i] += self.readout.tau[i] * self.readout.qdot[i] * dt;
+        }
+        self.read_contacts();
+        &self.readout
+    }
+
+    /// Holds `q_v` for one set-point period (several physics steps).
+    pub fn run_setpoint(&mut self, q_v: &[f64]) -> Result<&Readout, SimError> {
+        self.set_setpoint(q_v)?;
+        for _ in 0..self.config.steps_per_setpoint() {
+            self.step();
+        }
+        Ok(&self.readout)
+    }
+
+    fn read_joints(&mut self) {
+        let (mb, _) = self
+            .world
+            .multibody_joints
+            .get(self.joints[0].handle)
+            .expect("valid handle");
+        for (i, j) in self.joints.iter().enumerate() {
+            let link = mb.link(j.link_id).expect("valid link");
+            let q = link.joint().coords()[j.coordinate] as f64;
+            let qdot = mb.joint_velocity(link)[0] as f64;
+            let raw = self.config.stiffness[i] * (self.q_v[i] - q) - self.config.damping[i] * qdot;
+            self.readout.q[i] = q;
+            self.readout.qdot[i] = qdot;
+            self.readout.tau[i] = raw.clamp(-j.effort, j.effort);
+        }
+    }
+
+    fn read_contacts(&mut self) {
+        self.readout.contacts.clear();
+        let dt = self.config.dt;
+        let tip = self.tip_pose().translation.vector;
+        for (k, &obstacle) in self.obstacle_colliders.iter().enumerate() {
+            for pair in self.world.narrow_phase.contact_pairs_with(obstacle) {
+                let (robot_collider, robot_is_first) = if pair.collider1 == obstacle {
+                    (pair.collider2, false)
+                } else {
+                    (pair.collider1, true)
+                };
+                let Some(&link) = self.collider_link.get(&robot_collider) else {
+                    continue;
+                };
+                let collider1 = &self.world.colliders[pair.collider1];
+                let pose1 = to_iso(collider1.position());
+                let mut reading = ContactReading {
+                    obstacle: k,
+                    link,
+                    on_tool: self.tool_links[link],
+                    force: Vector3::zeros(),
+                    moment_at_tip: Vector3::zeros(),
+                    penetration: 0.0,
+                    points: 0,
+                };
+                for manifold in pair.solver_manifolds() {
+                    let fd1 = -manifold.data.normal;
+                    let t1 = fd1.orthonormal_vector();
+                    let t2 = fd1.cross(t1);
+                    for point in &manifold.points {
+                        let d = &point.data;
+                        if d.impulse <= 0.0 {
+                            continue;
+                        }
+                        let impulse1 =
+                            fd1 * d.impulse + t1 * d.tangent_impulse.x + t2 * d.tangent_impulse.y;
+                        let sign = if robot_is_first { 1.0 } else { -1.0 };
+                        let force = to_na(impulse1) * (sign / dt);
+                        let at = pose1 * nalgebra::Point3::from(to_na(point.local_p1));
+                        reading.force += force;
+                        reading.moment_at_tip += (at.coords - tip).cross(&force);
+                        reading.penetration = reading.penetration.max(-point.dist as f64);
+                        reading.points += 1;
+                    }
+                }
+                if reading.points > 0 {
+                    self.readout.contacts.push(reading);
+                }
+            }
+        }
+    }
+
+    /// Pose of the task frame in the world frame.
+    pub fn tip_pose(&self) -> Isometry3<f64> {
+        let (body, offset) = &self.tip;
+        to_iso(self.world.bodies[*body].position()) * offset
+    }
+
+    /// World pose of each engine link, indexed like [`Simulation::link_names`].
+    pub fn link_poses(&self) -> impl Iterator<Item = Isometry3<f64>> + '_ {
+        self.link_bodies
+            .iter()
+            .map(|h| to_iso(self.world.bodies[*h].position()))
+    }
+
+    /// Moves obstacle `k` to a new pose (the engine treats it as teleported).
+    pub fn set_obstacle_pose(
+        &mut self,
+        k: usize,
+        position: Vector3<f64>,
+        rotation: UnitQuaternion<f64>,
+    ) {
+        let parent = self.world.colliders[self.obstacle_colliders[k]]
+            .parent()
+            .expect("obstacles have a body");
+        let pose = to_pose(&Isometry3::from_parts(
+            Translation3::from(position),
+            rotation,
+        ));
+        self.world.bodies[parent].set_position(pose, true);
+    }
+
+    /// Disables (or re-enables) obstacle `k`'s collisions: it stays in the list but no longer
+    /// touches anything.
+    pub fn set_obstacle_enabled(&mut self, k: usize, enabled: bool) {
+        self.world.colliders[self.obstacle_colliders[k]].set_enabled(enabled);
+    }
+}
+
+/// A fixed body with one collider for an obstacle; friction and restitution combine by
+/// `Multiply` with the robot's 1.0, so the obstacle's own values apply.
+fn insert_obstacle(world: &mut PhysicsWorld, o: &Obstacle) -> ColliderHandle {
+    let body = world.bodies.insert(RigidBodyBuilder::fixed().pose(to_pose(
+        &Isometry3::from_parts(Translation3::from(o.position), o.rotation),
+    )));
+    let builder = match o.shape {
+        Shape::Box { size } => ColliderBuilder::cuboid(
+            size.x as f32 / 2.0,
+            size.y as f32 / 2.0,
+            size.z as f32 / 2.0,
+        ),
+        // The engine's cylinders stand along y; the project's along z.
+        Shape::Cylinder { radius, length } => ColliderBuilder::cylinder(
+            length as f32 / 2.0,
+            radius as f32,
+        )
+        .rotation(Vector::new(std::f32::consts::FRAC_PI_2, 0.0, 0.0)),
+        Shape::Sphere { radius } => ColliderBuilder::ball(radius as f32),
+    };
+    let collider = builder
+        .friction(o.friction as f32)
+        .friction_combine_rule(CoefficientCombineRule::Multiply)
+        .restitution(o.restitution as f32)
+        .restitution_combine_rule(CoefficientCombineRule::Multiply)
+        .build();
+    world
+        .colliders
+        .insert_with_parent(collider, body, &mut world.bodies)
+}

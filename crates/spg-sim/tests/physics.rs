@@ -1,0 +1,323 @@
+//! The simulated IFC robot against the robot model and against statics and dynamics.
+
+use nalgebra::{DMatrix, Matrix6xX, Vector3};
+use spg_robot::{
+    PinvDamping, RobotData, RobotModel, forward_kinematics, frame_jacobian,
+    jacobian_transpose_pinv, mass_matrix,
+};
+use spg_sim::{Obstacle, SimConfig, Simulation};
+
+const URDF: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/../../assets/lbr4/lbr4.urdf");
+/// Tool pointing straight down, tip at (0.541, 0, 0.233).
+const Q_DOWN: [f64; 7] = [0.0, 0.6, 0.0, -1.6, 0.0, 0.9416, 0.0];
+
+fn model() -> RobotModel {
+    RobotModel::from_urdf_file(URDF, "base_link", "tool_tip").unwrap()
+}
+
+fn config(q0: &[f64]) -> SimConfig {
+    SimConfig::new(URDF, &model(), "tool_tip", 200.0, 0.7, q0.to_vec()).unwrap()
+}
+
+fn tip_of(q: &[f64]) -> Vector3<f64> {
+    let m = model();
+    let mut d = RobotData::new(&m);
+    forward_kinematics(&m, &mut d, q).unwrap();
+    d.frame_pose(m.tip_frame()).translation.vector
+}
+
+#[test]
+fn engine_link_poses_match_the_robot_model() {
+    let m = model();
+    let mut data = RobotData::new(&m);
+    for q in [[0.0; 7], Q_DOWN, [0.4, -0.8, 1.2, 1.0, -2.0, -0.7, 2.5]] {
+        let sim = Simulation::new(config(&q)).unwrap();
+        forward_kinematics(&m, &mut data, &q).unwrap();
+        for (name, pose) in sim.link_names().iter().zip(sim.link_poses()) {
+            let expected = data.frame_pose(m.frame_id(name).unwrap());
+            let dp = (pose.translation.vector - expected.translation.vector).norm();
+            let dr = (pose.rotation * expected.rotation.inverse()).angle();
+            assert!(
+                dp < 1e-5 && dr < 1e-5,
+                "{name} at {q:?}: {dp:e} m, {dr:e} rad"
+            );
+        }
+        for (a, b) in sim.readout().q.iter().zip(&q) {
+            assert!((a - b).abs() < 1e-6, "q0 is set exactly");
+        }
+        assert!((sim.tip_pose().translation.vector - tip_of(&q)).norm() < 1e-5);
+    }
+}
+
+#[test]
+fn with_gravity_compensated_a_resting_arm_does_not_move() {
+    for q in [
+        [0.0; 7],
+        Q_DOWN,
+        [0.4, -0.8, 1.2, 1.0, -2.0, -0.7, 2.5],
+        [1.0, 1.5, 0.0, 0.0, 0.0, 0.0, 0.0],
+    ] {
+        let mut sim = Simulation::new(config(&q)).unwrap();
+        for _ in 0..5000 {
+            sim.step();
+        }
+        let drift = sim
+            .readout()
+            .q
+            .iter()
+            .zip(&q)
+            .map(|(a, b)| (a - b).abs())
+            .fold(0.0, f64::max);
+        assert!(drift < 1e-4, "{q:?}: drift {drift:e} rad in 5 s");
+    }
+}
+
+#[test]
+fn a_joint_step_rings_at_the_frequency_the_mass_matrix_predicts() {
+    // The other joints are made nearly rigid, so joint 1 (A2) sees exactly M_11.
+    let q0 = [0.0, 0.5, 0.0, -1.0, 0.0, 0.5, 0.0];
+    let m = model();
+    let mut data = RobotData::new(&m);
+    forward_kinematics(&m, &mut data, &q0).unwrap();
+    let mut mm = DMatrix::zeros(7, 7);
+    mass_matrix(&m, &mut data, &mut mm).unwrap();
+    let (k, inertia) = (200.0, mm[(1, 1)]);
+    let zeta = 0.05;
+    let d = 2.0 * zeta * (k * inertia).sqrt();
+    let mut cfg = config(&q0);
+    cfg.stiffness = vec![1e5; 7];
+    cfg.damping = vec![2.0 * (1e5 * 1.0f64).sqrt(); 7];
+    cfg.stiffness[1] = k;
+    cfg.damping[1] = d;
+    let mut sim = Simulation::new(cfg).unwrap();
+    let mut q_v = q0;
+    q_v[1] += 0.01;
+    sim.set_setpoint(&q_v).unwrap();
+    // Upward crossings of the set-point give the damped period.
+    let mut crossings = Vec::new();
+    let mut prev = sim.readout().q[1] - q_v[1];
+    for _ in 0..6000 {
+        let r = sim.step();
+        let e = r.q[1] - q_v[1];
+        if prev < 0.0 && e >= 0.0 {
+            crossings.push(r.time - 0.001 * e / (e - prev));
+        }
+        prev = e;
+    }
+    assert!(crossings.len() >= 4, "{crossings:?}");
+    let period = (crossings[3] - crossings[0]) / 3.0;
+    let omega_n = (k / inertia).sqrt();
+    let expected = 2.0 * std::f64::consts::PI / (omega_n * (1.0 - zeta * zeta).sqrt());
+    assert!(
+        (period / expected - 1.0).abs() < 0.05,
+        "period {period} s, expected {expected} s"
+    );
+}
+
+fn table_under(tip: Vector3<f64>, friction: f64) -> Obstacle {
+    // The tip sphere (r = 15 mm) rests on the table's top face.
+    let mut t = Obstacle::table(tip.x, tip.y, tip.z - 0.015, Vector3::new(0.6, 0.8, 0.1));
+    t.friction = friction;
+    t
+}
+
+/// Pushes the tip down into the table by lowering the virtual tip 5 cm; returns the simulation.
+fn pressing(friction: f64) -> (Simulation, [f64; 7]) {
+    let mut cfg = config(&Q_DOWN);
+    cfg.obstacles.push(table_under(tip_of(&Q_DOWN), friction));
+    let mut sim = Simulation::new(cfg).unwrap();
+    // A virtual set-point 5 cm lower (via the model's Jacobian, a small step).
+    let m = model();
+    let mut data = RobotData::new(&m);
+    forward_kinematics(&m, &mut data, &Q_DOWN).unwrap();
+    let mut j = Matrix6xX::zeros(7);
+    frame_jacobian(&m, &data, m.tip_frame(), &mut j).unwrap();
+    let jd = DMatrix::from_iterator(6, 7, j.iter().copied());
+    let dx = nalgebra::DVector::from_vec(vec![0.0, 0.0, -0.05, 0.0, 0.0, 0.0]);
+    let dq = jd.pseudo_inverse(1e-9).unwrap() * dx;
+    let mut q_v = Q_DOWN;
+    for i in 0..7 {
+        q_v[i] += dq[i];
+    }
+    sim.set_setpoint(&q_v).unwrap();
+    for _ in 0..3000 {
+        sim.step();
+    }
+    (sim, q_v)
+}
+
+#[test]
+fn a_static_press_matches_the_static_wrench_estimate() {
+    let (sim, q_v) = pressing(0.5);
+    let r = sim.readout();
+    let w = r.tool_wrench();
+    assert!(
+        r.qdot.iter().all(|v| v.abs() < 1e-3),
+        "at rest: {:?}",
+        r.qdot
+    );
+    assert!(w[2] > 5.0, "the table pushes up: {w}");
+    // Estimate h_s = J⁺ᵀ K (q_v − q): the wrench the springs exert on the table.
+    let m = model();
+    let mut data = RobotData::new(&m);
+    forward_kinematics(&m, &mut data, &r.q).unwrap();
+    let mut j = Matrix6xX::zeros(7);
+    frame_jacobian(&m, &data, m.tip_frame(), &mut j).unwrap();
+    let mut pinv = Matrix6xX::zeros(7);
+    jacobian_transpose_pinv(&j, PinvDamping::default(), &mut pinv);
+    let tau_s = nalgebra::DVector::from_iterator(7, (0..7).map(|i| 200.0 * (q_v[i] - r.q[i])));
+    let h = &pinv * &tau_s;
+    let normal = -h[2];
+    assert!(
+        (normal - w[2]).abs() < 0.02 * w[2],
+        "estimate {normal} N vs measured {} N",
+        w[2]
+    );
+    // Statics: Jᵀ F_contact + τ = 0.
+    let tau = nalgebra::DVector::from_vec(r.tau.clone());
+    let residual = j.transpose() * w + tau;
+    assert!(residual.amax() < 0.02 * w[2], "Jᵀ F + τ = {residual}");
+    assert!(r.max_penetration() < 2e-3, "{}", r.max_penetration());
+}
+
+#[test]
+fn sliding_along_the_table_meets_coulomb_friction() {
+    for mu in [0.2, 0.6] {
+        let (mut sim, mut q_v) = pressing(mu);
+        // Swing A1 so that the tip slides sideways (along y) at about 0.1 m/s.
+        let mut tangential = Vec::new();
+        let mut last = sim.tip_pose().translation.vector;
+        for k in 0..400 {
+            q_v[0] += 0.2 * 0.002;
+            let w = sim.run_setpoint(&q_v).unwrap().tool_wrench();
+            let now = sim.tip_pose().translation.vector;
+            let speed = (now - last).xy().norm() / 0.002;
+            last = now;
+            // Only while sliding: sticking friction may be anything up to μN.
+            if k > 20 && speed > 0.02 {
+                tangential.push(w.x.hypot(w.y) / w[2]);
+            }
+        }
+        assert!(
+            tangential.len() > 100,
+            "μ = {mu}: slid for {} set-points only",
+            tangential.len()
+        );
+        let worst = tangential
+            .iter()
+            .map(|r| (r - mu).abs())
+            .fold(0.0, f64::max);
+        assert!(
+            worst < 0.01 * mu,
+            "μ = {mu}: tangential/normal off by up to {worst}"
+        );
+    }
+}
+
+#[test]
+fn an_obstacle_stops_the_tip_at_its_face() {
+    // A low box whose −y face is 3 cm beside the tip (only the tool reaches it); A1 swings the
+    // virtual tip into it until the contact force passes 20 N, then holds.
+    let tip = tip_of(&Q_DOWN);
+    let face = tip.y + 0.03;
+    let mut cfg = config(&Q_DOWN);
+    let size = Vector3::new(0.2, 0.1, 0.15);
+    cfg.obstacles.push(Obstacle::cuboid(
+        "obstacle",
+        Vector3::new(tip.x, face + 0.05, tip.z - 0.025),
+        size,
+    ));
+    let mut sim = Simulation::new(cfg).unwrap();
+    let mut q_v = Q_DOWN;
+    let mut pressed = 0;
+    for _ in 0..4000 {
+        let r = sim.run_setpoint(&q_v).unwrap().clone();
+        let w = r.tool_wrench();
+        let f = w.fixed_rows::<3>(0).norm();
+        assert!(
+            r.contacts.iter().all(|c| c.on_tool),
+            "only the tool touches: {:?}",
+            r.contacts
+        );
+        if f > 20.0 {
+            pressed += 1;
+        } else if pressed == 0 {
+            q_v[0] += 5e-5; // about 1.4 cm/s at the tip
+        }
+        if f > 0.5 {
+            let sphere = sim.tip_pose().translation.vector.y + 0.015;
+            assert!(
+                (sphere - face).abs() < 2e-3,
+                "the sphere rests on the face: {sphere} vs {face}"
+            );
+            assert!(
+                r.max_penetration() < 2e-3,
+                "penetration {} at {f} N",
+                r.max_penetration()
+            );
+            assert!(w.y < -0.9 * f, "the face pushes back along −y: {w}");
+        }
+    }
+    assert!(
+        pressed > 100,
+        "the tip held 20 N against the obstacle ({pressed} set-points)"
+    );
+}
+
+#[test]
+fn runs_are_bitwise_repeatable() {
+    let run = || {
+        let (mut sim, mut q_v) = pressing(0.4);
+        let mut trace = Vec::new();
+        for _ in 0..200 {
+            q_v[0] += 0.0005;
+            let r = sim.run_setpoint(&q_v).unwrap();
+            trace.extend(r.q.iter().map(|v| v.to_bits()));
+            trace.extend(r.tool_wrench().iter().map(|v| v.to_bits()));
+        }
+        trace
+    };
+    assert_eq!(run(), run());
+}
+
+#[test]
+fn bad_configurations_name_the_field() {
+    let mut cfg = config(&Q_DOWN);
+    cfg.setpoint_period = 0.0025;
+    assert!(
+        Simulation::new(cfg)
+            .err()
+            .unwrap()
+            .to_string()
+            .contains("not a whole multiple of dt")
+    );
+    let mut cfg = config(&Q_DOWN);
+    cfg.stiffness[2] = 0.0;
+    assert!(
+        Simulation::new(cfg)
+            .err()
+            .unwrap()
+            .to_string()
+            .contains("stiffness[2]")
+    );
+    let mut cfg = config(&Q_DOWN);
+    cfg.obstacles.push(Obstacle::cuboid(
+        "wall",
+        Vector3::zeros(),
+        Vector3::new(0.1, -0.1, 0.1),
+    ));
+    let e = Simulation::new(cfg).err().unwrap().to_string();
+    assert!(e.contains("obstacles[0] ('wall').size.y"), "{e}");
+    let mut cfg = config(&Q_DOWN);
+    cfg.urdf = "missing.urdf".into();
+    assert!(
+        Simulation::new(cfg)
+            .err()
+            .unwrap()
+            .to_string()
+            .starts_with("missing.urdf: cannot read URDF")
+    );
+    let mut sim = Simulation::new(config(&Q_DOWN)).unwrap();
+    assert!(sim.set_setpoint(&[f64::NAN; 7]).is_err());
+    assert_eq!(sim.setpoint(), Q_DOWN);
+}
