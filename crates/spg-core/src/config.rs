@@ -71,9 +71,9 @@ pub struct SpgConfig {
     pub limits: JointLimitConfig,
     /// The energy tank.
     pub tank: TankConfig,
-    /// How far a higher level's rows may move beyond its optimal slack in a lower level's QP,
-    /// in task-velocity units. An interior-point solver needs a feasible set with interior; this
-    /// is the solver tolerance, not a task tolerance.
+    /// How far a higher level's rows may move beyond what that level achieved, in a lower
+    /// level's QP, relative to `1 + |A q̇*|` of the row. An interior-point solver needs a feasible
+    /// set with interior; this is a solver tolerance, not a task tolerance.
     pub hold_tolerance: f64,
     /// Iteration limit of each level's QP.
     pub max_iterations: u32,

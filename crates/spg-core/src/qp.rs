@@ -45,6 +45,8 @@ pub struct Rows {
     pub kinds: Vec<RowKind>,
     /// The optimal slack `s*` of each row (0 until its level is solved).
     pub slack: Vec<f64>,
+    /// `1 + |A q̇*|` of each solved row: the hold tolerance is relative to it.
+    pub scale: Vec<f64>,
 }
 
 impl Rows {
@@ -57,6 +59,7 @@ impl Rows {
             upper: vec![0.0; m],
             kinds,
             slack: vec![0.0; m],
+            scale: vec![1.0; m],
         }
     }
 }
@@ -242,8 +245,8 @@ impl LevelQp {
                 Constraint::OwnEq(r) => rows.upper[off + r],
                 Constraint::OwnUpper(r) => rows.upper[off + r],
                 Constraint::OwnLower(r) => -rows.lower[off + r],
-                Constraint::HeldUpper(r) => rows.upper[r] + rows.slack[r] + tol,
-                Constraint::HeldLower(r) => -(rows.lower[r] + rows.slack[r] - tol),
+                Constraint::HeldUpper(r) => rows.upper[r] + rows.slack[r] + tol * rows.scale[r],
+                Constraint::HeldLower(r) => -(rows.lower[r] + rows.slack[r] - tol * rows.scale[r]),
                 Constraint::JointUpper(j) => bounds[j].upper,
                 Constraint::JointLower(j) => -bounds[j].lower,
             };
@@ -321,7 +324,20 @@ impl LevelQp {
         };
         if !matches!(status, QpStatus::Failed(_)) {
             self.solution.copy_from_slice(&sol.x[..self.n]);
-            rows.slack[self.offset..self.offset + self.m].copy_from_slice(&sol.x[self.n..]);
+            // The optimal slack as the solution actually achieves it, `s* = A q̇* − clamp(A q̇*,
+            // β_m, β_M)`: lower levels then hold exactly what this level reached, not the
+            // solver's slack variable (which agrees only to the solver's tolerance).
+            for r in self.offset..self.offset + self.m {
+                let achieved: f64 = rows
+                    .a
+                    .row(r)
+                    .iter()
+                    .zip(&self.solution)
+                    .map(|(a, v)| a * v)
+                    .sum();
+                rows.slack[r] = achieved - achieved.clamp(rows.lower[r], rows.upper[r]);
+                rows.scale[r] = 1.0 + achieved.abs();
+            }
         }
         QpResult {
             status,

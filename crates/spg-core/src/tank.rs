@@ -23,17 +23,28 @@ pub fn min_dissipated(damping: f64, dq_measured: f64, dt: f64) -> f64 {
     damping * dq_measured * dq_measured / dt
 }
 
-/// `ΔE_K = ½K((Δq + δ)² − Δq²)` (eq. 17).
+/// `ΔE_K = ½K((Δq + δ)² − Δq²)` (eq. 17), evaluated as `½Kδ(2Δq + δ)`, which has no
+/// cancellation when `δ` is tiny against `Δq`.
 pub fn spring_energy_change(stiffness: f64, deflection: f64, increment: f64) -> f64 {
-    0.5 * stiffness * ((deflection + increment).powi(2) - deflection * deflection)
+    0.5 * stiffness * increment * (2.0 * deflection + increment)
 }
 
 /// The interval of increments `δ` with `ΔE_K ≤ available` (eqs. 19–20), shrunk towards 0 by a
 /// relative `1e-9`.
+///
+/// With `a = 2E_a/K` and `s = sqrt(Δq² + a)` the ends are `s − Δq` and `−s − Δq`; the one
+/// near zero is evaluated as `±a/(s + |Δq|)` so that it stays accurate (and inside the budget)
+/// when `E_a` is tiny against the spring energy.
 pub fn increment_interval(available: f64, stiffness: f64, deflection: f64) -> (f64, f64) {
-    let radius = (2.0 * available.max(0.0) / stiffness + deflection * deflection).sqrt();
-    let lower = (-radius - deflection).min(0.0);
-    let upper = (radius - deflection).max(0.0);
+    let a = 2.0 * available.max(0.0) / stiffness;
+    let s = (deflection * deflection + a).sqrt();
+    let near = a / (s + deflection.abs());
+    let far = s + deflection.abs();
+    let (lower, upper) = if deflection >= 0.0 {
+        (-far, near)
+    } else {
+        (-near, far)
+    };
     (lower * (1.0 - MARGIN), upper * (1.0 - MARGIN))
 }
 

@@ -4,6 +4,9 @@
 //! recorder); nothing depends on it.
 
 pub mod commands;
+pub mod runner;
+pub mod scene;
+pub mod summary;
 
 /// The robot description used when none is given, relative to the repository root.
 pub const DEFAULT_URDF: &str = "assets/lbr4/lbr4.urdf";

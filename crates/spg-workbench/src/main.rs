@@ -18,6 +18,8 @@ struct Cli {
 enum Command {
     /// Print a URDF chain, the tip pose and the Jacobian at a joint vector.
     Model(commands::model::ModelArgs),
+    /// Run scenes: simulate, summarise, record.
+    Run(commands::run::RunArgs),
 }
 
 fn main() -> ExitCode {
@@ -34,6 +36,7 @@ fn main() -> ExitCode {
 fn run(cli: Cli) -> Result<()> {
     match cli.command {
         Some(Command::Model(args)) => commands::model::run(&args),
+        Some(Command::Run(args)) => commands::run::run(&args),
         // Without a subcommand: the default robot at q = 0.
         None => commands::model::run(&commands::model::ModelArgs {
             urdf: spg_workbench::DEFAULT_URDF.into(),

@@ -1,3 +1,4 @@
 //! One module per `spg` subcommand.
 
 pub mod model;
+pub mod run;

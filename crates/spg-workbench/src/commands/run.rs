@@ -1,0 +1,202 @@
+//! `spg run`: run scenes, print a summary table, write `<scene>.summary.json` (and the
+//! recording) into the output folder.
+
+use std::io::Write as _;
+use std::path::PathBuf;
+
+use anyhow::{Context, Result};
+
+use crate::runner::{self, Observer, Sample};
+use crate::scene::Scene;
+use crate::summary::{Summary, SummaryObserver};
+
+/// Arguments of `spg run`.
+#[derive(Debug, clap::Args)]
+pub struct RunArgs {
+    /// Scene files.
+    #[arg(required = true)]
+    pub scenes: Vec<PathBuf>,
+    /// Output folder (default: the scene's `run.output`).
+    #[arg(long)]
+    pub out: Option<PathBuf>,
+    /// Do not write a recording.
+    #[arg(long)]
+    pub no_record: bool,
+    /// Simulate this long instead of the scene's duration (s).
+    #[arg(long)]
+    pub duration: Option<f64>,
+    /// Also write the main signals of every SPG step as CSV (`<scene>.csv`).
+    #[arg(long)]
+    pub csv: bool,
+    /// No progress bar.
+    #[arg(long)]
+    pub quiet: bool,
+}
+
+/// The main signals, one row per SPG step.
+#[derive(Default)]
+pub struct CsvTrace {
+    rows: Vec<String>,
+}
+
+impl CsvTrace {
+    /// The header line.
+    pub const HEADER: &'static str = "t,contact_fx,contact_fy,contact_fz,h_s_fx,h_s_fy,h_s_fz,tip_x,tip_y,tip_z,virtual_x,virtual_y,virtual_z,max_abs_tau_s,min_tank,qp_ms,outcome";
+}
+
+impl Observer for CsvTrace {
+    fn observe(&mut self, s: &Sample<'_>) {
+        let p = s.tip_physical.translation.vector;
+        let v = s.tip_virtual.translation.vector;
+        let tau = s.report.tau_s.iter().fold(0.0f64, |m, t| m.max(t.abs()));
+        let tank = s
+            .report
+            .tank_energy
+            .iter()
+            .copied()
+            .fold(f64::INFINITY, f64::min);
+        let outcome = match &s.report.outcome {
+            spg_core::StepOutcome::Solved => "ok".to_string(),
+            other => format!("{other:?}").replace(',', ";"),
+        };
+        self.rows.push(format!(
+            "{:.4},{:.4},{:.4},{:.4},{:.4},{:.4},{:.4},{:.6},{:.6},{:.6},{:.6},{:.6},{:.6},{:.4},{:.5},{:.4},{}",
+            s.t, s.contact[0], s.contact[1], s.contact[2], s.h_s[0], s.h_s[1], s.h_s[2], p.x, p.y, p.z, v.x, v.y, v.z, tau, tank,
+            s.report.qp_seconds() * 1e3, outcome
+        ));
+    }
+}
+
+/// Runs one scene with the summary (and optional CSV) observers.
+pub fn run_scene(
+    scene: &Scene,
+    duration: Option<f64>,
+    csv: Option<&mut CsvTrace>,
+    quiet: bool,
+) -> Result<Summary> {
+    let mut summary = SummaryObserver::default();
+    let bar = if quiet {
+        indicatif::ProgressBar::hidden()
+    } else {
+        let bar = indicatif::ProgressBar::new(0);
+        bar.set_style(
+            indicatif::ProgressStyle::with_template(
+                "{prefix:>12} [{bar:40}] {percent:>3}% {elapsed}/{duration}",
+            )
+            .expect("valid template")
+            .progress_chars("=> "),
+        );
+        bar.set_prefix(scene.name.clone());
+        bar
+    };
+    let stats = {
+        let mut observers: Vec<&mut dyn Observer> = vec![&mut summary];
+        if let Some(c) = csv {
+            observers.push(c);
+        }
+        runner::run(scene, duration, &mut observers, |done, total| {
+            if done == 1 {
+                bar.set_length(total as u64);
+            }
+            if done % 50 == 0 || done == total {
+                bar.set_position(done as u64);
+            }
+        })?
+    };
+    bar.finish_and_clear();
+    Ok(summary.finish(&scene.name, &stats, 0))
+}
+
+fn fmt_vec(v: &[f64], digits: usize) -> String {
+    v.iter()
+        .map(|x| format!("{x:.digits$}"))
+        .collect::<Vec<_>>()
+        .join(" ")
+}
+
+/// The summary as a table.
+pub fn format_summary(s: &Summary) -> String {
+    let mut out = String::new();
+    let _ = std::fmt::Write::write_fmt(
+        &mut out,
+        format_args!(
+            "scene {}: {:.1} s simulated in {:.1} s ({:.1}x real time), {} SPG steps, {} fallbacks, {} held\n",
+            s.scene, s.duration, s.wall_seconds, s.real_time_factor, s.steps, s.fallbacks, s.held
+        ),
+    );
+    out += &format!(
+        "  {:<14} {:<15} {:>5}  {:<34} {}\n",
+        "task", "type", "level", "rms error per row", "max error per row"
+    );
+    for t in &s.tasks {
+        out += &format!(
+            "  {:<14} {:<15} {:>5}  {:<34} {}\n",
+            t.name,
+            t.kind,
+            t.level + 1,
+            fmt_vec(&t.rms_error, 4),
+            fmt_vec(&t.max_error, 4)
+        );
+    }
+    out += &format!("  max |tau_s| (Nm)     {}\n", fmt_vec(&s.max_abs_tau_s, 2));
+    out += &format!("  max |h_s| (N, Nm)    {}\n", fmt_vec(&s.max_abs_h_s, 2));
+    out += &format!(
+        "  max |contact| (N,Nm) {}\n",
+        fmt_vec(&s.max_abs_contact, 2)
+    );
+    out += &format!(
+        "  min tank energy (J)  {}\n",
+        fmt_vec(&s.min_tank_energy, 3)
+    );
+    out += &format!("  IFC energy (J)       {}\n", fmt_vec(&s.ifc_energy, 3));
+    out += &format!(
+        "  QP time per step: p50 {:.0} us, p99 {:.0} us, max {:.0} us; max penetration {:.2} mm; output {} bytes\n",
+        s.qp_p50 * 1e6,
+        s.qp_p99 * 1e6,
+        s.qp_max * 1e6,
+        s.max_penetration * 1e3,
+        s.output_bytes
+    );
+    if let Some(p) = &s.first_problem {
+        out += &format!("  first problem: {p}\n");
+    }
+    out
+}
+
+/// Runs `spg run`.
+pub fn run(args: &RunArgs) -> Result<()> {
+    // Check every scene before running any: a bad one stops everything, nothing is written.
+    let scenes = args
+        .scenes
+        .iter()
+        .map(Scene::load)
+        .collect::<Result<Vec<_>, _>>()?;
+    if let Some(d) = args.duration {
+        anyhow::ensure!(
+            d.is_finite() && d > 0.0,
+            "--duration: must be positive, got {d}"
+        );
+    }
+    for scene in &scenes {
+        let out = args.out.clone().unwrap_or_else(|| scene.output_dir());
+        let mut csv = args.csv.then(CsvTrace::default);
+        let summary = run_scene(scene, args.duration, csv.as_mut(), args.quiet)?;
+        std::fs::create_dir_all(&out)
+            .with_context(|| format!("{}: cannot create the output folder", out.display()))?;
+        let json = out.join(format!("{}.summary.json", scene.name));
+        std::fs::write(&json, serde_json::to_string_pretty(&summary)?)
+            .with_context(|| format!("{}: cannot write", json.display()))?;
+        if let Some(csv) = csv {
+            let path = out.join(format!("{}.csv", scene.name));
+            let mut f = std::fs::File::create(&path)
+                .with_context(|| format!("{}: cannot write", path.display()))?;
+            writeln!(f, "{}", CsvTrace::HEADER)?;
+            for row in &csv.rows {
+                writeln!(f, "{row}")?;
+            }
+        }
+        print!("{}", format_summary(&summary));
+        println!("  wrote {}", json.display());
+    }
+    Ok(())
+}

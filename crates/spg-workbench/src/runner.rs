@@ -1,0 +1,186 @@
+//! The closed loop of Fig. 2: the SPG reads the simulated robot's joint state every ΔT and
+//! commands a new set-point, which the IFC holds while the physics steps.
+
+use std::time::Instant;
+
+use nalgebra::{DVector, Isometry3, Matrix6xX, Vector3, Vector6};
+use spg_core::{SetPointGenerator, StepOutcome, StepReport};
+use spg_robot::{
+    PinvDamping, RobotData, RobotModel, forward_kinematics, frame_jacobian, jacobian_transpose_pinv,
+};
+use spg_sim::{Readout, Simulation};
+
+use crate::scene::{Scene, SceneError};
+
+/// Everything one SPG step of a run makes known, for observers (recorder, summary, tests).
+pub struct Sample<'a> {
+    /// Step index.
+    pub step: usize,
+    /// Time (s).
+    pub t: f64,
+    /// The SPG's report of this step (task values before the increment, new q_v).
+    pub report: &'a StepReport,
+    /// The simulator's state the SPG read.
+    pub readout: &'a Readout,
+    /// The static wrench estimate `h_s = J(q)⁺ᵀ K (q_v − q)` at the tip, base axes (before the
+    /// increment): force and moment the springs exert on the environment.
+    pub h_s: Vector6<f64>,
+    /// The contact wrench the robot's tool exerts on the environment (minus the readout's
+    /// wrench on the tool), at the tip, base axes.
+    pub contact: Vector6<f64>,
+    /// Tip of the physical robot.
+    pub tip_physical: Isometry3<f64>,
+    /// Tip of the virtual robot (at the q_v the step started from).
+    pub tip_virtual: Isometry3<f64>,
+    /// The simulation (for link poses).
+    pub sim: &'a Simulation,
+}
+
+/// Something that watches a run step by step.
+pub trait Observer {
+    /// Called after every SPG step, before the physics advances.
+    fn observe(&mut self, sample: &Sample<'_>);
+}
+
+/// What a run produced besides the observers' records.
+#[derive(Debug, Clone)]
+pub struct RunStats {
+    /// SPG steps taken.
+    pub steps: usize,
+    /// Simulated time (s).
+    pub duration: f64,
+    /// Wall time of the whole loop (s).
+    pub wall_seconds: f64,
+    /// Steps whose outcome was a fallback.
+    pub fallbacks: usize,
+    /// Steps whose input was refused (set-point held).
+    pub held: usize,
+    /// The first message of an unusual step, if any.
+    pub first_problem: Option<String>,
+    /// Energy the IFC delivered per joint over the run (J).
+    pub energy: Vec<f64>,
+    /// Deepest contact penetration seen in any physics step (m).
+    pub max_penetration: f64,
+}
+
+/// The static wrench estimate at a frame.
+pub struct WrenchEstimator {
+    data: RobotData,
+    jacobian: Matrix6xX<f64>,
+    pinv: Matrix6xX<f64>,
+    tau: DVector<f64>,
+}
+
+impl WrenchEstimator {
+    /// Buffers for `model`.
+    pub fn new(model: &RobotModel) -> WrenchEstimator {
+        WrenchEstimator {
+            data: RobotData::new(model),
+            jacobian: Matrix6xX::zeros(model.dof()),
+            pinv: Matrix6xX::zeros(model.dof()),
+            tau: DVector::zeros(model.dof()),
+        }
+    }
+
+    /// `J(q)⁺ᵀ τ` at the model's tip.
+    pub fn wrench(&mut self, model: &RobotModel, q: &[f64], tau: &[f64]) -> Vector6<f64> {
+        forward_kinematics(model, &mut self.data, q).expect("state is finite");
+        frame_jacobian(model, &self.data, model.tip_frame(), &mut self.jacobian)
+            .expect("sized for the model");
+        jacobian_transpose_pinv(&self.jacobian, PinvDamping::default(), &mut self.pinv);
+        self.tau.as_mut_slice().copy_from_slice(tau);
+        &self.pinv * &self.tau
+    }
+}
+
+/// Runs a scene for its duration (or `duration` if given), calling every observer each SPG step.
+pub fn run(
+    scene: &Scene,
+    duration: Option<f64>,
+    observers: &mut [&mut dyn Observer],
+    mut progress: impl FnMut(usize, usize),
+) -> Result<RunStats, SceneError> {
+    let mut spg: SetPointGenerator = scene.spg_generator()?;
+    let mut sim = Simulation::new(scene.sim.clone())
+        .map_err(|e| SceneError::new(&scene.path, "robot", e.to_string()))?;
+    let model = &scene.model;
+    let duration = duration.unwrap_or(scene.file.run.duration);
+    let dt = scene.spg.dt;
+    let steps = (duration / dt).round() as usize;
+    let mut estimator = WrenchEstimator::new(model);
+    let mut virtual_data = RobotData::new(model);
+    let mut tau_s = vec![0.0; model.dof()];
+    let mut stats = RunStats {
+        steps,
+        duration: steps as f64 * dt,
+        wall_seconds: 0.0,
+        fallbacks: 0,
+        held: 0,
+        first_problem: None,
+        energy: Vec::new(),
+        max_penetration: 0.0,
+    };
+    let start = Instant::now();
+    for step in 0..steps {
+        let t = step as f64 * dt;
+        let q_v_before = spg.q_v().to_vec();
+        let (q, qdot) = {
+            let r = sim.readout();
+            (r.q.clone(), r.qdot.clone())
+        };
+        let report = spg.step(t, &q, Some(&qdot));
+        match &report.outcome {
+            StepOutcome::Solved => {}
+            StepOutcome::Fallback { failed_level } => {
+                stats.fallbacks += 1;
+                stats.first_problem.get_or_insert_with(|| {
+                    format!(
+                        "t = {t:.3} s: level {failed_level} not solved ({:?}); fell back",
+                        report.levels[*failed_level].status
+                    )
+                });
+            }
+            StepOutcome::Held { reason } => {
+                stats.held += 1;
+                stats
+                    .first_problem
+                    .get_or_insert_with(|| format!("t = {t:.3} s: set-point held: {reason}"));
+            }
+        }
+        for i in 0..model.dof() {
+            tau_s[i] = scene.spg.stiffness[i] * (q_v_before[i] - q[i]);
+        }
+        let h_s = estimator.wrench(model, &q, &tau_s);
+        forward_kinematics(model, &mut virtual_data, &q_v_before).expect("q_v is finite");
+        let sample = Sample {
+            step,
+            t,
+            report,
+            readout: sim.readout(),
+            h_s,
+            contact: -sim.readout().tool_wrench(),
+            tip_physical: sim.tip_pose(),
+            tip_virtual: *virtual_data.frame_pose(model.tip_frame()),
+            sim: &sim,
+        };
+        for o in observers.iter_mut() {
+            o.observe(&sample);
+        }
+        let q_v = spg.q_v().to_vec();
+        sim.set_setpoint(&q_v)
+            .map_err(|e| SceneError::new(&scene.path, "", e.to_string()))?;
+        for _ in 0..scene.sim.steps_per_setpoint() {
+            let r = sim.step();
+            stats.max_penetration = stats.max_penetration.max(r.max_penetration());
+        }
+        progress(step + 1, steps);
+    }
+    stats.wall_seconds = start.elapsed().as_secs_f64();
+    stats.energy = sim.readout().energy.clone();
+    Ok(stats)
+}
+
+/// Position of an isometry as a vector.
+pub fn position(p: &Isometry3<f64>) -> Vector3<f64> {
+    p.translation.vector
+}

@@ -1,0 +1,360 @@
+//! The TOML scene format as plain serde structs (documented in `scenes/README.md`).
+//!
+//! Every table refuses unknown keys. Vectors that may be one value for all joints are
+//! [`PerJoint`]; bounds are [`BoundSpec`].
+
+use serde::Deserialize;
+
+/// A whole scene file.
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct SceneFile {
+    /// Free text shown in summaries.
+    #[serde(default)]
+    pub description: String,
+    /// The robot and its IFC.
+    pub robot: RobotSpec,
+    /// The static environment.
+    #[serde(default)]
+    pub obstacles: Vec<ObstacleSpec>,
+    /// Set-point generator settings.
+    #[serde(default)]
+    pub spg: SpgSpec,
+    /// The task hierarchy, highest priority first.
+    pub levels: Vec<LevelSpec>,
+    /// Duration and stepping of the run.
+    pub run: RunSpec,
+}
+
+/// One value for every joint, or one per joint.
+#[derive(Debug, Deserialize, Clone)]
+#[serde(untagged)]
+pub enum PerJoint {
+    /// The same value on each joint.
+    All(f64),
+    /// One value per joint.
+    Each(Vec<f64>),
+}
+
+/// `[robot]`.
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RobotSpec {
+    /// URDF path, relative to the scene file.
+    pub urdf: String,
+    /// Base link.
+    #[serde(default = "default_base")]
+    pub base: String,
+    /// Tip link: the default task frame, and where contact wrenches are expressed.
+    #[serde(default = "default_tip")]
+    pub tip: String,
+    /// IFC stiffness K (Nm/rad).
+    pub stiffness: PerJoint,
+    /// IFC damping D (Nms/rad); leave out to use `damping_ratio`.
+    pub damping: Option<PerJoint>,
+    /// Damping ratio at the stretched arm, used when `damping` is left out (default 0.7).
+    pub damping_ratio: Option<f64>,
+    /// Initial configuration (rad).
+    pub q0: Vec<f64>,
+    /// Acceleration limits a_M (rad/s²).
+    pub acceleration_limit: PerJoint,
+    /// Position and velocity limits instead of the URDF's.
+    #[serde(default)]
+    pub limits: LimitOverrides,
+}
+
+fn default_base() -> String {
+    "base_link".into()
+}
+
+fn default_tip() -> String {
+    "tool_tip".into()
+}
+
+/// `[robot.limits]`.
+#[derive(Debug, Deserialize, Default)]
+#[serde(deny_unknown_fields)]
+pub struct LimitOverrides {
+    /// Lower position limits (rad).
+    pub lower: Option<PerJoint>,
+    /// Upper position limits (rad).
+    pub upper: Option<PerJoint>,
+    /// Velocity limits (rad/s).
+    pub velocity: Option<PerJoint>,
+}
+
+/// `[[obstacles]]`.
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ObstacleSpec {
+    /// Name used in readouts (`table`, `obstacle`, …).
+    pub name: String,
+    /// `box`, `cylinder` or `sphere`.
+    pub shape: ShapeKind,
+    /// Box side lengths (m).
+    pub size: Option<[f64; 3]>,
+    /// Cylinder or sphere radius (m).
+    pub radius: Option<f64>,
+    /// Cylinder length along its z axis (m).
+    pub length: Option<f64>,
+    /// Centre (m, world = robot base frame).
+    pub position: [f64; 3],
+    /// Orientation as roll, pitch, yaw (degrees, fixed axes x-y-z).
+    #[serde(default)]
+    pub rpy_deg: [f64; 3],
+    /// Coulomb friction coefficient (default 0.5).
+    #[serde(default = "default_friction")]
+    pub friction: f64,
+    /// Restitution (default 0).
+    #[serde(default)]
+    pub restitution: f64,
+}
+
+fn default_friction() -> f64 {
+    0.5
+}
+
+/// Obstacle shapes.
+#[derive(Debug, Deserialize, Clone, Copy, PartialEq, Eq)]
+#[serde(rename_all = "snake_case")]
+pub enum ShapeKind {
+    /// A box (`size`).
+    Box,
+    /// A cylinder along its z axis (`radius`, `length`).
+    Cylinder,
+    /// A sphere (`radius`).
+    Sphere,
+}
+
+/// `[spg]`.
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct SpgSpec {
+    /// Sample time ΔT (s).
+    #[serde(default = "default_spg_dt")]
+    pub dt: f64,
+    /// Regularisation ρ.
+    #[serde(default = "default_rho")]
+    pub rho: f64,
+    /// The energy tank.
+    #[serde(default)]
+    pub tank: TankSpec,
+}
+
+impl Default for SpgSpec {
+    fn default() -> Self {
+        SpgSpec {
+            dt: default_spg_dt(),
+            rho: default_rho(),
+            tank: TankSpec::default(),
+        }
+    }
+}
+
+fn default_spg_dt() -> f64 {
+    0.002
+}
+
+fn default_rho() -> f64 {
+    0.01
+}
+
+/// `[spg.tank]`.
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct TankSpec {
+    /// Whether the tank bounds q̇_v.
+    #[serde(default = "yes")]
+    pub enabled: bool,
+    /// Initial energy per joint (J).
+    #[serde(default = "default_tank_initial")]
+    pub initial: PerJoint,
+    /// Ceiling per joint (J).
+    #[serde(default = "default_tank_max")]
+    pub max: PerJoint,
+    /// Shuffle power per joint (W).
+    #[serde(default = "zero")]
+    pub shuffle_power: PerJoint,
+}
+
+impl Default for TankSpec {
+    fn default() -> Self {
+        TankSpec {
+            enabled: true,
+            initial: default_tank_initial(),
+            max: default_tank_max(),
+            shuffle_power: zero(),
+        }
+    }
+}
+
+fn yes() -> bool {
+    true
+}
+
+fn default_tank_initial() -> PerJoint {
+    PerJoint::All(2.0)
+}
+
+fn default_tank_max() -> PerJoint {
+    PerJoint::All(5.0)
+}
+
+fn zero() -> PerJoint {
+    PerJoint::All(0.0)
+}
+
+/// `[[levels]]`.
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct LevelSpec {
+    /// A name for reports.
+    pub name: String,
+    /// The level's tasks.
+    pub tasks: Vec<TaskSpec>,
+}
+
+/// Task types.
+#[derive(Debug, Deserialize, Clone, Copy, PartialEq, Eq)]
+#[serde(rename_all = "snake_case")]
+pub enum TaskKind {
+    /// σ = q_v.
+    JointPosition,
+    /// σ = x_v (position, rotation vector to a reference).
+    CartesianPose,
+    /// σ = τ_s.
+    JointTorque,
+    /// σ = h_s.
+    Wrench,
+}
+
+/// `[[levels.tasks]]`.
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct TaskSpec {
+    /// Unique name.
+    pub name: String,
+    /// Task type.
+    #[serde(rename = "type")]
+    pub kind: TaskKind,
+    /// Frame (URDF link) of Cartesian tasks; the robot's tip by default.
+    pub frame: Option<String>,
+    /// Cartesian axes in the task frame: `x y z` (translation / force) and `rx ry rz`
+    /// (rotation / moment). Default all six.
+    pub axes: Option<Vec<String>>,
+    /// Rotation of the task frame from the base, roll-pitch-yaw in degrees.
+    #[serde(default)]
+    pub task_frame_rpy_deg: [f64; 3],
+    /// Joint indices of joint tasks (0-based). Default all.
+    pub joints: Option<Vec<usize>>,
+    /// An explicit subspace S, one row per full-space row (6 or n), columns orthonormal.
+    pub subspace: Option<Vec<Vec<f64>>>,
+    /// Equality bound σ_d.
+    pub target: Option<BoundSpec>,
+    /// Lower bound σ_m.
+    pub lower: Option<BoundSpec>,
+    /// Upper bound σ_M.
+    pub upper: Option<BoundSpec>,
+    /// Gain Λ (1/s): one value or one per row.
+    pub gain: PerJoint,
+    /// Whether the bounds' time derivative is fed forward (default true).
+    #[serde(default = "yes")]
+    pub feed_forward: bool,
+    /// Reference orientation of Cartesian pose tasks: `initial` (default) or a quaternion
+    /// `[x, y, z, w]`.
+    pub orientation: Option<OrientationSpec>,
+}
+
+/// Reference orientation.
+#[derive(Debug, Deserialize)]
+#[serde(untagged)]
+pub enum OrientationSpec {
+    /// `"initial"`.
+    Named(String),
+    /// `[x, y, z, w]`.
+    Quaternion([f64; 4]),
+}
+
+/// A bound: a constant vector, the task's initial value, or a function of time.
+#[derive(Debug, Deserialize, Clone)]
+#[serde(untagged)]
+pub enum BoundSpec {
+    /// A constant.
+    Constant(Vec<f64>),
+    /// `"initial"`: the task value at the start.
+    Named(String),
+    /// A function of time.
+    Function(FunctionSpec),
+}
+
+/// Time functions.
+#[derive(Debug, Deserialize, Clone)]
+#[serde(deny_unknown_fields, rename_all = "snake_case")]
+pub enum FunctionSpec {
+    /// `{ ramp = { from, to, t0, t1 } }`.
+    Ramp {
+        /// Value until t0.
+        from: Vec<f64>,
+        /// Value from t1.
+        to: Vec<f64>,
+        /// Start (s).
+        t0: f64,
+        /// End (s).
+        t1: f64,
+    },
+    /// `{ circle = { center, u, v, radius, frequency, phase_deg, t0 } }`.
+    Circle {
+        /// Centre.
+        center: Vec<f64>,
+        /// First in-plane direction.
+        u: Vec<f64>,
+        /// Second in-plane direction.
+        v: Vec<f64>,
+        /// Radius.
+        radius: f64,
+        /// Revolutions per second.
+        frequency: f64,
+        /// Angle at t0 (degrees).
+        #[serde(default)]
+        phase_deg: f64,
+        /// Start time (s).
+        #[serde(default)]
+        t0: f64,
+    },
+    /// `{ waypoints = { times, points } }`.
+    Waypoints {
+        /// Increasing times (s).
+        times: Vec<f64>,
+        /// One point per time.
+        points: Vec<Vec<f64>>,
+    },
+}
+
+/// `[run]`.
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RunSpec {
+    /// Simulated duration (s).
+    pub duration: f64,
+    /// Physics step (s).
+    #[serde(default = "default_physics_dt")]
+    pub physics_dt: f64,
+    /// Solver substeps per physics step.
+    #[serde(default = "default_substeps")]
+    pub substeps: usize,
+    /// Output folder, relative to the working directory (default `recordings`).
+    #[serde(default = "default_output")]
+    pub output: String,
+}
+
+fn default_physics_dt() -> f64 {
+    0.001
+}
+
+fn default_substeps() -> usize {
+    4
+}
+
+fn default_output() -> String {
+    "recordings".into()
+}

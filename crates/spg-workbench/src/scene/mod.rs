@@ -1,0 +1,128 @@
+//! Scenes: TOML files that state the robot, the environment, the SPG settings, the task stack
+//! and the run (format in `scenes/README.md`). [`Scene::load`] parses and checks a file; the
+//! pieces it builds (SPG configuration and stack, simulator configuration) are what the runner
+//! couples.
+
+mod build;
+mod error;
+pub mod format;
+
+use std::path::{Path, PathBuf};
+
+use spg_core::{SetPointGenerator, SpgConfig, SpgError, Stack};
+use spg_robot::RobotModel;
+use spg_sim::SimConfig;
+
+pub use error::SceneError;
+pub use format::SceneFile;
+
+/// A parsed and checked scene.
+pub struct Scene {
+    /// The scene file.
+    pub path: PathBuf,
+    /// The file stem, used to name outputs.
+    pub name: String,
+    /// The raw contents.
+    pub file: SceneFile,
+    /// The robot model of the chain.
+    pub model: RobotModel,
+    /// SPG settings.
+    pub spg: SpgConfig,
+    /// Simulator settings.
+    pub sim: SimConfig,
+}
+
+impl Scene {
+    /// Reads, parses and checks a scene; every problem names the file, key and reason.
+    pub fn load(path: impl AsRef<Path>) -> Result<Scene, SceneError> {
+        let path = path.as_ref();
+        let text = std::fs::read_to_string(path)
+            .map_err(|e| SceneError::new(path, "", format!("cannot read the scene: {e}")))?;
+        let file = parse(path, &text)?;
+        let scene = build::scene(path, file)?;
+        // Build the SPG once: everything it checks is checked now, not mid-run.
+        scene.spg_generator()?;
+        Ok(scene)
+    }
+
+    /// Builds the task stack (tasks hold per-step buffers, so each run gets its own).
+    pub fn stack(&self) -> Result<Stack, SceneError> {
+        build::stack(self)
+    }
+
+    /// A fresh set-point generator at `q0`.
+    pub fn spg_generator(&self) -> Result<SetPointGenerator, SceneError> {
+        let stack = self.stack()?;
+        SetPointGenerator::new(
+            self.model.clone(),
+            self.spg.clone(),
+            stack,
+            &self.file.robot.q0,
+        )
+        .map_err(|e| self.spg_error(e))
+    }
+
+    /// The recordings folder of this scene's run.
+    pub fn output_dir(&self) -> PathBuf {
+        PathBuf::from(&self.file.run.output)
+    }
+
+    /// Maps an SPG configuration error onto the scene's key.
+    fn spg_error(&self, e: SpgError) -> SceneError {
+        match e {
+            SpgError::Task { task, reason } => {
+                let key = self
+                    .file
+                    .levels
+                    .iter()
+                    .enumerate()
+                    .find_map(|(l, level)| {
+                        level
+                            .tasks
+                            .iter()
+                            .position(|t| t.name == task)
+                            .map(|k| format!("levels[{l}].tasks[{k}]"))
+                    })
+                    .unwrap_or_default();
+                SceneError::new(&self.path, key, format!("task '{task}': {reason}"))
+            }
+            SpgError::Config { field, reason } => {
+                let key = match field.split(['.', '[']).next().unwrap_or("") {
+                    "dt" | "rho" => format!("spg.{field}"),
+                    "tank" => format!("spg.{field}"),
+                    "stiffness" | "damping" => format!("robot.{field}"),
+                    "limits" if field.starts_with("limits.acceleration") => {
+                        field.replace("limits.acceleration", "robot.acceleration_limit")
+                    }
+                    "limits" => format!("robot.{field}"),
+                    "q_v0" => field.replace("q_v0", "robot.q0"),
+                    "stack" => "levels".to_string(),
+                    _ => field.clone(),
+                };
+                SceneError::new(&self.path, key, reason)
+            }
+            SpgError::Model(m) => SceneError::new(&self.path, "robot", m.to_string()),
+        }
+    }
+}
+
+/// Parses TOML into the scene format, with the key path and line of the first problem.
+fn parse(path: &Path, text: &str) -> Result<SceneFile, SceneError> {
+    let line_of = |offset: usize| text[..offset.min(text.len())].matches('\n').count() + 1;
+    let de = toml::Deserializer::parse(text).map_err(|e| SceneError {
+        file: path.to_path_buf(),
+        key: String::new(),
+        line: e.span().map(|s| line_of(s.start)),
+        reason: e.message().to_string(),
+    })?;
+    serde_path_to_error::deserialize(de).map_err(|e| {
+        let key = e.path().to_string();
+        let inner = e.into_inner();
+        SceneError {
+            file: path.to_path_buf(),
+            key: if key == "." { String::new() } else { key },
+            line: inner.span().map(|s| line_of(s.start)),
+            reason: inner.message().to_string(),
+        }
+    })
+}

@@ -1,0 +1,168 @@
+//! The numbers a run is judged by: per-task bound errors, torques, wrenches, tank, QP timing.
+
+use serde::Serialize;
+
+use crate::runner::{Observer, RunStats, Sample};
+
+/// Error of one task against its bounds over a run (0 inside the bounds).
+#[derive(Debug, Clone, Serialize)]
+pub struct TaskSummary {
+    /// Task name.
+    pub name: String,
+    /// Task type.
+    pub kind: String,
+    /// Priority level (0 = highest).
+    pub level: usize,
+    /// RMS of the bound violation per row.
+    pub rms_error: Vec<f64>,
+    /// Largest bound violation per row.
+    pub max_error: Vec<f64>,
+}
+
+/// `summary.json`.
+#[derive(Debug, Clone, Serialize)]
+pub struct Summary {
+    /// Scene name.
+    pub scene: String,
+    /// Simulated time (s).
+    pub duration: f64,
+    /// SPG steps.
+    pub steps: usize,
+    /// Per task.
+    pub tasks: Vec<TaskSummary>,
+    /// max |τ_s| per joint (Nm).
+    pub max_abs_tau_s: Vec<f64>,
+    /// max |h_s| per base axis (fx, fy, fz, mx, my, mz), the static estimate at the tip.
+    pub max_abs_h_s: Vec<f64>,
+    /// max |F| per base axis of the true contact wrench the tool exerts (from the simulator).
+    pub max_abs_contact: Vec<f64>,
+    /// Minimum tank energy per joint (J).
+    pub min_tank_energy: Vec<f64>,
+    /// Energy the IFC delivered to the robot per joint, `∫ τ q̇ dt` (J).
+    pub ifc_energy: Vec<f64>,
+    /// Deepest contact penetration (m).
+    pub max_penetration: f64,
+    /// QP time per SPG step, all levels (s): median.
+    pub qp_p50: f64,
+    /// 99th percentile.
+    pub qp_p99: f64,
+    /// Maximum.
+    pub qp_max: f64,
+    /// Steps that fell back.
+    pub fallbacks: usize,
+    /// Steps whose input was refused.
+    pub held: usize,
+    /// The first unusual step, if any.
+    pub first_problem: Option<String>,
+    /// Simulated time over wall time.
+    pub real_time_factor: f64,
+    /// Wall time (s).
+    pub wall_seconds: f64,
+    /// Size of the recording (bytes), 0 without one.
+    pub output_bytes: u64,
+}
+
+/// Accumulates a [`Summary`] step by step.
+#[derive(Default)]
+pub struct SummaryObserver {
+    /// Per task; `rms_error` holds the sum of squares until [`SummaryObserver::finish`].
+    tasks: Vec<TaskSummary>,
+    samples: usize,
+    tau: Vec<f64>,
+    h_s: [f64; 6],
+    contact: [f64; 6],
+    tank: Vec<f64>,
+    qp: Vec<f64>,
+}
+
+impl Observer for SummaryObserver {
+    fn observe(&mut self, s: &Sample<'_>) {
+        let r = s.report;
+        if self.tasks.is_empty() {
+            self.tasks = r
+                .tasks
+                .iter()
+                .map(|t| {
+                    (
+                        t.name.clone(),
+                        t.kind.to_string(),
+                        t.level,
+                        vec![0.0; t.sigma.len()],
+                        vec![0.0; t.sigma.len()],
+                    )
+                })
+                .collect();
+            self.tau = vec![0.0; r.tau_s.len()];
+            self.tank = vec![f64::INFINITY; r.tank_energy.len()];
+        }
+        self.samples += 1;
+        for (acc, t) in self.tasks.iter_mut().zip(&r.tasks) {
+            for i in 0..t.sigma.len() {
+                let e = violation(t.sigma[i], t.lower[i], t.upper[i]);
+                acc.rms_error[i] += e * e;
+                acc.max_error[i] = acc.max_error[i].max(e);
+            }
+        }
+        for (m, v) in self.tau.iter_mut().zip(&r.tau_s) {
+            *m = m.max(v.abs());
+        }
+        for i in 0..6 {
+            self.h_s[i] = self.h_s[i].max(s.h_s[i].abs());
+            self.contact[i] = self.contact[i].max(s.contact[i].abs());
+        }
+        for (m, e) in self.tank.iter_mut().zip(&r.tank_energy) {
+            *m = m.min(*e);
+        }
+        self.qp.push(r.qp_seconds());
+    }
+}
+
+/// How far `v` is outside `[lower, upper]`.
+pub fn violation(v: f64, lower: f64, upper: f64) -> f64 {
+    (v - upper).max(lower - v).max(0.0)
+}
+
+fn percentile(sorted: &[f64], p: f64) -> f64 {
+    if sorted.is_empty() {
+        return 0.0;
+    }
+    let i = ((sorted.len() - 1) as f64 * p).round() as usize;
+    sorted[i]
+}
+
+impl SummaryObserver {
+    /// The summary, with the run's own numbers.
+    pub fn finish(&self, scene: &str, stats: &RunStats, output_bytes: u64) -> Summary {
+        let n = self.samples.max(1) as f64;
+        let mut qp = self.qp.clone();
+        qp.sort_by(f64::total_cmp);
+        Summary {
+            scene: scene.to_string(),
+            duration: stats.duration,
+            steps: stats.steps,
+            tasks: self
+                .tasks
+                .iter()
+                .map(|t| TaskSummary {
+                    rms_error: t.rms_error.iter().map(|sq| (sq / n).sqrt()).collect(),
+                    ..t.clone()
+                })
+                .collect(),
+            max_abs_tau_s: self.tau.clone(),
+            max_abs_h_s: self.h_s.to_vec(),
+            max_abs_contact: self.contact.to_vec(),
+            min_tank_energy: self.tank.clone(),
+            ifc_energy: stats.energy.clone(),
+            max_penetration: stats.max_penetration,
+            qp_p50: percentile(&qp, 0.5),
+            qp_p99: percentile(&qp, 0.99),
+            qp_max: qp.last().copied().unwrap_or(0.0),
+            fallbacks: stats.fallbacks,
+            held: stats.held,
+            first_problem: stats.first_problem.clone(),
+            real_time_factor: stats.duration / stats.wall_seconds.max(1e-9),
+            wall_seconds: stats.wall_seconds,
+            output_bytes,
+        }
+    }
+}
