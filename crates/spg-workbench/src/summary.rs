@@ -82,14 +82,12 @@ impl Observer for SummaryObserver {
             self.tasks = r
                 .tasks
                 .iter()
-                .map(|t| {
-                    (
-                        t.name.clone(),
-                        t.kind.to_string(),
-                        t.level,
-                        vec![0.0; t.sigma.len()],
-                        vec![0.0; t.sigma.len()],
-                    )
+                .map(|t| TaskSummary {
+                    name: t.name.clone(),
+                    kind: t.kind.to_string(),
+                    level: t.level,
+                    rms_error: vec![0.0; t.sigma.len()],
+                    max_error: vec![0.0; t.sigma.len()],
                 })
                 .collect();
             self.tau = vec![0.0; r.tau_s.len()];
