@@ -10,7 +10,8 @@
 //! ```
 //! Own equality rows (`β_m = β_M`) go into Clarabel's zero cone; everything else is a row of the
 //! non-negative cone `Gx ≤ h`. The higher levels' rows are widened by the configured
-//! `hold_tolerance` so that the feasible set keeps an interior for the interior-point method.
+//! `hold_tolerance` so that the feasible set keeps an interior for the interior-point method
+//! (the SPG retries a failed lower level once with a hundred times that tolerance).
 //!
 //! The sparsity pattern is fixed when the level is built. The solver is created on the first
 //! solve (so its equilibration sees real data) and then only updated in place
@@ -216,13 +217,18 @@ impl LevelQp {
         }
     }
 
+    /// The hold tolerance this level was built with.
+    pub fn hold_tolerance(&self) -> f64 {
+        self.hold_tolerance
+    }
+
     /// Number of constraint rows handed to Clarabel.
     pub fn num_constraints(&self) -> usize {
         self.constraints.len()
     }
 
-    fn fill(&mut self, rows: &Rows, bounds: &[Interval]) {
-        let (n, off, tol) = (self.n, self.offset, self.hold_tolerance);
+    fn fill(&mut self, rows: &Rows, bounds: &[Interval], tol: f64) {
+        let (n, off) = (self.n, self.offset);
         for col in 0..n + self.m {
             for k in self.colptr[col]..self.colptr[col + 1] {
                 let con = self.constraints[self.entries[k]];
@@ -256,8 +262,18 @@ impl LevelQp {
     /// Solves the level for this step's rows and joint bounds. On success the level's `q̇_v` is
     /// in [`LevelQp::solution`] and its rows' optimal slacks are written into `rows.slack`.
     pub fn solve(&mut self, rows: &mut Rows, bounds: &[Interval]) -> QpResult {
+        self.solve_holding(rows, bounds, self.hold_tolerance)
+    }
+
+    /// [`LevelQp::solve`] with another hold tolerance for the higher levels' rows.
+    pub fn solve_holding(
+        &mut self,
+        rows: &mut Rows,
+        bounds: &[Interval],
+        hold_tolerance: f64,
+    ) -> QpResult {
         let start = Instant::now();
-        self.fill(rows, bounds);
+        self.fill(rows, bounds, hold_tolerance);
         if !(self.nzval.iter().chain(&self.b).all(|v| v.is_finite())) {
             return QpResult {
                 status: QpStatus::Failed(SolverStatus::NumericalError),

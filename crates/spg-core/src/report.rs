@@ -34,8 +34,11 @@ pub struct LevelReport {
     pub name: String,
     /// Status.
     pub status: LevelStatus,
-    /// Interior-point iterations.
+    /// Interior-point iterations (of both tries when relaxed).
     pub iterations: u32,
+    /// Whether the first try failed and the level was solved again with the higher levels held
+    /// a hundred times more loosely.
+    pub relaxed: bool,
     /// Euclidean norm of the level's optimal slack `s*`.
     pub slack_norm: f64,
     /// Wall time of assembly and solve (s).

@@ -328,7 +328,21 @@ impl SetPointGenerator {
                 report.slack_norm = 0.0;
                 continue;
             }
-            let result = level.qp.solve(rows, &self.bounds);
+            let mut result = level.qp.solve(rows, &self.bounds);
+            report.relaxed = false;
+            if k > 0 && matches!(result.status, QpStatus::Failed(_)) {
+                // A lower level's feasible set can be thinner than the solver's tolerance (a
+                // nearly empty tank pins joints; higher levels are held within `hold_tolerance`):
+                // retry once holding them a hundred times more loosely.
+                let first = result;
+                result =
+                    level
+                        .qp
+                        .solve_holding(rows, &self.bounds, 100.0 * level.qp.hold_tolerance());
+                result.iterations += first.iterations;
+                result.seconds += first.seconds;
+                report.relaxed = true;
+            }
             report.status = result.status.into();
             report.iterations = result.iterations;
             report.seconds = result.seconds;

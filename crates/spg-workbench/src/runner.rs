@@ -55,6 +55,8 @@ pub struct RunStats {
     pub fallbacks: usize,
     /// Steps whose input was refused (set-point held).
     pub held: usize,
+    /// Steps in which a lower level was solved only on the relaxed retry.
+    pub relaxed: usize,
     /// The first message of an unusual step, if any.
     pub first_problem: Option<String>,
     /// Energy the IFC delivered per joint over the run (J).
@@ -116,6 +118,7 @@ pub fn run(
         wall_seconds: 0.0,
         fallbacks: 0,
         held: 0,
+        relaxed: 0,
         first_problem: None,
         energy: Vec::new(),
         max_penetration: 0.0,
@@ -129,6 +132,9 @@ pub fn run(
             (r.q.clone(), r.qdot.clone())
         };
         let report = spg.step(t, &q, Some(&qdot));
+        if report.levels.iter().any(|l| l.relaxed) {
+            stats.relaxed += 1;
+        }
         match &report.outcome {
             StepOutcome::Solved => {}
             StepOutcome::Fallback { failed_level } => {

@@ -52,6 +52,8 @@ pub struct Summary {
     pub fallbacks: usize,
     /// Steps whose input was refused.
     pub held: usize,
+    /// Steps in which a lower level needed the relaxed retry.
+    pub relaxed: usize,
     /// The first unusual step, if any.
     pub first_problem: Option<String>,
     /// Simulated time over wall time.
@@ -157,6 +159,7 @@ impl SummaryObserver {
             qp_max: qp.last().copied().unwrap_or(0.0),
             fallbacks: stats.fallbacks,
             held: stats.held,
+            relaxed: stats.relaxed,
             first_problem: stats.first_problem.clone(),
             real_time_factor: stats.duration / stats.wall_seconds.max(1e-9),
             wall_seconds: stats.wall_seconds,

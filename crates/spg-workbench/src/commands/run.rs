@@ -120,8 +120,15 @@ pub fn format_summary(s: &Summary) -> String {
     let _ = std::fmt::Write::write_fmt(
         &mut out,
         format_args!(
-            "scene {}: {:.1} s simulated in {:.1} s ({:.1}x real time), {} SPG steps, {} fallbacks, {} held\n",
-            s.scene, s.duration, s.wall_seconds, s.real_time_factor, s.steps, s.fallbacks, s.held
+            "scene {}: {:.1} s simulated in {:.1} s ({:.1}x real time), {} SPG steps, {} fallbacks, {} held, {} relaxed\n",
+            s.scene,
+            s.duration,
+            s.wall_seconds,
+            s.real_time_factor,
+            s.steps,
+            s.fallbacks,
+            s.held,
+            s.relaxed
         ),
     );
     out += &format!(
