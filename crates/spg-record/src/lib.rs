@@ -1,5 +1,271 @@
-//! Headless rerun recordings of SPG runs: virtual and physical robot poses, wrenches, task
-//! variables and tank energies, on one `sim_time` timeline.
+//! Headless rerun recordings for spg-workbench: plain data in (entity paths, times, numbers,
+//! archetypes), a `.rrd` file out, on one `sim_time` timeline.
 //!
-//! Not built yet: this crate is planned and will depend on `rerun` only (no simulator, no SPG
-//! internals beyond plain data handed to it). Nothing in the workspace uses it so far.
+//! The file is encoded here, message by message, on the calling thread: the store info and
+//! every chunk carry ids counted up from the recording's start instead of drawn from the clock,
+//! and there is no wall-clock timeline, so the same run writes a byte-identical file. Long series
+//! (scalars, transforms) are buffered and written as whole columns at [`Recorder::finish`]. The
+//! optional rrd footer (a random-access index whose byte order is not reproducible) is left out.
+//!
+//! It depends on rerun only — not on the SPG, the simulator or the workbench, which hand it
+//! plain numbers.
+
+use std::collections::BTreeMap;
+use std::io::Write;
+use std::path::Path;
+
+use re_log_types::{LogMsg, SetStoreInfo, StoreId, StoreInfo, StoreSource};
+use rerun::log::{Chunk, ChunkComponents, ChunkId, RowId, TimeColumn};
+use rerun::{AsComponents, EntityPath, Scalars, Transform3D};
+
+/// The one timeline of every recording: simulated time in seconds.
+pub const TIMELINE: &str = "sim_time";
+
+/// Recording failures.
+#[derive(Debug, thiserror::Error)]
+pub enum RecordError {
+    /// The file could not be created or written.
+    #[error("{path}: cannot write the recording: {message}")]
+    Io {
+        /// The file.
+        path: String,
+        /// Why.
+        message: String,
+    },
+    /// rerun refused some data.
+    #[error("recording: {0}")]
+    Data(String),
+}
+
+fn data_err(e: impl std::fmt::Display) -> RecordError {
+    RecordError::Data(e.to_string())
+}
+
+#[derive(Default)]
+struct TransformColumn {
+    times: Vec<f64>,
+    translations: Vec<[f32; 3]>,
+    quaternions: Vec<[f32; 4]>,
+}
+
+/// A recording being written.
+pub struct Recorder<W: Write = std::io::BufWriter<std::fs::File>> {
+    encoder: re_log_encoding::Encoder<W>,
+    store: StoreId,
+    path: String,
+    next_id: u128,
+    scalars: BTreeMap<String, (Vec<f64>, Vec<f64>)>,
+    transforms: BTreeMap<String, TransformColumn>,
+}
+
+impl Recorder {
+    /// A recording written to `path` (created or truncated).
+    pub fn create(
+        path: &Path,
+        application: &'static str,
+        recording: &str,
+    ) -> Result<Recorder, RecordError> {
+        let io = |e: &dyn std::fmt::Display| RecordError::Io {
+            path: path.display().to_string(),
+            message: e.to_string(),
+        };
+        let file = std::fs::File::create(path).map_err(|e| io(&e))?;
+        Recorder::to_writer(
+            std::io::BufWriter::new(file),
+            &path.display().to_string(),
+            application,
+            recording,
+        )
+    }
+}
+
+impl<W: Write> Recorder<W> {
+    /// A recording written to any writer (a `Vec<u8>` in tests).
+    pub fn to_writer(
+        write: W,
+        name: &str,
+        application: &'static str,
+        recording: &str,
+    ) -> Result<Recorder<W>, RecordError> {
+        let options = re_log_encoding::EncodingOptions::PROTOBUF_COMPRESSED;
+        let version = re_build_info::CrateVersion::LOCAL;
+        let mut encoder =
+            re_log_encoding::Encoder::new_eager(version, options, write).map_err(data_err)?;
+        // The optional footer (a random-access index) is built from hash maps and its byte
+        // order varies from run to run; without it the file is the same every time and still
+        // reads as a stream.
+        encoder.do_not_emit_footer();
+        let store = StoreId::recording(application, recording.to_string());
+        let info = StoreInfo::new(
+            store.clone(),
+            StoreSource::RustSdk {
+                rustc_version: String::new(),
+                llvm_version: String::new(),
+            },
+        );
+        encoder
+            .append(&LogMsg::SetStoreInfo(SetStoreInfo {
+                row_id: re_tuid::Tuid::from_u128(1),
+                info,
+            }))
+            .map_err(data_err)?;
+        Ok(Recorder {
+            encoder,
+            store,
+            path: name.to_string(),
+            next_id: 1,
+            scalars: BTreeMap::new(),
+            transforms: BTreeMap::new(),
+        })
+    }
+
+    fn id(&mut self) -> u128 {
+        self.next_id += 1;
+        self.next_id
+    }
+
+    fn send(&mut self, chunk: Chunk) -> Result<(), RecordError> {
+        let msg = LogMsg::ArrowMsg(self.store.clone(), chunk.to_arrow_msg().map_err(data_err)?);
+        self.encoder.append(&msg).map_err(|e| RecordError::Io {
+            path: self.path.clone(),
+            message: e.to_string(),
+        })?;
+        Ok(())
+    }
+
+    /// Logs an archetype that holds for the whole recording (geometry, styles).
+    pub fn log_static(&mut self, entity: &str, data: &dyn AsComponents) -> Result<(), RecordError> {
+        let (chunk_id, row_id) = (ChunkId::from_u128(self.id()), RowId::from_u128(self.id()));
+        let chunk = Chunk::builder_with_id(chunk_id, entity)
+            .with_archetype(row_id, rerun::TimePoint::default(), data)
+            .build()
+            .map_err(data_err)?;
+        self.send(chunk)
+    }
+
+    /// Logs an archetype at time `t` (s).
+    pub fn log_at(
+        &mut self,
+        entity: &str,
+        t: f64,
+        data: &dyn AsComponents,
+    ) -> Result<(), RecordError> {
+        let (chunk_id, row_id) = (ChunkId::from_u128(self.id()), RowId::from_u128(self.id()));
+        let time = rerun::TimePoint::default().with(
+            rerun::Timeline::new_duration(TIMELINE),
+            rerun::TimeCell::from_duration_nanos((t * 1e9).round() as i64),
+        );
+        let chunk = Chunk::builder_with_id(chunk_id, entity)
+            .with_archetype(row_id, time, data)
+            .build()
+            .map_err(data_err)?;
+        self.send(chunk)
+    }
+
+    /// Adds one sample to a scalar series (written as a column at [`Recorder::finish`]).
+    pub fn scalar(&mut self, entity: &str, t: f64, value: f64) {
+        let (times, values) = self.scalars.entry(entity.to_string()).or_default();
+        times.push(t);
+        values.push(value);
+    }
+
+    /// Adds one pose to an entity's transform column (written at [`Recorder::finish`]).
+    pub fn transform(
+        &mut self,
+        entity: &str,
+        t: f64,
+        translation: [f64; 3],
+        quaternion_xyzw: [f64; 4],
+    ) {
+        let c = self.transforms.entry(entity.to_string()).or_default();
+        c.times.push(t);
+        c.translations.push(translation.map(|v| v as f32));
+        c.quaternions.push(quaternion_xyzw.map(|v| v as f32));
+    }
+
+    fn send_column(
+        &mut self,
+        entity: &str,
+        times: &[f64],
+        columns: impl Iterator<Item = rerun::SerializedComponentColumn>,
+    ) -> Result<(), RecordError> {
+        let chunk_id = ChunkId::from_u128(self.id());
+        let first = self.next_id + 1;
+        self.next_id += times.len() as u128;
+        let row_ids: Vec<RowId> = (0..times.len() as u128)
+            .map(|i| RowId::from_u128(first + i))
+            .collect();
+        let time = TimeColumn::new_duration_secs(TIMELINE, times.iter().copied());
+        let components: ChunkComponents = columns.collect();
+        let chunk = Chunk::from_native_row_ids(
+            chunk_id,
+            EntityPath::from(entity),
+            Some(true),
+            &row_ids,
+            std::iter::once((*time.timeline().name(), time)).collect(),
+            components,
+        )
+        .map_err(data_err)?;
+        self.send(chunk)
+    }
+
+    /// Writes the buffered columns and the footer; returns the writer. The file is complete
+    /// when this returns.
+    pub fn finish(mut self) -> Result<W, RecordError> {
+        for (entity, (times, values)) in std::mem::take(&mut self.scalars) {
+            let columns = Scalars::update_fields()
+                .with_scalars(values)
+                .columns_of_unit_batches()
+                .map_err(data_err)?;
+            self.send_column(&entity, &times, columns)?;
+        }
+        for (entity, c) in std::mem::take(&mut self.transforms) {
+            let quaternions = c
+                .quaternions
+                .iter()
+                .map(|q| rerun::Quaternion::from_xyzw(*q));
+            let columns = Transform3D::update_fields()
+                .with_many_translation(c.translations.iter().copied())
+                .with_many_quaternion(quaternions)
+                .columns_of_unit_batches()
+                .map_err(data_err)?;
+            self.send_column(&entity, &c.times, columns)?;
+        }
+        self.encoder.finish().map_err(data_err)?;
+        let mut w = self.encoder.into_inner().map_err(data_err)?;
+        w.flush().map_err(data_err)?;
+        Ok(w)
+    }
+}
+
+/// What a recording holds, per entity path: the number of rows (static rows included) and
+/// whether any of them is static.
+#[derive(Debug, Clone, Default, PartialEq, Eq)]
+pub struct EntityContents {
+    /// Rows logged to the entity.
+    pub rows: usize,
+    /// Whether static data was logged to it.
+    pub has_static: bool,
+}
+
+/// Reads a `.rrd` file back and counts the rows of every entity (for tests and inspection).
+pub fn read_contents(path: &Path) -> Result<BTreeMap<String, EntityContents>, RecordError> {
+    let file = std::fs::File::open(path).map_err(|e| RecordError::Io {
+        path: path.display().to_string(),
+        message: e.to_string(),
+    })?;
+    let decoder = re_log_encoding::DecoderApp::decode_eager(std::io::BufReader::new(file))
+        .map_err(|e| RecordError::Data(format!("{}: {e}", path.display())))?;
+    let mut out: BTreeMap<String, EntityContents> = BTreeMap::new();
+    for msg in decoder {
+        let msg = msg.map_err(|e| RecordError::Data(format!("{}: {e}", path.display())))?;
+        if let rerun::log::LogMsg::ArrowMsg(_, arrow) = msg {
+            let chunk =
+                Chunk::from_arrow_msg(&arrow).map_err(|e| RecordError::Data(e.to_string()))?;
+            let entry = out.entry(chunk.entity_path().to_string()).or_default();
+            entry.rows += chunk.num_rows();
+            entry.has_static |= chunk.is_static();
+        }
+    }
+    Ok(out)
+}

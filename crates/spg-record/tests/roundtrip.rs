@@ -1,0 +1,41 @@
+//! A recording reads back with what was logged, and the same data writes the same bytes.
+
+use spg_record::{Recorder, read_contents};
+
+fn write(path: &std::path::Path) {
+    let mut r = Recorder::create(path, "spg-workbench-test", "roundtrip").unwrap();
+    r.log_static(
+        "world/box",
+        &rerun::Boxes3D::from_half_sizes([(0.1, 0.2, 0.3)]),
+    )
+    .unwrap();
+    for k in 0..500 {
+        let t = k as f64 * 0.002;
+        r.scalar("plots/sine", t, (t * 3.0).sin());
+        r.transform("world/link", t, [t, 0.0, 0.0], [0.0, 0.0, 0.0, 1.0]);
+    }
+    r.log_at("events", 0.5, &rerun::TextLog::new("half way"))
+        .unwrap();
+    r.finish().unwrap();
+}
+
+#[test]
+fn recordings_read_back_and_are_byte_identical() {
+    let dir = std::env::temp_dir().join(format!("spg-record-test-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let (a, b) = (dir.join("a.rrd"), dir.join("b.rrd"));
+    write(&a);
+    write(&b);
+    let contents = read_contents(&a).unwrap();
+    assert_eq!(contents["/plots/sine"].rows, 500, "{contents:?}");
+    assert_eq!(contents["/world/link"].rows, 500);
+    assert!(contents["/world/box"].has_static);
+    assert_eq!(contents["/events"].rows, 1);
+    let same = std::fs::read(&a).unwrap() == std::fs::read(&b).unwrap();
+    if !same {
+        std::fs::copy(&a, "/tmp/a.rrd").unwrap();
+        std::fs::copy(&b, "/tmp/b.rrd").unwrap();
+    }
+    assert!(same, "byte-identical");
+    std::fs::remove_dir_all(&dir).unwrap();
+}
