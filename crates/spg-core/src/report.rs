@@ -43,6 +43,8 @@ pub struct LevelReport {
     pub slack_norm: f64,
     /// Wall time of assembly and solve (s).
     pub seconds: f64,
+    /// The level's `q̇_v` (valid when solved).
+    pub solution: Vec<f64>,
 }
 
 /// One task's value and bounds (in its subspace coordinates).

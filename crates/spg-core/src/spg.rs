@@ -145,6 +145,7 @@ impl SetPointGenerator {
                 .iter()
                 .map(|l| LevelReport {
                     name: l.name.clone(),
+                    solution: vec![0.0; n],
                     ..LevelReport::default()
                 })
                 .collect(),
@@ -354,6 +355,7 @@ impl SetPointGenerator {
             let slack = &rows.slack[level.offset..level.offset + level.rows];
             report.slack_norm = slack.iter().map(|s| s * s).sum::<f64>().sqrt();
             self.qdot_v.copy_from_slice(&level.qp.solution);
+            report.solution.copy_from_slice(&level.qp.solution);
         }
 
         // Apply: clamp into the bounds (solver tolerance), debit the tank, integrate q_v.

@@ -48,6 +48,13 @@ struct TransformColumn {
     quaternions: Vec<[f32; 4]>,
 }
 
+#[derive(Default)]
+struct ArrowColumn {
+    times: Vec<f64>,
+    origins: Vec<[f32; 3]>,
+    vectors: Vec<[f32; 3]>,
+}
+
 /// A recording being written.
 pub struct Recorder<W: Write = std::io::BufWriter<std::fs::File>> {
     encoder: re_log_encoding::Encoder<W>,
@@ -56,6 +63,7 @@ pub struct Recorder<W: Write = std::io::BufWriter<std::fs::File>> {
     next_id: u128,
     scalars: BTreeMap<String, (Vec<f64>, Vec<f64>)>,
     transforms: BTreeMap<String, TransformColumn>,
+    arrows: BTreeMap<String, ArrowColumn>,
 }
 
 impl Recorder {
@@ -116,6 +124,7 @@ impl<W: Write> Recorder<W> {
             next_id: 1,
             scalars: BTreeMap::new(),
             transforms: BTreeMap::new(),
+            arrows: BTreeMap::new(),
         })
     }
 
@@ -183,6 +192,15 @@ impl<W: Write> Recorder<W> {
         c.quaternions.push(quaternion_xyzw.map(|v| v as f32));
     }
 
+    /// Adds one arrow (from `origin` along `vector`) to an entity's column (written at
+    /// [`Recorder::finish`]).
+    pub fn arrow(&mut self, entity: &str, t: f64, origin: [f64; 3], vector: [f64; 3]) {
+        let c = self.arrows.entry(entity.to_string()).or_default();
+        c.times.push(t);
+        c.origins.push(origin.map(|v| v as f32));
+        c.vectors.push(vector.map(|v| v as f32));
+    }
+
     fn send_column(
         &mut self,
         entity: &str,
@@ -227,6 +245,14 @@ impl<W: Write> Recorder<W> {
             let columns = Transform3D::update_fields()
                 .with_many_translation(c.translations.iter().copied())
                 .with_many_quaternion(quaternions)
+                .columns_of_unit_batches()
+                .map_err(data_err)?;
+            self.send_column(&entity, &c.times, columns)?;
+        }
+        for (entity, c) in std::mem::take(&mut self.arrows) {
+            let columns = rerun::Arrows3D::update_fields()
+                .with_origins(c.origins)
+                .with_vectors(c.vectors)
                 .columns_of_unit_batches()
                 .map_err(data_err)?;
             self.send_column(&entity, &c.times, columns)?;

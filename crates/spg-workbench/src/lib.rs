@@ -4,9 +4,13 @@
 //! recorder); nothing depends on it.
 
 pub mod commands;
+pub mod record;
 pub mod runner;
 pub mod scene;
 pub mod summary;
+
+/// The scene `cargo run --release` runs when no subcommand is given.
+pub const DEFAULT_SCENE: &str = "scenes/table1_c.toml";
 
 /// The robot description used when none is given, relative to the repository root.
 pub const DEFAULT_URDF: &str = "assets/lbr4/lbr4.urdf";

@@ -20,6 +20,10 @@ enum Command {
     Model(commands::model::ModelArgs),
     /// Run scenes: simulate, summarise, record.
     Run(commands::run::RunArgs),
+    /// Validate scenes without running them.
+    Check(commands::check::CheckArgs),
+    /// Explain one SPG step of a scene's stack at a given state.
+    Step(commands::step::StepArgs),
 }
 
 fn main() -> ExitCode {
@@ -37,13 +41,16 @@ fn run(cli: Cli) -> Result<()> {
     match cli.command {
         Some(Command::Model(args)) => commands::model::run(&args),
         Some(Command::Run(args)) => commands::run::run(&args),
-        // Without a subcommand: the default robot at q = 0.
-        None => commands::model::run(&commands::model::ModelArgs {
-            urdf: spg_workbench::DEFAULT_URDF.into(),
-            base: spg_workbench::DEFAULT_BASE.into(),
-            tip: spg_workbench::DEFAULT_TIP.into(),
-            q: None,
-            json: false,
+        Some(Command::Check(args)) => commands::check::run(&args),
+        Some(Command::Step(args)) => commands::step::run(&args),
+        // Without a subcommand: the paper's experiment, specification c, recorded.
+        None => commands::run::run(&commands::run::RunArgs {
+            scenes: vec![spg_workbench::DEFAULT_SCENE.into()],
+            out: None,
+            no_record: false,
+            duration: None,
+            csv: false,
+            quiet: false,
         }),
     }
 }

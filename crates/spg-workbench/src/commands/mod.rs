@@ -1,4 +1,6 @@
 //! One module per `spg` subcommand.
 
+pub mod check;
 pub mod model;
 pub mod run;
+pub mod step;

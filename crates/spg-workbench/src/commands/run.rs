@@ -6,6 +6,7 @@ use std::path::PathBuf;
 
 use anyhow::{Context, Result};
 
+use crate::record::RunRecorder;
 use crate::runner::{self, Observer, Sample};
 use crate::scene::Scene;
 use crate::summary::{Summary, SummaryObserver};
@@ -71,9 +72,9 @@ impl Observer for CsvTrace {
 pub fn run_scene(
     scene: &Scene,
     duration: Option<f64>,
-    csv: Option<&mut CsvTrace>,
+    extra: Vec<&mut dyn Observer>,
     quiet: bool,
-) -> Result<Summary> {
+) -> Result<(Summary, crate::runner::RunStats)> {
     let mut summary = SummaryObserver::default();
     let bar = if quiet {
         indicatif::ProgressBar::hidden()
@@ -91,9 +92,7 @@ pub fn run_scene(
     };
     let stats = {
         let mut observers: Vec<&mut dyn Observer> = vec![&mut summary];
-        if let Some(c) = csv {
-            observers.push(c);
-        }
+        observers.extend(extra.into_iter().map(|o| o as &mut dyn Observer));
         runner::run(scene, duration, &mut observers, |done, total| {
             if done == 1 {
                 bar.set_length(total as u64);
@@ -104,7 +103,7 @@ pub fn run_scene(
         })?
     };
     bar.finish_and_clear();
-    Ok(summary.finish(&scene.name, &stats, 0))
+    Ok((summary.finish(&scene.name, &stats, 0), stats))
 }
 
 fn fmt_vec(v: &[f64], digits: usize) -> String {
@@ -186,10 +185,29 @@ pub fn run(args: &RunArgs) -> Result<()> {
     }
     for scene in &scenes {
         let out = args.out.clone().unwrap_or_else(|| scene.output_dir());
-        let mut csv = args.csv.then(CsvTrace::default);
-        let summary = run_scene(scene, args.duration, csv.as_mut(), args.quiet)?;
         std::fs::create_dir_all(&out)
             .with_context(|| format!("{}: cannot create the output folder", out.display()))?;
+        let mut csv = args.csv.then(CsvTrace::default);
+        let rrd = out.join(format!("{}.rrd", scene.name));
+        let mut recorder = match args.no_record {
+            true => None,
+            false => Some(RunRecorder::create(&rrd, scene)?),
+        };
+        let mut extra: Vec<&mut dyn Observer> = Vec::new();
+        if let Some(c) = csv.as_mut() {
+            extra.push(c);
+        }
+        if let Some(r) = recorder.as_mut() {
+            extra.push(r);
+        }
+        let (mut summary, _) = run_scene(scene, args.duration, extra, args.quiet)?;
+        if let Some(r) = recorder {
+            let start = std::time::Instant::now();
+            summary.output_bytes = r.finish(&rrd)?;
+            // Writing the recording's columns is part of the run's cost.
+            summary.wall_seconds += start.elapsed().as_secs_f64();
+            summary.real_time_factor = summary.duration / summary.wall_seconds.max(1e-9);
+        }
         let json = out.join(format!("{}.summary.json", scene.name));
         std::fs::write(&json, serde_json::to_string_pretty(&summary)?)
             .with_context(|| format!("{}: cannot write", json.display()))?;
@@ -203,6 +221,13 @@ pub fn run(args: &RunArgs) -> Result<()> {
             }
         }
         print!("{}", format_summary(&summary));
+        if !args.no_record {
+            println!(
+                "  wrote {} (open it with: rerun {})",
+                rrd.display(),
+                rrd.display()
+            );
+        }
         println!("  wrote {}", json.display());
     }
     Ok(())

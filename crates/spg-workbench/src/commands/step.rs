@@ -1,0 +1,231 @@
+//! `spg step`: explain one SPG step of a scene's stack at a given state.
+
+use std::fmt::Write as _;
+use std::path::PathBuf;
+
+use anyhow::{Result, bail};
+use serde::Serialize;
+
+use crate::commands::model::parse_joint_values;
+use crate::scene::Scene;
+
+/// Arguments of `spg step`.
+#[derive(Debug, clap::Args)]
+pub struct StepArgs {
+    /// The scene whose robot, settings and stack are used.
+    pub scene: PathBuf,
+    /// Time (s), for time-dependent bounds.
+    #[arg(long, default_value_t = 0.0)]
+    pub t: f64,
+    /// Measured joint positions q, comma-separated (rad); the scene's q0 by default.
+    #[arg(long, allow_hyphen_values = true)]
+    pub q: Option<String>,
+    /// Measured joint velocities; zero by default.
+    #[arg(long, allow_hyphen_values = true)]
+    pub qdot: Option<String>,
+    /// The set-point q_v before the step; q by default.
+    #[arg(long, allow_hyphen_values = true)]
+    pub qv: Option<String>,
+    /// Print one JSON object.
+    #[arg(long)]
+    pub json: bool,
+}
+
+/// One task row as explained.
+#[derive(Debug, Serialize)]
+pub struct RowReport {
+    /// σ.
+    pub value: f64,
+    /// σ_m (null when unbounded).
+    pub lower: Option<f64>,
+    /// σ_M (null when unbounded).
+    pub upper: Option<f64>,
+    /// The level's optimal slack for the row.
+    pub slack: f64,
+    /// `inside`, `at lower`, `at upper`, `violated`.
+    pub state: &'static str,
+}
+
+/// One level as explained.
+#[derive(Debug, Serialize)]
+pub struct LevelExplained {
+    /// Level name.
+    pub name: String,
+    /// Solver status.
+    pub status: String,
+    /// Iterations.
+    pub iterations: u32,
+    /// The level's q̇_v.
+    pub qdot_v: Vec<f64>,
+    /// Per task: name and rows.
+    pub tasks: Vec<(String, Vec<RowReport>)>,
+}
+
+/// What `spg step --json` prints.
+#[derive(Debug, Serialize)]
+pub struct StepExplained {
+    /// Outcome of the step.
+    pub outcome: String,
+    /// Per level.
+    pub levels: Vec<LevelExplained>,
+    /// Per joint: lower bound, upper bound and what set each.
+    pub joint_bounds: Vec<(f64, f64, String, String)>,
+    /// The applied q̇_v.
+    pub qdot_v: Vec<f64>,
+    /// The new q_v.
+    pub q_v: Vec<f64>,
+    /// Tank energy after the step (J).
+    pub tank_energy: Vec<f64>,
+}
+
+fn finite(v: f64) -> Option<f64> {
+    v.is_finite().then_some(v)
+}
+
+/// Runs one step and explains it.
+pub fn explain(args: &StepArgs) -> Result<StepExplained> {
+    let scene = Scene::load(&args.scene)?;
+    let n = scene.model.dof();
+    if !args.t.is_finite() {
+        bail!("--t: must be finite");
+    }
+    let q = match &args.q {
+        Some(s) => parse_joint_values(s, n, "--q")?,
+        None => scene.file.robot.q0.clone(),
+    };
+    let qdot = match &args.qdot {
+        Some(s) => parse_joint_values(s, n, "--qdot")?,
+        None => vec![0.0; n],
+    };
+    let q_v = match &args.qv {
+        Some(s) => parse_joint_values(s, n, "--qv")?,
+        None => q.clone(),
+    };
+    let stack = scene.stack()?;
+    let mut spg =
+        spg_core::SetPointGenerator::new(scene.model.clone(), scene.spg.clone(), stack, &q_v)?;
+    let r = spg.step(args.t, &q, Some(&qdot));
+    let tol = 1e-6;
+    let levels = r
+        .levels
+        .iter()
+        .enumerate()
+        .map(|(k, l)| LevelExplained {
+            name: l.name.clone(),
+            status: format!(
+                "{:?}{}",
+                l.status,
+                if l.relaxed { " (relaxed retry)" } else { "" }
+            ),
+            iterations: l.iterations,
+            qdot_v: l.solution.clone(),
+            tasks: r
+                .tasks
+                .iter()
+                .filter(|t| t.level == k)
+                .map(|t| {
+                    let rows = (0..t.sigma.len())
+                        .map(|i| {
+                            let (v, lo, hi, s) = (t.sigma[i], t.lower[i], t.upper[i], t.slack[i]);
+                            let state = if s.abs() > tol {
+                                "violated"
+                            } else if (v - lo).abs() <= tol * (1.0 + lo.abs()) {
+                                "at lower"
+                            } else if (v - hi).abs() <= tol * (1.0 + hi.abs()) {
+                                "at upper"
+                            } else {
+                                "inside"
+                            };
+                            RowReport {
+                                value: v,
+                                lower: finite(lo),
+                                upper: finite(hi),
+                                slack: s,
+                                state,
+                            }
+                        })
+                        .collect();
+                    (t.name.clone(), rows)
+                })
+                .collect(),
+        })
+        .collect();
+    Ok(StepExplained {
+        outcome: format!("{:?}", r.outcome),
+        levels,
+        joint_bounds: r
+            .joint_bounds
+            .iter()
+            .map(|b| {
+                (
+                    b.lower,
+                    b.upper,
+                    format!("{:?}", b.lower_source),
+                    format!("{:?}", b.upper_source),
+                )
+            })
+            .collect(),
+        qdot_v: r.qdot_v.clone(),
+        q_v: r.q_v.clone(),
+        tank_energy: r.tank_energy.clone(),
+    })
+}
+
+fn row(v: &[f64]) -> String {
+    v.iter()
+        .map(|x| format!("{x:>9.4}"))
+        .collect::<Vec<_>>()
+        .join(" ")
+}
+
+/// Runs `spg step`.
+pub fn run(args: &StepArgs) -> Result<()> {
+    let e = explain(args)?;
+    if args.json {
+        println!("{}", serde_json::to_string(&e)?);
+        return Ok(());
+    }
+    let mut s = String::new();
+    let _ = writeln!(s, "outcome: {}", e.outcome);
+    for (k, l) in e.levels.iter().enumerate() {
+        let _ = writeln!(
+            s,
+            "level {} '{}': {}, {} iterations",
+            k + 1,
+            l.name,
+            l.status,
+            l.iterations
+        );
+        let _ = writeln!(s, "  q̇_v {}", row(&l.qdot_v));
+        for (task, rows) in &l.tasks {
+            for (i, r) in rows.iter().enumerate() {
+                let b = |v: Option<f64>| v.map_or("-".to_string(), |v| format!("{v:.4}"));
+                let _ = writeln!(
+                    s,
+                    "  {task}[{i}] = {:.4} in [{}, {}], slack {:.2e}: {}",
+                    r.value,
+                    b(r.lower),
+                    b(r.upper),
+                    r.slack,
+                    r.state
+                );
+            }
+        }
+    }
+    let _ = writeln!(s, "joint bounds on q̇_v:");
+    for (i, (lo, hi, ls, us)) in e.joint_bounds.iter().enumerate() {
+        let at = if (e.qdot_v[i] - lo).abs() < 1e-9 {
+            " (active: lower)"
+        } else if (e.qdot_v[i] - hi).abs() < 1e-9 {
+            " (active: upper)"
+        } else {
+            ""
+        };
+        let _ = writeln!(s, "  j{}: [{lo:.4} ({ls}), {hi:.4} ({us})]{at}", i + 1);
+    }
+    let _ = writeln!(s, "applied q̇_v {}", row(&e.qdot_v));
+    let _ = writeln!(s, "new q_v     {}", row(&e.q_v));
+    let _ = writeln!(s, "tank (J)    {}", row(&e.tank_energy));
+    print!("{s}");
+    Ok(())
+}

@@ -1,0 +1,352 @@
+//! The recording of a run: what is logged where (the entity paths are listed in README.md).
+//!
+//! 3D poses, paths and wrench arrows are logged every [`POSE_EVERY`]-th SPG step (100 Hz at
+//! ΔT = 2 ms); time series at every SPG step.
+
+use std::path::Path;
+
+use nalgebra::{Isometry3, Vector3};
+use rerun::components::FillMode;
+use rerun::{Arrows3D, Boxes3D, Color, Cylinders3D, Ellipsoids3D, LineStrips3D, TextLog};
+use spg_core::StepOutcome;
+use spg_record::{RecordError, Recorder};
+use spg_robot::urdf_rs;
+use spg_robot::{RobotData, forward_kinematics};
+use spg_sim::Shape;
+
+use crate::runner::{Observer, Sample};
+use crate::scene::Scene;
+
+/// Poses are logged every this many SPG steps.
+pub const POSE_EVERY: usize = 5;
+
+/// RGBA of the physical robot (solid orange), the virtual one (translucent blue ghost) and the
+/// environment (grey).
+const PHYSICAL: [u8; 4] = [255, 128, 0, 255];
+const VIRTUAL: [u8; 4] = [80, 160, 255, 70];
+const OBSTACLE: [u8; 4] = [150, 150, 150, 255];
+
+fn color([r, g, b, a]: [u8; 4]) -> Color {
+    Color::from_unmultiplied_rgba(r, g, b, a)
+}
+
+/// Writes a scene's run into a `.rrd` file.
+pub struct RunRecorder {
+    recorder: Recorder,
+    model: spg_robot::RobotModel,
+    data: RobotData,
+    /// `(frame index, entity name)` of every link with geometry.
+    links: Vec<(usize, String)>,
+    /// Rotation of each Cartesian-pose task's frame, for the desired path in base coordinates.
+    desired: Option<(usize, nalgebra::Rotation3<f64>)>,
+    paths: [Vec<[f32; 3]>; 3],
+    error: Option<RecordError>,
+}
+
+fn quat(iso: &Isometry3<f64>) -> [f64; 4] {
+    let q = iso.rotation;
+    [q.i, q.j, q.k, q.w]
+}
+
+fn p3(v: &Vector3<f64>) -> [f32; 3] {
+    [v.x as f32, v.y as f32, v.z as f32]
+}
+
+impl RunRecorder {
+    /// Opens `path` and logs the static parts: robot geometry, obstacles.
+    pub fn create(path: &Path, scene: &Scene) -> Result<RunRecorder, RecordError> {
+        let mut recorder = Recorder::create(path, "spg-workbench", &scene.name)?;
+        let robot = urdf_rs::read_file(&scene.sim.urdf)
+            .map_err(|e| RecordError::Data(format!("{}: {e}", scene.sim.urdf.display())))?;
+        let model = scene.model.clone();
+        let mut links = Vec::new();
+        for link in &robot.links {
+            let Some(frame) = model.frame_id(&link.name) else {
+                continue;
+            };
+            let (mut cyl_len, mut cyl_r, mut cyl_c, mut cyl_q) =
+                (Vec::new(), Vec::new(), Vec::new(), Vec::new());
+            let (mut sph_r, mut sph_c) = (Vec::new(), Vec::new());
+            let (mut box_h, mut box_c, mut box_q) = (Vec::new(), Vec::new(), Vec::new());
+            for v in &link.visual {
+                let [x, y, z] = v.origin.xyz.0;
+                let [r, p, yw] = v.origin.rpy.0;
+                let q = nalgebra::UnitQuaternion::from_euler_angles(r, p, yw);
+                let c = [x as f32, y as f32, z as f32];
+                let rq =
+                    rerun::Quaternion::from_xyzw([q.i as f32, q.j as f32, q.k as f32, q.w as f32]);
+                match v.geometry {
+                    urdf_rs::Geometry::Cylinder { radius, length } => {
+                        cyl_len.push(length as f32);
+                        cyl_r.push(radius as f32);
+                        cyl_c.push(c);
+                        cyl_q.push(rq);
+                    }
+                    urdf_rs::Geometry::Sphere { radius } => {
+                        sph_r.push(radius as f32);
+                        sph_c.push(c);
+                    }
+                    urdf_rs::Geometry::Box { ref size } => {
+                        box_h.push([
+                            size[0] as f32 / 2.0,
+                            size[1] as f32 / 2.0,
+                            size[2] as f32 / 2.0,
+                        ]);
+                        box_c.push(c);
+                        box_q.push(rq);
+                    }
+                    _ => {} // meshes and capsules are not drawn
+                }
+            }
+            if cyl_len.is_empty() && sph_r.is_empty() && box_h.is_empty() {
+                continue;
+            }
+            for (robot_kind, rgba) in [("physical", PHYSICAL), ("virtual", VIRTUAL)] {
+                let base = format!("world/robot/{robot_kind}/{}", link.name);
+                let fill = FillMode::Solid;
+                if !cyl_len.is_empty() {
+                    let a = Cylinders3D::from_lengths_and_radii(cyl_len.clone(), cyl_r.clone())
+                        .with_centers(cyl_c.clone())
+                        .with_quaternions(cyl_q.clone())
+                        .with_colors([color(rgba)])
+                        .with_fill_mode(fill);
+                    recorder.log_static(&format!("{base}/cylinders"), &a)?;
+                }
+                if !sph_r.is_empty() {
+                    let a = Ellipsoids3D::from_centers_and_radii(sph_c.clone(), sph_r.clone())
+                        .with_colors([color(rgba)])
+                        .with_fill_mode(fill);
+                    recorder.log_static(&format!("{base}/spheres"), &a)?;
+                }
+                if !box_h.is_empty() {
+                    let a = Boxes3D::from_centers_and_half_sizes(box_c.clone(), box_h.clone())
+                        .with_quaternions(box_q.clone())
+                        .with_colors([color(rgba)])
+                        .with_fill_mode(fill);
+                    recorder.log_static(&format!("{base}/boxes"), &a)?;
+                }
+            }
+            links.push((frame.index(), link.name.clone()));
+        }
+        for o in &scene.sim.obstacles {
+            let entity = format!("world/obstacles/{}", o.name);
+            let c = p3(&o.position);
+            let q = rerun::Quaternion::from_xyzw([
+                o.rotation.i as f32,
+                o.rotation.j as f32,
+                o.rotation.k as f32,
+                o.rotation.w as f32,
+            ]);
+            match o.shape {
+                Shape::Box { size } => recorder.log_static(
+                    &entity,
+                    &Boxes3D::from_centers_and_half_sizes(
+                        [c],
+                        [[
+                            size.x as f32 / 2.0,
+                            size.y as f32 / 2.0,
+                            size.z as f32 / 2.0,
+                        ]],
+                    )
+                    .with_quaternions([q])
+                    .with_colors([color(OBSTACLE)])
+                    .with_fill_mode(FillMode::Solid),
+                )?,
+                Shape::Cylinder { radius, length } => recorder.log_static(
+                    &entity,
+                    &Cylinders3D::from_lengths_and_radii([length as f32], [radius as f32])
+                        .with_centers([c])
+                        .with_quaternions([q])
+                        .with_colors([color(OBSTACLE)])
+                        .with_fill_mode(FillMode::Solid),
+                )?,
+                Shape::Sphere { radius } => recorder.log_static(
+                    &entity,
+                    &Ellipsoids3D::from_centers_and_radii([c], [radius as f32])
+                        .with_colors([color(OBSTACLE)])
+                        .with_fill_mode(FillMode::Solid),
+                )?,
+            }
+        }
+        // The first Cartesian pose task with three translation rows gives the desired path.
+        let desired = scene
+            .file
+            .levels
+            .iter()
+            .flat_map(|l| &l.tasks)
+            .enumerate()
+            .find_map(|(k, t)| {
+                let translation = t.axes.as_ref().is_some_and(|a| {
+                    a.len() == 3 && a.iter().all(|s| ["x", "y", "z"].contains(&s.as_str()))
+                });
+                (t.kind == crate::scene::format::TaskKind::CartesianPose && translation).then(
+                    || {
+                        let r = t.task_frame_rpy_deg.map(f64::to_radians);
+                        (k, nalgebra::Rotation3::from_euler_angles(r[0], r[1], r[2]))
+                    },
+                )
+            });
+        Ok(RunRecorder {
+            data: RobotData::new(&model),
+            model,
+            recorder,
+            links,
+            desired,
+            paths: [Vec::new(), Vec::new(), Vec::new()],
+            error: None,
+        })
+    }
+
+    fn log_step(&mut self, s: &Sample<'_>) -> Result<(), RecordError> {
+        let t = s.t;
+        let r = s.report;
+        let rec = &mut self.recorder;
+        for (i, e) in r.tank_energy.iter().enumerate() {
+            rec.scalar(&format!("plots/tank/j{}", i + 1), t, *e);
+        }
+        let n = r.tau_s.len();
+        for (i, tau) in r.tau_s.iter().enumerate() {
+            rec.scalar(&format!("plots/tau_s/j{}", i + 1), t, *tau);
+        }
+        let bounds_now = s.step.is_multiple_of(POSE_EVERY);
+        for task in &r.tasks {
+            for i in 0..task.sigma.len() {
+                // A full joint-torque task's rows are τ_s itself: only its bounds are new.
+                let row = match task.kind {
+                    "joint_torque" if task.sigma.len() == n => format!("plots/tau_s/j{}", i + 1),
+                    "wrench" => format!("plots/h_s/{}/{i}", task.name),
+                    _ => format!("plots/task/{}/{i}", task.name),
+                };
+                if !(task.kind == "joint_torque" && task.sigma.len() == n) {
+                    rec.scalar(&format!("{row}/value"), t, task.sigma[i]);
+                }
+                // Bounds change slowly: at the pose rate.
+                if bounds_now && task.lower[i].is_finite() {
+                    rec.scalar(&format!("{row}/lower"), t, task.lower[i]);
+                }
+                if bounds_now && task.upper[i].is_finite() {
+                    rec.scalar(&format!("{row}/upper"), t, task.upper[i]);
+                }
+            }
+        }
+        for (k, level) in r.levels.iter().enumerate() {
+            rec.scalar(&format!("plots/slack/{}", k + 1), t, level.slack_norm);
+        }
+        // Solver effort as iterations: wall-clock times differ from run to run and would make
+        // the file irreproducible (they are in summary.json).
+        let iterations: u32 = r.levels.iter().map(|l| l.iterations).sum();
+        rec.scalar("plots/qp_iterations", t, f64::from(iterations));
+        let pv = s.tip_virtual.translation.vector;
+        let pp = s.tip_physical.translation.vector;
+        for (i, axis) in ["x", "y", "z"].iter().enumerate() {
+            rec.scalar(&format!("plots/position/{axis}/virtual"), t, pv[i]);
+            rec.scalar(&format!("plots/position/{axis}/physical"), t, pp[i]);
+            rec.scalar(&format!("plots/contact_force/{axis}"), t, s.contact[i]);
+            rec.scalar(&format!("plots/h_s_base/{axis}"), t, s.h_s[i]);
+        }
+        let desired = self.desired.map(|(k, rot)| {
+            let task = &r.tasks[k];
+            rot * Vector3::new(task.lower[0], task.lower[1], task.lower[2])
+        });
+        if let Some(d) = desired {
+            for (i, axis) in ["x", "y", "z"].iter().enumerate() {
+                rec.scalar(&format!("plots/position/{axis}/desired"), t, d[i]);
+            }
+        }
+        match &r.outcome {
+            StepOutcome::Solved => {}
+            other => rec.log_at(
+                "events",
+                t,
+                &TextLog::new(format!("{other:?}"))
+                    .with_level(rerun::components::TextLogLevel::WARN),
+            )?,
+        }
+        if s.step.is_multiple_of(POSE_EVERY) {
+            for (robot_kind, q) in [("physical", &s.readout.q), ("virtual", &r.q_v)] {
+                // q_v in the report is after the step; the virtual tip sample is from before it.
+                forward_kinematics(&self.model, &mut self.data, q).expect("finite state");
+                for (frame, name) in &self.links {
+                    let pose = self.data.frame_poses()[*frame];
+                    let tr = pose.translation.vector;
+                    rec.transform(
+                        &format!("world/robot/{robot_kind}/{name}"),
+                        t,
+                        [tr.x, tr.y, tr.z],
+                        quat(&pose),
+                    );
+                }
+            }
+            let tip = [pp.x, pp.y, pp.z];
+            let scale = 0.01; // 1 cm per newton
+            rec.arrow(
+                "world/wrench/h_s",
+                t,
+                tip,
+                [s.h_s[0] * scale, s.h_s[1] * scale, s.h_s[2] * scale],
+            );
+            rec.arrow(
+                "world/wrench/contact",
+                t,
+                tip,
+                [
+                    s.contact[0] * scale,
+                    s.contact[1] * scale,
+                    s.contact[2] * scale,
+                ],
+            );
+            self.paths[0].push(p3(&pv));
+            self.paths[1].push(p3(&pp));
+            if let Some(d) = desired {
+                self.paths[2].push(p3(&d));
+            }
+        }
+        Ok(())
+    }
+
+    /// Logs the paths and closes the file; returns its size in bytes.
+    pub fn finish(mut self, path: &Path) -> Result<u64, RecordError> {
+        if let Some(e) = self.error.take() {
+            return Err(e);
+        }
+        let names = ["virtual", "physical", "desired"];
+        let colors = [VIRTUAL, PHYSICAL, [40, 200, 40, 255]];
+        for ((name, rgba), points) in names
+            .iter()
+            .zip(colors)
+            .zip(std::mem::take(&mut self.paths))
+        {
+            if points.len() > 1 {
+                self.recorder.log_static(
+                    &format!("world/path/{name}"),
+                    &LineStrips3D::new([points]).with_colors([color(rgba)]),
+                )?;
+            }
+        }
+        self.recorder.log_static(
+            "world/wrench/h_s",
+            &Arrows3D::update_fields().with_colors([Color::from_rgb(220, 40, 40)]),
+        )?;
+        self.recorder.log_static(
+            "world/wrench/contact",
+            &Arrows3D::update_fields().with_colors([Color::from_rgb(40, 40, 220)]),
+        )?;
+        self.recorder.finish()?;
+        std::fs::metadata(path)
+            .map(|m| m.len())
+            .map_err(|e| RecordError::Io {
+                path: path.display().to_string(),
+                message: e.to_string(),
+            })
+    }
+}
+
+impl Observer for RunRecorder {
+    fn observe(&mut self, sample: &Sample<'_>) {
+        if self.error.is_none()
+            && let Err(e) = self.log_step(sample)
+        {
+            self.error = Some(e);
+        }
+    }
+}
