@@ -1,0 +1,44 @@
+//! Helpers of the workspace-level tests: the `spg` binary and scene variants in temporary folders.
+#![allow(dead_code)]
+
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+
+/// The repository root.
+pub fn root() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("../..")
+}
+
+/// Runs the `spg` binary in the repository root.
+pub fn spg(args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_spg"))
+        .args(args)
+        .current_dir(root())
+        .output()
+        .expect("spg runs")
+}
+
+/// A fresh temporary folder for one test.
+pub fn temp_dir(name: &str) -> PathBuf {
+    let dir = std::env::temp_dir().join(format!("spg-test-{name}-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).unwrap();
+    dir
+}
+
+/// The text of a scene in `scenes/`, its URDF path made absolute.
+pub fn scene_text(name: &str) -> String {
+    let text = std::fs::read_to_string(root().join("scenes").join(name)).unwrap();
+    let urdf = root().join("assets/lbr4/lbr4.urdf");
+    text.replace(
+        "urdf = \"../assets/lbr4/lbr4.urdf\"",
+        &format!("urdf = \"{}\"", urdf.display()),
+    )
+}
+
+/// Writes `text` as `dir/name` and returns the path as a string.
+pub fn write_scene(dir: &Path, name: &str, text: &str) -> String {
+    let path = dir.join(name);
+    std::fs::write(&path, text).unwrap();
+    path.display().to_string()
+}

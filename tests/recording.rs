@@ -1,0 +1,96 @@
+//! `spg run` writes a recording with the documented entities, byte-identical from run to run.
+
+mod common;
+
+use common::*;
+
+#[test]
+fn a_run_writes_the_documented_entities_reproducibly() {
+    let dir = temp_dir("recording");
+    let scene = write_scene(
+        &dir,
+        "short.toml",
+        &scene_text("table1_c.toml").replace("duration = 30.0", "duration = 1.0"),
+    );
+    let (out_a, out_b) = (dir.join("a"), dir.join("b"));
+    for out in [&out_a, &out_b] {
+        let o = spg(&["run", &scene, "--out", out.to_str().unwrap(), "--quiet"]);
+        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    }
+    let rrd = out_a.join("short.rrd");
+    let a = std::fs::read(&rrd).unwrap();
+    assert!(
+        a == std::fs::read(out_b.join("short.rrd")).unwrap(),
+        "the same scene writes the same bytes"
+    );
+
+    let contents = spg_record::read_contents(&rrd).unwrap();
+    let rows = |e: &str| contents.get(e).map_or(0, |c| c.rows);
+    // 1 s at ΔT = 2 ms: 500 SPG steps; poses, paths and arrows every 5th step.
+    for j in 1..=7 {
+        assert_eq!(rows(&format!("/plots/tau_s/j{j}")), 500);
+        assert_eq!(rows(&format!("/plots/tank/j{j}")), 500);
+        assert_eq!(rows(&format!("/plots/tau_s/j{j}/upper")), 100);
+    }
+    for level in 1..=5 {
+        assert_eq!(rows(&format!("/plots/slack/{level}")), 500);
+    }
+    for axis in ["x", "y", "z"] {
+        for which in ["virtual", "physical", "desired"] {
+            assert_eq!(
+                rows(&format!("/plots/position/{axis}/{which}")),
+                500,
+                "{axis} {which}"
+            );
+        }
+        assert_eq!(rows(&format!("/plots/contact_force/{axis}")), 500);
+    }
+    for row in 0..3 {
+        assert_eq!(rows(&format!("/plots/h_s/wrench/{row}/value")), 500);
+    }
+    assert_eq!(rows("/plots/qp_iterations"), 500);
+    for robot in ["physical", "virtual"] {
+        for link in ["link_1", "link_4", "link_7", "tool"] {
+            let e = format!("/world/robot/{robot}/{link}");
+            // 100 poses plus nothing static on the link itself; its shapes are children.
+            assert_eq!(rows(&e), 100, "{e}");
+        }
+        assert!(contents[&format!("/world/robot/{robot}/link_4/cylinders")].has_static);
+        assert!(contents[&format!("/world/robot/{robot}/tool/spheres")].has_static);
+    }
+    for e in [
+        "/world/obstacles/table",
+        "/world/obstacles/obstacle",
+        "/world/path/virtual",
+        "/world/path/physical",
+        "/world/path/desired",
+    ] {
+        assert!(contents[e].has_static, "{e}");
+    }
+    assert_eq!(
+        rows("/world/wrench/h_s"),
+        101,
+        "100 arrows and their static colour"
+    );
+    assert!(!contents.contains_key("/events"), "no fallback, no event");
+
+    let summary: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(out_a.join("short.summary.json")).unwrap()).unwrap();
+    for key in [
+        "tasks",
+        "max_abs_tau_s",
+        "max_abs_h_s",
+        "max_abs_contact",
+        "min_tank_energy",
+        "qp_p50",
+        "qp_p99",
+        "qp_max",
+        "fallbacks",
+        "real_time_factor",
+        "output_bytes",
+    ] {
+        assert!(summary.get(key).is_some(), "summary.json has {key}");
+    }
+    assert_eq!(summary["output_bytes"].as_u64().unwrap(), a.len() as u64);
+    std::fs::remove_dir_all(&dir).unwrap();
+}
