@@ -1,0 +1,125 @@
+//! Every scene in `scenes/` loads, and the user scenes do what their descriptions say.
+
+use spg_workbench::runner::{self, Observer, Sample};
+use spg_workbench::scene::Scene;
+
+fn scene(name: &str) -> Scene {
+    Scene::load(format!(
+        "{}/../../scenes/{name}.toml",
+        env!("CARGO_MANIFEST_DIR")
+    ))
+    .unwrap()
+}
+
+/// A few numbers of a run, by time.
+#[derive(Default)]
+struct Trace {
+    rows: Vec<(f64, Vec<f64>, f64, nalgebra::Vector3<f64>, f64)>,
+}
+
+impl Observer for Trace {
+    fn observe(&mut self, s: &Sample<'_>) {
+        let tank = s
+            .report
+            .tank_energy
+            .iter()
+            .copied()
+            .fold(f64::INFINITY, f64::min);
+        self.rows.push((
+            s.t,
+            s.readout.q.clone(),
+            -s.contact[2],
+            s.tip_physical.translation.vector,
+            tank,
+        ));
+    }
+}
+
+fn run(name: &str) -> (Scene, Trace) {
+    let scene = scene(name);
+    let mut trace = Trace::default();
+    let stats = runner::run(&scene, None, &mut [&mut trace], |_, _| {}).unwrap();
+    assert_eq!(
+        (stats.fallbacks, stats.held),
+        (0, 0),
+        "{name}: {:?}",
+        stats.first_problem
+    );
+    assert!(
+        trace.rows.iter().all(|r| r.4 >= 0.0),
+        "{name}: the tank stays non-negative"
+    );
+    (scene, trace)
+}
+
+#[test]
+fn every_scene_loads() {
+    let dir = format!("{}/../../scenes", env!("CARGO_MANIFEST_DIR"));
+    let mut n = 0;
+    for entry in std::fs::read_dir(dir).unwrap() {
+        let path = entry.unwrap().path();
+        if path.extension().is_some_and(|e| e == "toml") {
+            Scene::load(&path).unwrap_or_else(|e| panic!("{e}"));
+            n += 1;
+        }
+    }
+    assert_eq!(n, 7);
+}
+
+#[test]
+fn posture_change_follows_the_waypoints_and_returns() {
+    let (scene, trace) = run("posture_change");
+    let at = |t: f64| &trace.rows.iter().find(|r| r.0 >= t).unwrap().1;
+    let out = [0.8, 0.2, -0.5, -1.2, 0.6, 0.6, 1.0];
+    for (q, target) in at(3.9).iter().zip(out) {
+        assert!((q - target).abs() < 0.02, "out: {q} vs {target}");
+    }
+    let last = &trace.rows.last().unwrap().1;
+    for (q, q0) in last.iter().zip(&scene.file.robot.q0) {
+        assert!((q - q0).abs() < 0.02, "back: {q} vs {q0}");
+    }
+}
+
+#[test]
+fn press_release_steps_the_force() {
+    let (_, trace) = run("press_release");
+    let window = |a: f64, b: f64| {
+        trace
+            .rows
+            .iter()
+            .filter(move |r| r.0 >= a && r.0 <= b)
+            .map(|r| r.2)
+    };
+    assert!(window(1.5, 3.0).all(|f| (f - 5.0).abs() < 0.5), "5 N");
+    assert!(window(4.0, 6.0).all(|f| (f - 15.0).abs() < 1.0), "15 N");
+    assert!(window(7.0, 9.0).all(|f| f.abs() < 0.5), "released");
+}
+
+#[test]
+fn obstacle_collision_stops_the_tool_at_the_face() {
+    let (scene, trace) = run("obstacle_collision");
+    let o = &scene.sim.obstacles[0];
+    let spg_sim::Shape::Box { size } = o.shape else {
+        panic!()
+    };
+    let face = o.position.y + size.y / 2.0;
+    let min_y = trace
+        .rows
+        .iter()
+        .map(|r| r.3.y)
+        .fold(f64::INFINITY, f64::min);
+    assert!(
+        min_y >= face + 0.015 - 3e-3,
+        "the tip sphere stops at the face: {min_y} vs {face}"
+    );
+    assert!(min_y < face + 0.015 + 5e-3, "and reaches it");
+}
+
+#[test]
+fn joint_limit_approach_stops_at_the_limit() {
+    let (scene, trace) = run("joint_limit_approach");
+    let limit = scene.spg.limits.upper[0];
+    let max_q = trace.rows.iter().map(|r| r.1[0]).fold(f64::MIN, f64::max);
+    assert!(max_q <= limit + 2e-3, "A1 at {max_q}, limit {limit}");
+    assert!(max_q > limit - 0.02, "A1 gets to its limit: {max_q}");
+}
