@@ -123,9 +123,28 @@ pub fn run(
         energy: Vec::new(),
         max_penetration: 0.0,
     };
+    let mut events: Vec<_> = scene.file.events.iter().collect();
+    events.sort_by(|a, b| a.t.total_cmp(&b.t));
+    let mut next_event = 0;
     let start = Instant::now();
     for step in 0..steps {
         let t = step as f64 * dt;
+        while next_event < events.len() && events[next_event].t <= t + 1e-12 {
+            let e = events[next_event];
+            let k = scene
+                .sim
+                .obstacles
+                .iter()
+                .position(|o| o.name == e.obstacle)
+                .expect("checked at load");
+            match e.position {
+                Some(p) => {
+                    sim.set_obstacle_pose(k, Vector3::from(p), scene.sim.obstacles[k].rotation)
+                }
+                None => sim.set_obstacle_enabled(k, false),
+            }
+            next_event += 1;
+        }
         let q_v_before = spg.q_v().to_vec();
         let (q, qdot) = {
             let r = sim.readout();

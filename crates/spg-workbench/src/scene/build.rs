@@ -200,6 +200,37 @@ pub(super) fn scene(path: &Path, file: SceneFile) -> Result<Scene, SceneError> {
         other => SceneError::new(path, "robot", other.to_string()),
     })?;
     positive(path, "run.duration", run.duration)?;
+    for (i, e) in file.events.iter().enumerate() {
+        let key = format!("events[{i}]");
+        if !(e.t.is_finite() && e.t >= 0.0) {
+            return Err(SceneError::new(
+                path,
+                format!("{key}.t"),
+                format!("must be a time ≥ 0, got {}", e.t),
+            ));
+        }
+        if !sim.obstacles.iter().any(|o| o.name == e.obstacle) {
+            return Err(SceneError::new(
+                path,
+                format!("{key}.obstacle"),
+                format!("no obstacle named '{}'", e.obstacle),
+            ));
+        }
+        if e.remove == e.position.is_some() {
+            return Err(SceneError::new(
+                path,
+                key,
+                "an event either removes an obstacle or gives it a new position",
+            ));
+        }
+        if e.position.is_some_and(|p| p.iter().any(|v| !v.is_finite())) {
+            return Err(SceneError::new(
+                path,
+                format!("{key}.position"),
+                "must be finite",
+            ));
+        }
+    }
     if file.levels.is_empty() {
         return Err(SceneError::new(
             path,

@@ -24,6 +24,24 @@ pub struct SceneFile {
     pub levels: Vec<LevelSpec>,
     /// Duration and stepping of the run.
     pub run: RunSpec,
+    /// Changes of the environment during the run.
+    #[serde(default)]
+    pub events: Vec<EventSpec>,
+}
+
+/// `[[events]]`: at time `t`, remove an obstacle or move it to a new centre.
+#[derive(Debug, Deserialize, Clone)]
+#[serde(deny_unknown_fields)]
+pub struct EventSpec {
+    /// When (s).
+    pub t: f64,
+    /// The obstacle's name.
+    pub obstacle: String,
+    /// Take the obstacle out of the world.
+    #[serde(default)]
+    pub remove: bool,
+    /// Move the obstacle's centre here (m); the move is instantaneous.
+    pub position: Option<[f64; 3]>,
 }
 
 /// One value for every joint, or one per joint.

@@ -1,0 +1,326 @@
+//! Contact stress: random environments, speeds, frictions, stiffnesses and forces (fixed seed),
+//! contact loss and gain, and an aggressive stack with and without the energy tank. Every case
+//! is a short run through the same runner `spg run` uses, without recording.
+
+mod common;
+
+use common::*;
+use proptest::prelude::*;
+use proptest::test_runner::{Config, RngSeed};
+use spg_workbench::runner::{self, Observer, RunStats, Sample};
+use spg_workbench::scene::Scene;
+
+/// What every case must satisfy, gathered step by step.
+#[derive(Default)]
+struct Invariants {
+    all_finite: bool,
+    min_tank: f64,
+    max_tau_s: f64,
+    limit_violation: f64,
+    lower: Vec<f64>,
+    upper: Vec<f64>,
+    /// (t, virtual in-plane error, physical in-plane error, normal force) per step.
+    trace: Vec<(f64, f64, f64, f64)>,
+    circle: Option<(f64, f64, f64, f64, f64)>,
+}
+
+impl Invariants {
+    fn new(scene: &Scene) -> Invariants {
+        Invariants {
+            all_finite: true,
+            min_tank: f64::INFINITY,
+            lower: scene.model.lower_limits(),
+            upper: scene.model.upper_limits(),
+            ..Invariants::default()
+        }
+    }
+}
+
+impl Observer for Invariants {
+    fn observe(&mut self, s: &Sample<'_>) {
+        let r = s.report;
+        let finite = |v: &[f64]| v.iter().all(|x| x.is_finite());
+        self.all_finite &= finite(&s.readout.q)
+            && finite(&s.readout.qdot)
+            && finite(&r.q_v)
+            && finite(&r.tank_energy)
+            && finite(s.h_s.as_slice());
+        self.min_tank = r.tank_energy.iter().copied().fold(self.min_tank, f64::min);
+        self.max_tau_s = r.tau_s.iter().fold(self.max_tau_s, |m, t| m.max(t.abs()));
+        for (i, q) in s.readout.q.iter().enumerate() {
+            self.limit_violation = self
+                .limit_violation
+                .max(q - self.upper[i])
+                .max(self.lower[i] - q);
+        }
+        if let Some((cx, cy, radius, f, t0)) = self.circle {
+            let th = 2.0 * std::f64::consts::PI * f * (s.t - t0).max(0.0);
+            let (dx, dy) = (cx - radius * th.sin(), cy + radius * th.cos());
+            let v = s.tip_virtual.translation.vector;
+            let p = s.tip_physical.translation.vector;
+            self.trace.push((
+                s.t,
+                (v.x - dx).hypot(v.y - dy),
+                (p.x - dx).hypot(p.y - dy),
+                -s.contact[2],
+            ));
+        }
+    }
+}
+
+fn run(dir: &std::path::Path, name: &str, text: &str) -> (Scene, Invariants, RunStats) {
+    let path = write_scene(dir, &format!("{name}.toml"), text);
+    let scene = Scene::load(&path).unwrap_or_else(|e| panic!("{e}"));
+    let mut inv = Invariants::new(&scene);
+    inv.circle = Some((0.464810, -0.08, 0.08, 0.04, 2.0));
+    let stats = runner::run(&scene, None, &mut [&mut inv], |_, _| {}).unwrap();
+    (scene, inv, stats)
+}
+
+/// The invariants of every case (the tank's only when it is on).
+fn check(name: &str, scene: &Scene, inv: &Invariants, stats: &RunStats, max_penetration: f64) {
+    assert!(inv.all_finite, "{name}: NaN or inf");
+    assert_eq!(stats.held, 0, "{name}: held steps");
+    assert_eq!(
+        stats.fallbacks > 0,
+        stats.first_problem.is_some(),
+        "{name}: every fallback is reported"
+    );
+    assert!(
+        inv.limit_violation <= 1e-3,
+        "{name}: joint limits exceeded by {}",
+        inv.limit_violation
+    );
+    assert!(
+        stats.max_penetration <= max_penetration,
+        "{name}: penetration {} m",
+        stats.max_penetration
+    );
+    if scene.spg.tank.enabled {
+        assert!(inv.min_tank >= 0.0, "{name}: tank at {}", inv.min_tank);
+        // Passivity (Sec. V), per joint: the IFC delivers at most the tank's initial energy, the
+        // shuffle inflow and the spring energy at the start (0: q_v starts at q).
+        for (i, e) in stats.energy.iter().enumerate() {
+            let bound =
+                scene.spg.tank.initial[i] + scene.spg.tank.shuffle_power[i] * stats.duration;
+            assert!(
+                *e <= bound + 1e-6,
+                "{name}: joint {i} received {e} J, bound {bound} J"
+            );
+        }
+    }
+}
+
+/// A variant of Table I a with the given environment and gains.
+fn variant(
+    obstacle: ([f64; 3], [f64; 3]),
+    speed: f64,
+    friction: f64,
+    stiffness: f64,
+    force: f64,
+    duration: f64,
+) -> String {
+    let (size, centre) = obstacle;
+    let frequency = speed / (2.0 * std::f64::consts::PI * 0.08);
+    let edited = scene_text("table1_a.toml")
+        .replace(
+            "size = [0.3, 0.06, 0.08]\nposition = [0.46, -0.16, 0.2568]",
+            &format!("size = {size:?}\nposition = {centre:?}"),
+        )
+        .replace(
+            "friction = 0.3\n\n# The obstacle",
+            &format!("friction = {friction}\n\n# The obstacle"),
+        )
+        .replace("stiffness = 200.0", &format!("stiffness = {stiffness}"))
+        .replace("target = [10.0]", &format!("target = [{force}]"))
+        .replace("frequency = 0.04", &format!("frequency = {frequency}"))
+        .replace("duration = 30.0", &format!("duration = {duration}"));
+    for must in [
+        format!("{centre:?}"),
+        format!("stiffness = {stiffness}"),
+        format!("target = [{force}]"),
+        format!("frequency = {frequency}"),
+        format!("friction = {friction}"),
+    ] {
+        assert!(edited.contains(&must), "the variant sets {must}");
+    }
+    edited
+}
+
+fn obstacles() -> impl Strategy<Value = ([f64; 3], [f64; 3])> {
+    (
+        0.02..0.1f64,
+        0.02..0.1f64,
+        0.02..0.1f64,
+        0.35..0.55f64,
+        -0.2..0.05f64,
+    )
+        .prop_map(|(sx, sy, sz, x, y)| {
+            // Standing on the table (top at z = 0.2168) somewhere on or around the path.
+            ([sx, sy, sz], [x, y, 0.2168 + sz / 2.0])
+        })
+}
+
+proptest! {
+    #![proptest_config(Config {
+        cases: 10,
+        rng_seed: RngSeed::Fixed(20261212),
+        failure_persistence: None,
+        ..Config::default()
+    })]
+    #[test]
+    fn random_contacts_keep_every_invariant(
+        obstacle in obstacles(),
+        speed in 0.05..0.5f64,
+        friction in 0.0..1.0f64,
+        stiffness in 50.0..1000.0f64,
+        force in 5.0..50.0f64,
+    ) {
+        let dir = temp_dir("stress");
+        let text = variant(obstacle, speed, friction, stiffness, force, 3.0);
+        let (scene, inv, stats) = run(&dir, "case", &text);
+        check("random case", &scene, &inv, &stats, 5e-3);
+        // Torque limits (±50 Nm, the top level) hold within 2 %.
+        prop_assert!(inv.max_tau_s <= 51.0, "|τ_s| reached {}", inv.max_tau_s);
+        std::fs::remove_dir_all(&dir).unwrap();
+    }
+}
+
+#[test]
+fn tracking_resumes_when_the_obstacle_is_removed() {
+    let dir = temp_dir("removed");
+    let text = scene_text("table1_a.toml")
+        .replace(
+            "[run]",
+            "[[events]]\nt = 13.0\nobstacle = \"obstacle\"\nremove = true\n\n[run]",
+        )
+        .replace("duration = 30.0", "duration = 17.0");
+    let (scene, inv, stats) = run(&dir, "removed", &text);
+    check("obstacle removed", &scene, &inv, &stats, 2e-3);
+    let worst = |a: f64, b: f64, k: usize| {
+        inv.trace
+            .iter()
+            .filter(|r| r.0 >= a && r.0 <= b)
+            .map(|r| if k == 1 { r.1 } else { r.2 })
+            .fold(0.0, f64::max)
+    };
+    let before = worst(2.5, 9.5, 2);
+    assert!(
+        worst(11.0, 13.0, 2) > 0.02,
+        "blocked: the physical tip is far off the path"
+    );
+    assert!(
+        worst(14.0, 17.0, 2) <= before + 2e-3,
+        "the physical tip is back on the path as before ({before} m)"
+    );
+    assert!(worst(14.0, 17.0, 1) < 1e-3, "the virtual tip tracks");
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
+#[test]
+fn a_table_raised_into_the_tip_is_met_with_bounded_force() {
+    let dir = temp_dir("raised");
+    let text = scene_text("table1_a.toml")
+        .replace(
+            "[run]",
+            "[[events]]\nt = 3.0\nobstacle = \"table\"\nposition = [0.5, -0.1, 0.1718]\n\n[run]",
+        )
+        .replace("duration = 30.0", "duration = 6.0");
+    let (scene, inv, stats) = run(&dir, "raised", &text);
+    // The table jumps 5 mm into the tip: that much penetration, then pushed out.
+    check("table raised", &scene, &inv, &stats, 5.5e-3);
+    let settled: Vec<f64> = inv
+        .trace
+        .iter()
+        .filter(|r| r.0 > 4.5)
+        .map(|r| r.3)
+        .collect();
+    assert!(
+        settled.iter().all(|f| (f - 10.0).abs() < 1.0),
+        "back to 10 N: {:?}",
+        settled.first()
+    );
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
+#[test]
+fn sliding_off_the_table_edge_keeps_the_invariants() {
+    let dir = temp_dir("edge");
+    // A narrow table: the circle leaves it at x < 0.42 m.
+    let text = scene_text("table1_a.toml")
+        .replace(
+            "size = [0.6, 0.8, 0.1]\nposition = [0.5, -0.1, 0.1668]",
+            "size = [0.2, 0.8, 0.1]\nposition = [0.52, -0.1, 0.1668]",
+        )
+        .replace("duration = 30.0", "duration = 9.0");
+    let (scene, inv, stats) = run(&dir, "edge", &text);
+    check("off the edge", &scene, &inv, &stats, 5e-3);
+    let lost = inv
+        .trace
+        .iter()
+        .find(|r| r.0 > 3.0 && r.3.abs() < 0.1)
+        .expect("contact is lost");
+    // In the plane, the virtual tip keeps to the path after the loss.
+    let after = inv
+        .trace
+        .iter()
+        .filter(|r| r.0 > lost.0 + 0.5)
+        .map(|r| r.1)
+        .fold(0.0, f64::max);
+    assert!(
+        after < 5e-3,
+        "the virtual tip tracks after contact loss (off by {after} m)"
+    );
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
+/// Gains of 1000/s and a small circle at 1.5 Hz, near the arm's natural frequency, pressed and
+/// sliding on the table.
+fn aggressive(tank: bool) -> String {
+    scene_text("table1_c.toml")
+        .replace(
+            "radius = 0.08, frequency = 0.04, phase_deg = 0.0, t0 = 2.0",
+            "radius = 0.03, frequency = 1.5, phase_deg = 0.0, t0 = 0.5",
+        )
+        .replace(
+            "center = [-0.232831, -0.08, 0.464810]",
+            "center = [-0.232831, -0.03, 0.464810]",
+        )
+        .replace("gain = [0.0, 10.0, 10.0]", "gain = [0.0, 1000.0, 1000.0]")
+        .replace(
+            "lower = [10.0, -10.0, -10.0]\nupper = [10.0, 10.0, 10.0]",
+            "lower = [10.0, -1000.0, -1000.0]\nupper = [10.0, 1000.0, 1000.0]",
+        )
+        .replace("enabled = true", &format!("enabled = {tank}"))
+        .replace("duration = 30.0", "duration = 5.0")
+}
+
+#[test]
+fn the_tank_keeps_an_aggressive_stack_passive_and_without_it_the_bound_breaks() {
+    let dir = temp_dir("aggressive");
+    let (scene, inv, stats) = run(&dir, "with_tank", &aggressive(true));
+    check("aggressive, tank on", &scene, &inv, &stats, 5e-3);
+    let bound = |scene: &Scene, i: usize, t: f64| {
+        scene.spg.tank.initial[i] + scene.spg.tank.shuffle_power[i] * t
+    };
+    let (scene_off, inv_off, stats_off) = run(&dir, "without_tank", &aggressive(false));
+    check(
+        "aggressive, tank off",
+        &scene_off,
+        &inv_off,
+        &stats_off,
+        1e-2,
+    );
+    let exceeded: Vec<usize> = (0..7)
+        .filter(|&i| stats_off.energy[i] > bound(&scene_off, i, stats_off.duration))
+        .collect();
+    assert!(
+        exceeded.len() >= 2
+            && exceeded
+                .iter()
+                .any(|&i| stats_off.energy[i] > 5.0 * bound(&scene_off, i, stats_off.duration)),
+        "without the tank the IFC pours in energy: {:?}",
+        stats_off.energy
+    );
+    std::fs::remove_dir_all(&dir).unwrap();
+}
