@@ -11,10 +11,19 @@ fn scene(name: &str) -> Scene {
     .unwrap()
 }
 
-/// A few numbers of a run, by time.
+/// A few numbers of one SPG step.
+struct Row {
+    t: f64,
+    q: Vec<f64>,
+    normal_force: f64,
+    tip: nalgebra::Vector3<f64>,
+    min_tank: f64,
+}
+
+/// The rows of a run.
 #[derive(Default)]
 struct Trace {
-    rows: Vec<(f64, Vec<f64>, f64, nalgebra::Vector3<f64>, f64)>,
+    rows: Vec<Row>,
 }
 
 impl Observer for Trace {
@@ -46,7 +55,7 @@ fn run(name: &str) -> (Scene, Trace) {
         stats.first_problem
     );
     assert!(
-        trace.rows.iter().all(|r| r.4 >= 0.0),
+        trace.rows.iter().all(|r| r.min_tank >= 0.0),
         "{name}: the tank stays non-negative"
     );
     (scene, trace)
@@ -69,12 +78,12 @@ fn every_scene_loads() {
 #[test]
 fn posture_change_follows_the_waypoints_and_returns() {
     let (scene, trace) = run("posture_change");
-    let at = |t: f64| &trace.rows.iter().find(|r| r.0 >= t).unwrap().1;
+    let at = |t: f64| &trace.rows.iter().find(|r| r.t >= t).unwrap().q;
     let out = [0.8, 0.2, -0.5, -1.2, 0.6, 0.6, 1.0];
     for (q, target) in at(3.9).iter().zip(out) {
         assert!((q - target).abs() < 0.02, "out: {q} vs {target}");
     }
-    let last = &trace.rows.last().unwrap().1;
+    let last = &trace.rows.last().unwrap().q;
     for (q, q0) in last.iter().zip(&scene.file.robot.q0) {
         assert!((q - q0).abs() < 0.02, "back: {q} vs {q0}");
     }
@@ -119,7 +128,7 @@ fn obstacle_collision_stops_the_tool_at_the_face() {
 fn joint_limit_approach_stops_at_the_limit() {
     let (scene, trace) = run("joint_limit_approach");
     let limit = scene.spg.limits.upper[0];
-    let max_q = trace.rows.iter().map(|r| r.1[0]).fold(f64::MIN, f64::max);
+    let max_q = trace.rows.iter().map(|r| r.q[0]).fold(f64::MIN, f64::max);
     assert!(max_q <= limit + 2e-3, "A1 at {max_q}, limit {limit}");
     assert!(max_q > limit - 0.02, "A1 gets to its limit: {max_q}");
 }
