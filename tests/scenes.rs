@@ -34,13 +34,13 @@ impl Observer for Trace {
             .iter()
             .copied()
             .fold(f64::INFINITY, f64::min);
-        self.rows.push((
-            s.t,
-            s.readout.q.clone(),
-            -s.contact[2],
-            s.tip_physical.translation.vector,
-            tank,
-        ));
+        self.rows.push(Row {
+            t: s.t,
+            q: s.readout.q.clone(),
+            normal_force: -s.contact[2],
+            tip: s.tip_physical.translation.vector,
+            min_tank: tank,
+        });
     }
 }
 
@@ -96,8 +96,8 @@ fn press_release_steps_the_force() {
         trace
             .rows
             .iter()
-            .filter(move |r| r.0 >= a && r.0 <= b)
-            .map(|r| r.2)
+            .filter(move |r| r.t >= a && r.t <= b)
+            .map(|r| r.normal_force)
     };
     assert!(window(1.5, 3.0).all(|f| (f - 5.0).abs() < 0.5), "5 N");
     assert!(window(4.0, 6.0).all(|f| (f - 15.0).abs() < 1.0), "15 N");
@@ -115,7 +115,7 @@ fn obstacle_collision_stops_the_tool_at_the_face() {
     let min_y = trace
         .rows
         .iter()
-        .map(|r| r.3.y)
+        .map(|r| r.tip.y)
         .fold(f64::INFINITY, f64::min);
     assert!(
         min_y >= face + 0.015 - 3e-3,
