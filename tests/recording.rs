@@ -74,6 +74,17 @@ fn a_run_writes_the_documented_entities_reproducibly() {
     );
     assert!(!contents.contains_key("/events"), "no fallback, no event");
 
+    // The viewer layout, in its own file.
+    let blueprint = spg_record::read_contents(&out_a.join("short.rbl")).unwrap();
+    assert!(
+        blueprint.keys().any(|k| k.contains("container")),
+        "{blueprint:?}"
+    );
+    assert!(
+        blueprint.keys().filter(|k| k.contains("view")).count() >= 4,
+        "{blueprint:?}"
+    );
+
     let summary: serde_json::Value =
         serde_json::from_slice(&std::fs::read(out_a.join("short.summary.json")).unwrap()).unwrap();
     for key in [

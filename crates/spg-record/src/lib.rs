@@ -295,3 +295,61 @@ pub fn read_contents(path: &Path) -> Result<BTreeMap<String, EntityContents>, Re
     }
     Ok(out)
 }
+
+/// Writes the viewer layout for workbench recordings into its own file (`.rbl`): the 3D view of
+/// `world` beside a column of time series laid out like the paper's Fig. 5 (joint torques,
+/// wrenches, tool positions) with tabs for tank energies, slacks, contact forces and solver
+/// effort. Kept out of the `.rrd` because rerun gives blueprint data random ids; open both with
+/// `rerun <scene>.rrd <scene>.rbl`.
+pub fn write_blueprint(
+    path: &Path,
+    application: &'static str,
+    recording: &str,
+) -> Result<(), RecordError> {
+    use rerun::blueprint::{
+        Blueprint, BlueprintActivation, Horizontal, Spatial3DView, Tabs, TimeSeriesView, Vertical,
+    };
+    let io = |e: &dyn std::fmt::Display| RecordError::Io {
+        path: path.display().to_string(),
+        message: e.to_string(),
+    };
+    let rec = rerun::RecordingStreamBuilder::new(application)
+        .recording_id(recording.to_string())
+        .save(path)
+        .map_err(|e| io(&e))?;
+    rec.set_log_time_enabled(false);
+    let series = |name: &str, contents: &str| {
+        TimeSeriesView::new(name)
+            .with_origin("/plots")
+            .with_contents([contents.to_string()])
+    };
+    let plots = Vertical::new([
+        series("joint torques τ_s (Nm)", "+ /plots/tau_s/**").into(),
+        series("wrench h_s (N)", "+ /plots/h_s/**").into(),
+        series("tool position (m)", "+ /plots/position/**").into(),
+        Tabs::new([
+            series("tank energy (J)", "+ /plots/tank/**").into(),
+            series("contact force (N)", "+ /plots/contact_force/**").into(),
+            series("slack per level", "+ /plots/slack/**").into(),
+            series("QP iterations", "+ /plots/qp_iterations").into(),
+            series("other tasks", "+ /plots/task/**").into(),
+        ])
+        .into(),
+    ]);
+    let layout = Horizontal::new([
+        Spatial3DView::new("robot").with_origin("/world").into(),
+        plots.into(),
+    ])
+    .with_column_shares([1.0, 1.0]);
+    Blueprint::new(layout)
+        .send(
+            &rec,
+            BlueprintActivation {
+                make_active: true,
+                make_default: true,
+            },
+        )
+        .map_err(data_err)?;
+    rec.flush_blocking().map_err(data_err)?;
+    Ok(())
+}

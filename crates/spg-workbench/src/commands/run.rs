@@ -204,6 +204,7 @@ pub fn run(args: &RunArgs) -> Result<()> {
         if let Some(r) = recorder {
             let start = std::time::Instant::now();
             summary.output_bytes = r.finish(&rrd)?;
+            spg_record::write_blueprint(&rrd.with_extension("rbl"), "spg-workbench", &scene.name)?;
             // Writing the recording's columns is part of the run's cost.
             summary.wall_seconds += start.elapsed().as_secs_f64();
             summary.real_time_factor = summary.duration / summary.wall_seconds.max(1e-9);
