@@ -104,7 +104,8 @@ impl Interval {
 
     /// Clamps a value into the interval.
     pub fn clamp(&self, v: f64) -> f64 {
-        v.clamp(self.lower, self.upper)
+        // max/min rather than f64::clamp, which panics on crossed or NaN bounds.
+        v.max(self.lower).min(self.upper)
     }
 }
 

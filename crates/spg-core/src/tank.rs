@@ -38,8 +38,9 @@ pub fn spring_energy_change(stiffness: f64, deflection: f64, increment: f64) -> 
 pub fn increment_interval(available: f64, stiffness: f64, deflection: f64) -> (f64, f64) {
     let a = 2.0 * available.max(0.0) / stiffness;
     let s = (deflection * deflection + a).sqrt();
-    let near = a / (s + deflection.abs());
     let far = s + deflection.abs();
+    // `far` is 0 only with an empty tank and no deflection: then nothing may move.
+    let near = if far > 0.0 { a / far } else { 0.0 };
     let (lower, upper) = if deflection >= 0.0 {
         (-far, near)
     } else {
