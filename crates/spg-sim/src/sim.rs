@@ -213,12 +213,7 @@ impl Simulation {
 
     fn attach_motors(&mut self) {
         for (i, j) in self.joints.iter().enumerate() {
-            let (mb, _) = self
-                .world
-                .multibody_joints
-                .get_mut(j.handle)
-                .expect("valid handle");
-            let data = &mut mb.link_mut(j.link_id).expect("valid link").joint.data;
+            let data = motor_data(&mut self.world, j);
             data.set_motor_model(j.axis, MotorModel::ForceBased);
             data.set_motor_position(
                 j.axis,
@@ -290,12 +285,7 @@ impl Simulation {
         self.model.check_joint_vector("set-point q_v", q_v)?;
         self.q_v.copy_from_slice(q_v);
         for (i, j) in self.joints.iter().enumerate() {
-            let (mb, _) = self
-                .world
-                .multibody_joints
-                .get_mut(j.handle)
-                .expect("valid handle");
-            let data = &mut mb.link_mut(j.link_id).expect("valid link").joint.data;
+            let data = motor_data(&mut self.world, j);
             data.set_motor_position(
                 j.axis,
                 q_v[i] as f32,
@@ -432,6 +422,15 @@ impl Simulation {
     pub fn set_obstacle_enabled(&mut self, k: usize, enabled: bool) {
         self.world.colliders[self.obstacle_colliders[k]].set_enabled(enabled);
     }
+}
+
+/// The joint data (motor, limits) of an engine joint.
+fn motor_data<'a>(world: &'a mut PhysicsWorld, j: &EngineJoint) -> &'a mut GenericJoint {
+    let (mb, _) = world
+        .multibody_joints
+        .get_mut(j.handle)
+        .expect("valid handle");
+    &mut mb.link_mut(j.link_id).expect("valid link").joint.data
 }
 
 /// A fixed body with one collider for an obstacle; friction and restitution combine by
