@@ -3,7 +3,8 @@
 //! position trajectory, joint posture) on the 7-joint LBR-IV, in contact (q held by a rigid
 //! table while the springs press on it).
 //!
-//! Before measuring, it prints the mean per-level solve time and the heap allocations per step.
+//! Before measuring, it prints the median per-level time (assembly and solve, over 2000 steps)
+//! and the heap allocations per step.
 
 // A counting global allocator needs `unsafe impl GlobalAlloc`.
 #![allow(unsafe_code)]
@@ -128,25 +129,22 @@ fn spg_step(c: &mut Criterion) {
         assert_eq!(r.outcome, StepOutcome::Solved);
         t += 0.002;
     }
-    let steps = 500;
-    let mut per_level = vec![0.0; spg.report().levels.len()];
+    let steps = 2000;
+    let mut per_level: Vec<Vec<f64>> = vec![Vec::new(); spg.report().levels.len()];
     let before = ALLOCATIONS.load(Ordering::Relaxed);
     for _ in 0..steps {
         let r = spg.step(t, &Q_CONTACT, Some(&[0.0; 7]));
         for (acc, l) in per_level.iter_mut().zip(&r.levels) {
-            *acc += l.seconds;
+            acc.push(l.seconds);
         }
         t += 0.002;
     }
     let allocations = (ALLOCATIONS.load(Ordering::Relaxed) - before) as f64 / steps as f64;
     eprintln!("spg_step/table1_c: heap allocations per step: {allocations:.1}");
-    for (l, total) in spg.report().levels.iter().zip(&per_level) {
-        eprintln!(
-            "  {:<16} mean {:>7.1} µs, {} iterations at the last step",
-            l.name,
-            total / steps as f64 * 1e6,
-            l.iterations
-        );
+    for (l, times) in spg.report().levels.iter().zip(&mut per_level) {
+        times.sort_by(f64::total_cmp);
+        let median = times[times.len() / 2];
+        eprintln!("  {:<16} median {:>6.1} µs, {} iterations at the last step", l.name, median * 1e6, l.iterations);
     }
     eprintln!("  wrench task σ = {:?}", spg.report().tasks[2].sigma);
 
