@@ -144,7 +144,12 @@ fn spg_step(c: &mut Criterion) {
     for (l, times) in spg.report().levels.iter().zip(&mut per_level) {
         times.sort_by(f64::total_cmp);
         let median = times[times.len() / 2];
-        eprintln!("  {:<16} median {:>6.1} µs, {} iterations at the last step", l.name, median * 1e6, l.iterations);
+        eprintln!(
+            "  {:<16} median {:>6.1} µs, {} iterations at the last step",
+            l.name,
+            median * 1e6,
+            l.iterations
+        );
     }
     eprintln!("  wrench task σ = {:?}", spg.report().tasks[2].sigma);
 

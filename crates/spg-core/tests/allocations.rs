@@ -1,0 +1,91 @@
+//! Heap allocations of an SPG step: the SPG's own buffers are allocated once; what remains is
+//! one allocation per level inside Clarabel's solve.
+
+// A counting global allocator needs `unsafe impl GlobalAlloc`.
+#![allow(unsafe_code)]
+
+mod common;
+
+use std::alloc::{GlobalAlloc, Layout, System};
+use std::sync::atomic::{AtomicUsize, Ordering};
+
+use common::*;
+use spg_core::{Bounds, Level, SetPointGenerator, Stack, StepOutcome};
+
+struct Counting;
+static ALLOCATIONS: AtomicUsize = AtomicUsize::new(0);
+
+unsafe impl GlobalAlloc for Counting {
+    unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
+        ALLOCATIONS.fetch_add(1, Ordering::SeqCst);
+        unsafe { System.alloc(layout) }
+    }
+    unsafe fn dealloc(&self, ptr: *mut u8, layout: Layout) {
+        unsafe { System.dealloc(ptr, layout) }
+    }
+    unsafe fn realloc(&self, ptr: *mut u8, layout: Layout, new_size: usize) -> *mut u8 {
+        ALLOCATIONS.fetch_add(1, Ordering::SeqCst);
+        unsafe { System.realloc(ptr, layout, new_size) }
+    }
+}
+
+#[global_allocator]
+static GLOBAL: Counting = Counting;
+
+#[test]
+fn a_step_allocates_once_per_level() {
+    let model = lbr4();
+    let q0 = [0.2, 0.6, -0.1, -1.3, 0.1, 0.9, 0.0];
+    let levels = vec![
+        Level::new(
+            "torque",
+            vec![torque_task(
+                "torque",
+                7,
+                Bounds::Range {
+                    lower: constant(&[-50.0; 7]),
+                    upper: constant(&[50.0; 7]),
+                },
+                10.0,
+            )],
+        ),
+        Level::new(
+            "wrench",
+            vec![wrench_task(
+                &model,
+                "wrench",
+                &[0, 1, 2],
+                Bounds::Equal(constant(&[0.0, 0.0, -5.0])),
+                10.0,
+            )],
+        ),
+        Level::new(
+            "pose",
+            vec![pose_task(
+                &model,
+                "pose",
+                "tool_tip",
+                &[3, 4, 5],
+                Bounds::Equal(constant(&[0.0; 3])),
+                5.0,
+            )],
+        ),
+    ];
+    let config = loose_config(&model);
+    let mut spg = SetPointGenerator::new(model, config, Stack { levels }, &q0).unwrap();
+    for k in 0..10 {
+        spg.step(k as f64 * 0.002, &q0, Some(&[0.0; 7]));
+    }
+    let steps = 100;
+    let before = ALLOCATIONS.load(Ordering::SeqCst);
+    for k in 10..10 + steps {
+        let r = spg.step(k as f64 * 0.002, &q0, Some(&[0.0; 7]));
+        assert_eq!(r.outcome, StepOutcome::Solved);
+    }
+    let per_step = (ALLOCATIONS.load(Ordering::SeqCst) - before) as f64 / steps as f64;
+    assert!(
+        per_step <= 3.0,
+        "{per_step} allocations per step for 3 levels"
+    );
+    eprintln!("allocations per step: {per_step}");
+}
