@@ -14,7 +14,14 @@ fn a_run_writes_the_documented_entities_reproducibly() {
     );
     let (out_a, out_b) = (dir.join("a"), dir.join("b"));
     for out in [&out_a, &out_b] {
-        let o = spg(&["run", &scene, "--out", out.to_str().unwrap(), "--quiet"]);
+        let o = spg(&[
+            "run",
+            &scene,
+            "--out",
+            out.to_str().unwrap(),
+            "--quiet",
+            "--plot",
+        ]);
         assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     }
     let rrd = out_a.join("short.rrd");
@@ -73,6 +80,14 @@ fn a_run_writes_the_documented_entities_reproducibly() {
         "100 arrows and their static colour"
     );
     assert!(!contents.contains_key("/events"), "no fallback, no event");
+
+    // The Fig. 5-like plot.
+    let png = std::fs::read(out_a.join("short.png")).unwrap();
+    assert!(
+        png.starts_with(b"\x89PNG") && png.len() > 10_000,
+        "a PNG of {} bytes",
+        png.len()
+    );
 
     // The viewer layout, in its own file.
     let blueprint = spg_record::read_contents(&out_a.join("short.rbl")).unwrap();

@@ -51,6 +51,7 @@ fn run(cli: Cli) -> Result<()> {
             duration: None,
             csv: false,
             quiet: false,
+            plot: false,
         }),
     }
 }

@@ -168,24 +168,7 @@ impl RunRecorder {
                 )?,
             }
         }
-        // The first Cartesian pose task with three translation rows gives the desired path.
-        let desired = scene
-            .file
-            .levels
-            .iter()
-            .flat_map(|l| &l.tasks)
-            .enumerate()
-            .find_map(|(k, t)| {
-                let translation = t.axes.as_ref().is_some_and(|a| {
-                    a.len() == 3 && a.iter().all(|s| ["x", "y", "z"].contains(&s.as_str()))
-                });
-                (t.kind == crate::scene::format::TaskKind::CartesianPose && translation).then(
-                    || {
-                        let r = t.task_frame_rpy_deg.map(f64::to_radians);
-                        (k, nalgebra::Rotation3::from_euler_angles(r[0], r[1], r[2]))
-                    },
-                )
-            });
+        let desired = desired_position_task(scene);
         Ok(RunRecorder {
             data: RobotData::new(&model),
             model,
@@ -339,6 +322,26 @@ impl RunRecorder {
                 message: e.to_string(),
             })
     }
+}
+
+/// The first Cartesian pose task with three translation rows, whose bounds are the desired
+/// path: its index among the stack's tasks and its task frame's rotation from the base.
+pub fn desired_position_task(scene: &Scene) -> Option<(usize, nalgebra::Rotation3<f64>)> {
+    scene
+        .file
+        .levels
+        .iter()
+        .flat_map(|l| &l.tasks)
+        .enumerate()
+        .find_map(|(k, t)| {
+            let translation = t.axes.as_ref().is_some_and(|a| {
+                a.len() == 3 && a.iter().all(|s| ["x", "y", "z"].contains(&s.as_str()))
+            });
+            (t.kind == crate::scene::format::TaskKind::CartesianPose && translation).then(|| {
+                let r = t.task_frame_rpy_deg.map(f64::to_radians);
+                (k, nalgebra::Rotation3::from_euler_angles(r[0], r[1], r[2]))
+            })
+        })
 }
 
 impl Observer for RunRecorder {

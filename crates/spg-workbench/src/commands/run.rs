@@ -32,6 +32,9 @@ pub struct RunArgs {
     /// No progress bar.
     #[arg(long)]
     pub quiet: bool,
+    /// Also write a Fig. 5-like PNG (`<scene>.png`): torques, wrench and position panels.
+    #[arg(long)]
+    pub plot: bool,
 }
 
 /// The main signals, one row per SPG step.
@@ -200,6 +203,10 @@ pub fn run(args: &RunArgs) -> Result<()> {
         if let Some(r) = recorder.as_mut() {
             extra.push(r);
         }
+        let mut plot = args.plot.then(|| crate::plot::PlotObserver::new(scene));
+        if let Some(p) = plot.as_mut() {
+            extra.push(p);
+        }
         let (mut summary, _) = run_scene(scene, args.duration, extra, args.quiet)?;
         if let Some(r) = recorder {
             let start = std::time::Instant::now();
@@ -208,6 +215,11 @@ pub fn run(args: &RunArgs) -> Result<()> {
             // Writing the recording's columns is part of the run's cost.
             summary.wall_seconds += start.elapsed().as_secs_f64();
             summary.real_time_factor = summary.duration / summary.wall_seconds.max(1e-9);
+        }
+        if let Some(p) = &plot {
+            let png = out.join(format!("{}.png", scene.name));
+            p.write(&png, &format!("{}: {}", scene.name, scene.file.description))?;
+            println!("  wrote {}", png.display());
         }
         let json = out.join(format!("{}.summary.json", scene.name));
         std::fs::write(&json, serde_json::to_string_pretty(&summary)?)
