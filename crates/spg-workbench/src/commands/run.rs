@@ -235,10 +235,13 @@ pub fn run(args: &RunArgs) -> Result<()> {
         }
         print!("{}", format_summary(&summary));
         if !args.no_record {
+            let rbl = rrd.with_extension("rbl");
             println!(
-                "  wrote {} (open it with: rerun {})",
+                "  wrote {} and its viewer layout {} (open both: rerun {} {})",
                 rrd.display(),
-                rrd.display()
+                rbl.display(),
+                rrd.display(),
+                rbl.display()
             );
         }
         println!("  wrote {}", json.display());
