@@ -9,9 +9,11 @@
 //!      q̇_vm ≤ q̇_v ≤ q̇_vM                joint limits and tank    (13)
 //! ```
 //! Own equality rows (`β_m = β_M`) go into Clarabel's zero cone; everything else is a row of the
-//! non-negative cone `Gx ≤ h`. The higher levels' rows are widened by the configured
-//! `hold_tolerance` so that the feasible set keeps an interior for the interior-point method
-//! (the SPG retries a failed lower level once with a hundred times that tolerance).
+//! non-negative cone `Gx ≤ h`. A solved level's slack `s̄*` is recomputed from its solution
+//! (`A q̇* − clamp(A q̇*, β_m, β_M)`), so lower levels hold exactly what it achieved, widened by
+//! `hold_tolerance · (1 + |A q̇*|)` so that the feasible set keeps an interior for the
+//! interior-point method (the SPG retries a failed lower level once with a hundred times that
+//! tolerance).
 //!
 //! The sparsity pattern is fixed when the level is built. The solver is created on the first
 //! solve (so its equilibration sees real data) and then only updated in place
