@@ -246,8 +246,8 @@ impl RunRecorder {
             )?,
         }
         if s.step.is_multiple_of(POSE_EVERY) {
-            for (robot_kind, q) in [("physical", &s.readout.q), ("virtual", &r.q_v)] {
-                // q_v in the report is after the step; the virtual tip sample is from before it.
+            // Both robots as the step found them, like the tip samples above.
+            for (robot_kind, q) in [("physical", s.readout.q.as_slice()), ("virtual", s.q_v)] {
                 forward_kinematics(&self.model, &mut self.data, q).expect("finite state");
                 for (frame, name) in &self.links {
                     let pose = self.data.frame_poses()[*frame];

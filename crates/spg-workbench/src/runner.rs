@@ -32,6 +32,8 @@ pub struct Sample<'a> {
     pub tip_physical: Isometry3<f64>,
     /// Tip of the virtual robot (at the q_v the step started from).
     pub tip_virtual: Isometry3<f64>,
+    /// The set-point `q_v` the step started from (the report's `q_v` is the new one).
+    pub q_v: &'a [f64],
     /// The simulation (for link poses).
     pub sim: &'a Simulation,
 }
@@ -186,6 +188,7 @@ pub fn run(
             contact: -sim.readout().tool_wrench(),
             tip_physical: sim.tip_pose(),
             tip_virtual: *virtual_data.frame_pose(model.tip_frame()),
+            q_v: &q_v_before,
             sim: &sim,
         };
         for o in observers.iter_mut() {
