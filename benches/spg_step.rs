@@ -1,10 +1,11 @@
-//! `spg_step/table1_c`: one SPG step of the paper's Table I, specification c — five levels
-//! (torque limits ±50 Nm, orientation, wrench with x equality and y/z inequality, circular
-//! position trajectory, joint posture) on the 7-joint LBR-IV, in contact (q held by a rigid
-//! table while the springs press on it).
+//! `spg_step/table1_c` and `spg_step/table1_c_clarabel`: one SPG step of the paper's Table I,
+//! specification c — five levels (torque limits ±50 Nm, orientation, wrench with x equality and
+//! y/z inequality, circular position trajectory, joint posture) on the 7-joint LBR-IV, in contact
+//! (q held by a rigid table while the springs press on it) — with the default active-set solver
+//! and with Clarabel on every level, side by side in one binary.
 //!
-//! Before measuring, it prints the median per-level time (assembly and solve, over 2000 steps)
-//! and the heap allocations per step.
+//! Before measuring, it prints for each solver the median per-level time (over 2000 steps), the
+//! whole step's median, p99 and maximum, and the heap allocations per step.
 
 // A counting global allocator needs `unsafe impl GlobalAlloc`.
 #![allow(unsafe_code)]
@@ -20,7 +21,8 @@ use spg_core::task::joint_position::JointPosition;
 use spg_core::task::joint_torque::JointTorque;
 use spg_core::task::wrench::Wrench;
 use spg_core::{
-    Bounds, Level, SetPointGenerator, SpgConfig, Stack, StepOutcome, Subspace, Task, Trajectory,
+    Bounds, Level, SetPointGenerator, SolverKind, SpgConfig, Stack, StepOutcome, Subspace, Task,
+    Trajectory,
 };
 use spg_robot::{PinvDamping, RobotData, RobotModel, forward_kinematics};
 
@@ -47,7 +49,7 @@ static GLOBAL: Counting = Counting;
 /// Tool pointing down onto a table at x = 0.54 m in front of the robot.
 const Q_CONTACT: [f64; 7] = [0.0, 0.6, 0.0, -1.6, 0.0, 0.9416, 0.0];
 
-fn table1_c() -> SetPointGenerator {
+fn table1_c(solver: SolverKind) -> SetPointGenerator {
     let path = concat!(env!("CARGO_MANIFEST_DIR"), "/../../assets/lbr4/lbr4.urdf");
     let model = RobotModel::from_urdf_file(path, "base_link", "tool_tip").unwrap();
     let mut data = RobotData::new(&model);
@@ -116,13 +118,14 @@ fn table1_c() -> SetPointGenerator {
         Level::new("4 position", vec![position]),
         Level::new("5 posture", vec![posture]),
     ];
-    let config = SpgConfig::paper(&model, 200.0, 10.0);
+    let mut config = SpgConfig::paper(&model, 200.0, 10.0);
+    config.solver.kind = solver;
     SetPointGenerator::new(model, config, Stack { levels }, &Q_CONTACT).unwrap()
 }
 
-fn spg_step(c: &mut Criterion) {
-    let mut spg = table1_c();
-    // Load the springs against the table (q held) until the wrench task is in contact.
+/// Loads the springs against the table (q held) until the wrench task is in contact, then
+/// prints per-level and whole-step statistics over 2000 steps. Returns the time reached.
+fn warm_up(name: &str, spg: &mut SetPointGenerator) -> f64 {
     let mut t = 0.0;
     for _ in 0..500 {
         let r = spg.step(t, &Q_CONTACT, Some(&[0.0; 7]));
@@ -131,36 +134,60 @@ fn spg_step(c: &mut Criterion) {
     }
     let steps = 2000;
     let mut per_level: Vec<Vec<f64>> = vec![Vec::new(); spg.report().levels.len()];
+    let mut whole = Vec::new();
+    let mut iterations = vec![0u32; spg.report().levels.len()];
     let before = ALLOCATIONS.load(Ordering::Relaxed);
     for _ in 0..steps {
         let r = spg.step(t, &Q_CONTACT, Some(&[0.0; 7]));
-        for (acc, l) in per_level.iter_mut().zip(&r.levels) {
+        for ((acc, l), it) in per_level.iter_mut().zip(&r.levels).zip(&mut iterations) {
             acc.push(l.seconds);
+            *it = (*it).max(l.iterations);
         }
+        whole.push(r.seconds);
         t += 0.002;
     }
     let allocations = (ALLOCATIONS.load(Ordering::Relaxed) - before) as f64 / steps as f64;
-    eprintln!("spg_step/table1_c: heap allocations per step: {allocations:.1}");
-    for (l, times) in spg.report().levels.iter().zip(&mut per_level) {
+    whole.sort_by(f64::total_cmp);
+    eprintln!(
+        "spg_step/{name}: whole step median {:.1} µs, p99 {:.1} µs, max {:.1} µs; heap \
+         allocations per step: {allocations:.1}",
+        whole[steps / 2] * 1e6,
+        whole[steps * 99 / 100] * 1e6,
+        whole[steps - 1] * 1e6
+    );
+    for ((l, times), it) in spg
+        .report()
+        .levels
+        .iter()
+        .zip(&mut per_level)
+        .zip(&iterations)
+    {
         times.sort_by(f64::total_cmp);
-        let median = times[times.len() / 2];
         eprintln!(
-            "  {:<16} median {:>6.1} µs, {} iterations at the last step",
+            "  {:<16} median {:>6.1} µs, at most {it} iterations",
             l.name,
-            median * 1e6,
-            l.iterations
+            times[times.len() / 2] * 1e6,
         );
     }
-    eprintln!("  wrench task σ = {:?}", spg.report().tasks[2].sigma);
+    t
+}
 
+fn spg_step(c: &mut Criterion) {
     let mut group = c.benchmark_group("spg_step");
-    group.bench_function("table1_c", |b| {
-        b.iter(|| {
-            t += 0.002;
-            let r = spg.step(t, black_box(&Q_CONTACT), Some(&[0.0; 7]));
-            black_box(r.qdot_v[0]);
-        })
-    });
+    for (name, solver) in [
+        ("table1_c", SolverKind::ActiveSet),
+        ("table1_c_clarabel", SolverKind::Clarabel),
+    ] {
+        let mut spg = table1_c(solver);
+        let mut t = warm_up(name, &mut spg);
+        group.bench_function(name, |b| {
+            b.iter(|| {
+                t += 0.002;
+                let r = spg.step(t, black_box(&Q_CONTACT), Some(&[0.0; 7]));
+                black_box(r.qdot_v[0]);
+            })
+        });
+    }
     group.finish();
 }
 

@@ -71,18 +71,104 @@ pub struct SpgConfig {
     pub limits: JointLimitConfig,
     /// The energy tank.
     pub tank: TankConfig,
+    /// How the level QPs are solved.
+    pub solver: SolverConfig,
+}
+
+/// Which method solves the level QPs.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
+pub enum SolverKind {
+    /// The dense primal active-set method, hot-started from the previous step
+    /// ([`crate::qp::active_set`]); Clarabel solves a level it cannot certify.
+    #[default]
+    ActiveSet,
+    /// Clarabel's interior-point method on every level ([`crate::qp::clarabel`]).
+    Clarabel,
+}
+
+impl SolverKind {
+    /// The scene-file name: `active_set` or `clarabel`.
+    pub fn name(self) -> &'static str {
+        match self {
+            SolverKind::ActiveSet => "active_set",
+            SolverKind::Clarabel => "clarabel",
+        }
+    }
+}
+
+/// Settings of the level solvers. [`SolverConfig::default`] is the one source of their defaults.
+#[derive(Clone, Debug, PartialEq)]
+pub struct SolverConfig {
+    /// The method (default: active set).
+    pub kind: SolverKind,
     /// How far a higher level's rows may move beyond what that level achieved, in a lower
-    /// level's QP, relative to `1 + |A q̇*|` of the row. An interior-point solver needs a feasible
-    /// set with interior; this is a solver tolerance, not a task tolerance.
+    /// level's QP, relative to `1 + |A q̇*|` of the row (default 1e-6). An interior-point solver
+    /// needs a feasible set with interior; both solvers see the same band, so that they solve the
+    /// same problem. A solver tolerance, not a task tolerance.
     pub hold_tolerance: f64,
-    /// Iteration limit of each level's QP.
-    pub max_iterations: u32,
+    /// Working-set factorisations the active-set method may spend on one level before the level
+    /// goes to Clarabel (default 40).
+    pub active_set_max_iterations: u32,
+    /// Relative tolerance of the active-set method's KKT certificate (default 1e-9).
+    pub certificate_tolerance: f64,
+    /// Interior-point iterations Clarabel may spend on one level (default 100).
+    pub clarabel_max_iterations: u32,
+    /// Clarabel's gap and feasibility tolerances (default 1e-7).
+    pub clarabel_tolerance: f64,
+    /// Whether Clarabel refines its linear solves iteratively (default off: it costs about half
+    /// the solve time at 1e-7; tighter tolerances need it).
+    pub clarabel_refinement: bool,
+}
+
+impl Default for SolverConfig {
+    fn default() -> SolverConfig {
+        SolverConfig {
+            kind: SolverKind::ActiveSet,
+            hold_tolerance: 1e-6,
+            active_set_max_iterations: 40,
+            certificate_tolerance: 1e-9,
+            clarabel_max_iterations: 100,
+            clarabel_tolerance: 1e-7,
+            clarabel_refinement: false,
+        }
+    }
+}
+
+impl SolverConfig {
+    /// The defaults with another method.
+    pub fn with_kind(kind: SolverKind) -> SolverConfig {
+        SolverConfig {
+            kind,
+            ..SolverConfig::default()
+        }
+    }
+
+    fn validate(&self) -> Result<(), SpgError> {
+        positive("solver.hold_tolerance", self.hold_tolerance)?;
+        positive("solver.certificate_tolerance", self.certificate_tolerance)?;
+        positive("solver.clarabel_tolerance", self.clarabel_tolerance)?;
+        for (field, v) in [
+            (
+                "solver.active_set_max_iterations",
+                self.active_set_max_iterations,
+            ),
+            (
+                "solver.clarabel_max_iterations",
+                self.clarabel_max_iterations,
+            ),
+        ] {
+            if v == 0 {
+                return Err(SpgError::config(field, "must be at least 1"));
+            }
+        }
+        Ok(())
+    }
 }
 
 impl SpgConfig {
     /// The paper's settings for a model: ΔT = 2 ms, ρ = 0.01, the given K and D on every joint,
     /// the model's position and velocity limits, `a_M` = 10 rad/s², a tank of 2 J per joint
-    /// (ceiling 5 J, no shuffle).
+    /// (ceiling 5 J, no shuffle), the default solver settings.
     pub fn paper(model: &RobotModel, stiffness: f64, damping: f64) -> SpgConfig {
         let n = model.dof();
         SpgConfig {
@@ -92,8 +178,7 @@ impl SpgConfig {
             damping: vec![damping; n],
             limits: JointLimitConfig::from_model(model, 10.0),
             tank: TankConfig::uniform(n, 2.0, 5.0),
-            hold_tolerance: 1e-6,
-            max_iterations: 100,
+            solver: SolverConfig::default(),
         }
     }
 
@@ -106,10 +191,7 @@ impl SpgConfig {
                 format!("must be positive and finite, got {}", self.rho),
             ));
         }
-        positive("hold_tolerance", self.hold_tolerance)?;
-        if self.max_iterations == 0 {
-            return Err(SpgError::config("max_iterations", "must be at least 1"));
-        }
+        self.solver.validate()?;
         let vectors: [(&str, &Vec<f64>, Check); 9] = [
             ("stiffness", &self.stiffness, Check::Positive),
             ("damping", &self.damping, Check::NonNegative),

@@ -1,7 +1,8 @@
 //! What one SPG step did: per level, per task, per joint.
 
+use crate::config::SolverKind;
 pub use crate::limits::BoundSource;
-use crate::qp::QpStatus;
+use crate::qp::{SolveFailure, SolveStatus};
 
 /// How a level fared this step.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
@@ -13,16 +14,16 @@ pub enum LevelStatus {
     Solved,
     /// Solved to reduced accuracy.
     AlmostSolved,
-    /// Not solved; Clarabel's status.
-    Failed(clarabel::solver::SolverStatus),
+    /// Not solved by any solver; why the last one failed.
+    Failed(SolveFailure),
 }
 
-impl From<QpStatus> for LevelStatus {
-    fn from(s: QpStatus) -> LevelStatus {
+impl From<SolveStatus> for LevelStatus {
+    fn from(s: SolveStatus) -> LevelStatus {
         match s {
-            QpStatus::Solved => LevelStatus::Solved,
-            QpStatus::AlmostSolved => LevelStatus::AlmostSolved,
-            QpStatus::Failed(f) => LevelStatus::Failed(f),
+            SolveStatus::Solved => LevelStatus::Solved,
+            SolveStatus::AlmostSolved => LevelStatus::AlmostSolved,
+            SolveStatus::Failed(f) => LevelStatus::Failed(f),
         }
     }
 }
@@ -34,14 +35,24 @@ pub struct LevelReport {
     pub name: String,
     /// Status.
     pub status: LevelStatus,
-    /// Interior-point iterations (of both tries when relaxed).
+    /// The solver whose answer the level uses.
+    pub solver: SolverKind,
+    /// Why the active-set method handed the level to Clarabel, if it did (the step's
+    /// "Clarabel fallback").
+    pub active_set_failure: Option<SolveFailure>,
+    /// Iterations of every attempt: working-set factorisations of the active-set method plus
+    /// interior-point iterations of Clarabel.
     pub iterations: u32,
-    /// Whether the first try failed and the level was solved again with the higher levels held
-    /// a hundred times more loosely.
+    /// Whether the active-set method reached its answer from the previous step's working set.
+    pub hot_started: bool,
+    /// Constraints in the active-set method's final working set (0 when Clarabel solved).
+    pub working_set: usize,
+    /// Whether Clarabel solved the level only with the higher levels held
+    /// [`crate::qp::RELAXED_HOLD_FACTOR`] times more loosely.
     pub relaxed: bool,
     /// Euclidean norm of the level's optimal slack `s*`.
     pub slack_norm: f64,
-    /// Wall time of assembly and solve (s).
+    /// Wall time of the level's solves (s).
     pub seconds: f64,
     /// The level's `q̇_v` (valid when solved).
     pub solution: Vec<f64>,
@@ -119,11 +130,21 @@ pub struct StepReport {
     pub tau_s: Vec<f64>,
     /// Tank energy `E_r` per joint after the step (J).
     pub tank_energy: Vec<f64>,
+    /// Wall time of the whole step (s): input check, kinematics, tasks, bounds, solves, report.
+    pub seconds: f64,
 }
 
 impl StepReport {
     /// Total wall time of the level solves this step (s).
     pub fn qp_seconds(&self) -> f64 {
         self.levels.iter().map(|l| l.seconds).sum()
+    }
+
+    /// Levels that the active-set method handed to Clarabel this step.
+    pub fn clarabel_fallbacks(&self) -> usize {
+        self.levels
+            .iter()
+            .filter(|l| l.active_set_failure.is_some())
+            .count()
     }
 }

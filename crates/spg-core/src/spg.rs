@@ -1,12 +1,14 @@
 //! The set-point generator: the step pipeline over the tasks, the limit shaping, the tank and
 //! the level QPs.
 
+use std::time::Instant;
+
 use spg_robot::{RobotData, RobotModel, forward_kinematics};
 
 use crate::config::SpgConfig;
 use crate::error::SpgError;
 use crate::limits::{self, Interval, JointLimit};
-use crate::qp::{LevelQp, QpStatus, Rows};
+use crate::qp::{LevelProblem, LevelQp, Rows};
 use crate::report::{
     JointBoundReport, LevelReport, LevelStatus, StepOutcome, StepReport, TaskReport,
 };
@@ -115,15 +117,7 @@ impl SetPointGenerator {
         let levels: Vec<LevelState> = prepared
             .into_iter()
             .map(|(level, offset, m)| LevelState {
-                qp: LevelQp::new(
-                    &rows,
-                    offset,
-                    m,
-                    n,
-                    config.rho,
-                    config.hold_tolerance,
-                    config.max_iterations,
-                ),
+                qp: LevelQp::new(&rows, offset..offset + m, &config.solver),
                 name: level.name,
                 tasks: level.tasks,
                 offset,
@@ -169,6 +163,7 @@ impl SetPointGenerator {
             q_v: q_v0.to_vec(),
             tau_s: vec![0.0; n],
             tank_energy: config.tank.initial.clone(),
+            seconds: 0.0,
         };
         Ok(SetPointGenerator {
             tank: Tank::new(&config.tank.initial, &config.tank.max),
@@ -218,6 +213,15 @@ impl SetPointGenerator {
         &self.report
     }
 
+    /// The QP of level `k` as its solvers saw it at the last step: own rows, held rows with
+    /// the hold band of the first attempt, joint bounds. (Held rows of a level above that failed
+    /// are meaningless; the level was skipped.)
+    pub fn level_problem(&self, k: usize) -> LevelProblem<'_> {
+        self.levels[k]
+            .qp
+            .problem(&self.rows, self.config.rho, &self.bounds)
+    }
+
     /// The tasks of every level, highest priority first.
     pub fn tasks(&self) -> impl Iterator<Item = &Task> {
         self.levels.iter().flat_map(|l| l.tasks.iter())
@@ -244,9 +248,12 @@ impl SetPointGenerator {
     /// Never fails: unusable input holds the set-point, a failing level falls back (see
     /// [`StepOutcome`]).
     pub fn step(&mut self, t: f64, q: &[f64], qdot: Option<&[f64]>) -> &StepReport {
+        let clock = Instant::now();
         self.report.t = t;
         if let Err(reason) = self.check_input(t, q, qdot) {
-            return self.hold(reason);
+            self.hold(reason);
+            self.report.seconds = clock.elapsed().as_secs_f64();
+            return &self.report;
         }
         let n = self.model.dof();
         let dt = self.config.dt;
@@ -324,30 +331,22 @@ impl SetPointGenerator {
             let report = &mut self.report.levels[k];
             if outcome != StepOutcome::Solved {
                 report.status = LevelStatus::Skipped;
+                report.active_set_failure = None;
                 report.iterations = 0;
                 report.seconds = 0.0;
                 report.slack_norm = 0.0;
                 continue;
             }
-            let mut result = level.qp.solve(rows, &self.bounds);
-            report.relaxed = false;
-            if k > 0 && matches!(result.status, QpStatus::Failed(_)) {
-                // A lower level's feasible set can be thinner than the solver's tolerance (a
-                // nearly empty tank pins joints; higher levels are held within `hold_tolerance`):
-                // retry once holding them a hundred times more loosely.
-                let first = result;
-                result =
-                    level
-                        .qp
-                        .solve_holding(rows, &self.bounds, 100.0 * level.qp.hold_tolerance());
-                result.iterations += first.iterations;
-                result.seconds += first.seconds;
-                report.relaxed = true;
-            }
+            let result = level.qp.solve(rows, cfg.rho, &self.bounds, &self.qdot_v);
             report.status = result.status.into();
+            report.solver = result.solver;
+            report.active_set_failure = result.active_set_failure;
             report.iterations = result.iterations;
+            report.hot_started = result.hot_started;
+            report.working_set = result.working_set;
+            report.relaxed = result.relaxed;
             report.seconds = result.seconds;
-            if let QpStatus::Failed(_) = result.status {
+            if !result.status.is_solved() {
                 outcome = StepOutcome::Fallback { failed_level: k };
                 report.slack_norm = f64::NAN;
                 continue;
@@ -371,19 +370,20 @@ impl SetPointGenerator {
         q_prev.copy_from_slice(q);
         self.report.outcome = outcome;
         self.fill_report();
+        self.report.seconds = clock.elapsed().as_secs_f64();
         &self.report
     }
 
-    fn hold(&mut self, reason: String) -> &StepReport {
+    fn hold(&mut self, reason: String) {
         self.qdot_v.fill(0.0);
         self.report.outcome = StepOutcome::Held { reason };
         for level in &mut self.report.levels {
             level.status = LevelStatus::Skipped;
             level.iterations = 0;
             level.seconds = 0.0;
+            level.active_set_failure = None;
         }
         self.fill_report();
-        &self.report
     }
 
     fn fill_report(&mut self) {

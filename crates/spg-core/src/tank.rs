@@ -36,7 +36,14 @@ pub fn spring_energy_change(stiffness: f64, deflection: f64, increment: f64) -> 
 /// near zero is evaluated as `±a/(s + |Δq|)` so that it stays accurate (and inside the budget)
 /// when `E_a` is tiny against the spring energy.
 pub fn increment_interval(available: f64, stiffness: f64, deflection: f64) -> (f64, f64) {
-    let a = 2.0 * available.max(0.0) / stiffness;
+    // Below the normal range of f64 (1e-308 J) the relative margin means nothing: rounding in
+    // subnormal numbers is absolute. Such a tank is empty.
+    let available = if available >= f64::MIN_POSITIVE {
+        available
+    } else {
+        0.0
+    };
+    let a = 2.0 * available / stiffness;
     let s = (deflection * deflection + a).sqrt();
     let far = s + deflection.abs();
     // `far` is 0 only with an empty tank and no deflection: then nothing may move.

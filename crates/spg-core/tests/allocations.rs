@@ -1,5 +1,5 @@
-//! Heap allocations of an SPG step: the SPG's own buffers are allocated once; what remains is
-//! one allocation per level inside Clarabel's solve.
+//! Heap allocations of an SPG step: every buffer is allocated when the SPG is built (Clarabel's
+//! only on its first solve); a step with the default active-set solver allocates nothing.
 
 // A counting global allocator needs `unsafe impl GlobalAlloc`.
 #![allow(unsafe_code)]
@@ -33,7 +33,7 @@ unsafe impl GlobalAlloc for Counting {
 static GLOBAL: Counting = Counting;
 
 #[test]
-fn a_step_allocates_once_per_level() {
+fn a_step_allocates_nothing() {
     let model = lbr4();
     let q0 = [0.2, 0.6, -0.1, -1.3, 0.1, 0.9, 0.0];
     let levels = vec![
@@ -83,9 +83,6 @@ fn a_step_allocates_once_per_level() {
         assert_eq!(r.outcome, StepOutcome::Solved);
     }
     let per_step = (ALLOCATIONS.load(Ordering::SeqCst) - before) as f64 / steps as f64;
-    assert!(
-        per_step <= 3.0,
-        "{per_step} allocations per step for 3 levels"
-    );
+    assert_eq!(per_step, 0.0, "{per_step} allocations per step");
     eprintln!("allocations per step: {per_step}");
 }

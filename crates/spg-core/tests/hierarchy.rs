@@ -4,7 +4,9 @@ mod common;
 
 use common::*;
 use spg_core::task::joint_position::JointPosition;
-use spg_core::{Bounds, Level, LevelStatus, SetPointGenerator, Stack, StepOutcome, Subspace, Task};
+use spg_core::{
+    Bounds, Level, LevelStatus, SetPointGenerator, SolverKind, Stack, StepOutcome, Subspace, Task,
+};
 
 fn spg(model: spg_robot::RobotModel, levels: Vec<Level>, q0: &[f64]) -> SetPointGenerator {
     let config = loose_config(&model);
@@ -160,7 +162,8 @@ fn lower_levels_are_skipped_when_a_level_fails_and_the_first_level_failing_holds
     // One interior-point iteration is never enough: every QP "fails" with MaxIterations.
     let model = planar(1);
     let mut config = loose_config(&model);
-    config.max_iterations = 1;
+    config.solver.kind = SolverKind::Clarabel;
+    config.solver.clarabel_max_iterations = 1;
     let task = joint_task("q", 1, &[0], Bounds::Equal(constant(&[1.0])), 5.0);
     let mut spg = SetPointGenerator::new(
         model,
@@ -176,4 +179,61 @@ fn lower_levels_are_skipped_when_a_level_fails_and_the_first_level_failing_holds
     assert!(matches!(r.levels[0].status, LevelStatus::Failed(_)));
     assert_eq!(r.qdot_v, [0.0]);
     assert_eq!(spg.q_v(), [0.0]);
+}
+
+#[test]
+fn a_level_the_active_set_cannot_certify_goes_to_clarabel_and_the_report_says_so() {
+    // One working-set factorisation is not enough for a level with an active joint bound and an
+    // unreachable target: the active set stops at its cap and Clarabel solves the level.
+    let model = planar(2);
+    let mut config = loose_config(&model);
+    config.solver.active_set_max_iterations = 1;
+    config.limits.velocity = vec![0.5; 2];
+    let task = joint_task("q", 2, &[0, 1], Bounds::Equal(constant(&[1.0, -1.0])), 5.0);
+    let mut spg = SetPointGenerator::new(
+        model,
+        config,
+        Stack {
+            levels: vec![Level::new("only", vec![task])],
+        },
+        &[0.0, 0.0],
+    )
+    .unwrap();
+    let r = spg.step(0.0, &[0.0, 0.0], Some(&[0.0, 0.0]));
+    assert_eq!(r.outcome, StepOutcome::Solved);
+    let level = &r.levels[0];
+    assert_eq!(level.solver, SolverKind::Clarabel);
+    assert!(level.active_set_failure.is_some(), "{level:?}");
+    assert_eq!(r.clarabel_fallbacks(), 1);
+    // Clarabel's answer: both joints at their velocity limit.
+    assert!(
+        (r.qdot_v[0] - 0.5).abs() < 1e-6 && (r.qdot_v[1] + 0.5).abs() < 1e-6,
+        "{:?}",
+        r.qdot_v
+    );
+    // With the default cap the active set certifies the same answer, hot-started the step after.
+    let mut config = loose_config(&planar(2));
+    config.limits.velocity = vec![0.5; 2];
+    let task = joint_task("q", 2, &[0, 1], Bounds::Equal(constant(&[1.0, -1.0])), 5.0);
+    let mut spg = SetPointGenerator::new(
+        planar(2),
+        config,
+        Stack {
+            levels: vec![Level::new("only", vec![task])],
+        },
+        &[0.0, 0.0],
+    )
+    .unwrap();
+    spg.step(0.0, &[0.0, 0.0], Some(&[0.0, 0.0]));
+    let r = spg.step(0.002, &[0.0, 0.0], Some(&[0.0, 0.0]));
+    let level = &r.levels[0];
+    assert_eq!(level.solver, SolverKind::ActiveSet);
+    assert!(level.hot_started && level.iterations == 1, "{level:?}");
+    // Two equality rows and the two velocity bounds.
+    assert_eq!(level.working_set, 4);
+    assert!(
+        (r.qdot_v[0] - 0.5).abs() < 1e-12 && (r.qdot_v[1] + 0.5).abs() < 1e-12,
+        "{:?}",
+        r.qdot_v
+    );
 }

@@ -1,6 +1,10 @@
 //! The numbers a run is judged by: per-task bound errors, torques, wrenches, tank, QP timing.
 
+use std::collections::BTreeMap;
+
 use serde::Serialize;
+
+use spg_core::{LevelStatus, SolverKind};
 
 use crate::runner::{Observer, RunStats, Sample};
 
@@ -42,12 +46,29 @@ pub struct Summary {
     pub ifc_energy: Vec<f64>,
     /// Deepest contact penetration (m).
     pub max_penetration: f64,
+    /// The level solver the scene asked for (`active_set` or `clarabel`).
+    pub solver: String,
+    /// Wall time of the whole SPG step (s): median.
+    pub step_p50: f64,
+    /// 99th percentile.
+    pub step_p99: f64,
+    /// Maximum.
+    pub step_max: f64,
     /// QP time per SPG step, all levels (s): median.
     pub qp_p50: f64,
     /// 99th percentile.
     pub qp_p99: f64,
     /// Maximum.
     pub qp_max: f64,
+    /// Level solves the active-set method handed to Clarabel, over the run.
+    pub clarabel_fallbacks: usize,
+    /// The same, by the reason the active-set method gave.
+    pub clarabel_fallback_reasons: BTreeMap<String, usize>,
+    /// Level solves the active-set method finished from the previous step's working set, as a
+    /// fraction of its level solves (0 with Clarabel).
+    pub hot_start_fraction: f64,
+    /// Most working-set factorisations the active-set method spent on one level.
+    pub active_set_max_iterations: u32,
     /// Steps that fell back.
     pub fallbacks: usize,
     /// Steps whose input was refused.
@@ -75,6 +96,11 @@ pub struct SummaryObserver {
     contact: [f64; 6],
     tank: Vec<f64>,
     qp: Vec<f64>,
+    step: Vec<f64>,
+    fallback_reasons: BTreeMap<String, usize>,
+    active_set_solves: usize,
+    hot_starts: usize,
+    max_iterations: u32,
 }
 
 impl Observer for SummaryObserver {
@@ -114,6 +140,17 @@ impl Observer for SummaryObserver {
             *m = m.min(*e);
         }
         self.qp.push(r.qp_seconds());
+        self.step.push(r.seconds);
+        for l in &r.levels {
+            if let Some(why) = l.active_set_failure {
+                *self.fallback_reasons.entry(format!("{why:?}")).or_default() += 1;
+            }
+            if l.solver == SolverKind::ActiveSet && l.status != LevelStatus::Skipped {
+                self.active_set_solves += 1;
+                self.hot_starts += usize::from(l.hot_started);
+                self.max_iterations = self.max_iterations.max(l.iterations);
+            }
+        }
     }
 }
 
@@ -132,10 +169,18 @@ fn percentile(sorted: &[f64], p: f64) -> f64 {
 
 impl SummaryObserver {
     /// The summary, with the run's own numbers.
-    pub fn finish(&self, scene: &str, stats: &RunStats, output_bytes: u64) -> Summary {
+    pub fn finish(
+        &self,
+        scene: &str,
+        solver: SolverKind,
+        stats: &RunStats,
+        output_bytes: u64,
+    ) -> Summary {
         let n = self.samples.max(1) as f64;
         let mut qp = self.qp.clone();
         qp.sort_by(f64::total_cmp);
+        let mut step = self.step.clone();
+        step.sort_by(f64::total_cmp);
         Summary {
             scene: scene.to_string(),
             duration: stats.duration,
@@ -154,9 +199,17 @@ impl SummaryObserver {
             min_tank_energy: self.tank.clone(),
             ifc_energy: stats.energy.clone(),
             max_penetration: stats.max_penetration,
+            solver: solver.name().to_string(),
+            step_p50: percentile(&step, 0.5),
+            step_p99: percentile(&step, 0.99),
+            step_max: step.last().copied().unwrap_or(0.0),
             qp_p50: percentile(&qp, 0.5),
             qp_p99: percentile(&qp, 0.99),
             qp_max: qp.last().copied().unwrap_or(0.0),
+            clarabel_fallbacks: self.fallback_reasons.values().sum(),
+            clarabel_fallback_reasons: self.fallback_reasons.clone(),
+            hot_start_fraction: self.hot_starts as f64 / self.active_set_solves.max(1) as f64,
+            active_set_max_iterations: self.max_iterations,
             fallbacks: stats.fallbacks,
             held: stats.held,
             relaxed: stats.relaxed,

@@ -5,7 +5,9 @@ use spg_core::task::cartesian_pose::{CartesianPose, OrientationReference};
 use spg_core::task::joint_position::JointPosition;
 use spg_core::task::joint_torque::JointTorque;
 use spg_core::task::wrench::Wrench;
-use spg_core::{Bounds, JointLimitConfig, SpgConfig, Subspace, TankConfig, Task, Trajectory};
+use spg_core::{
+    Bounds, JointLimitConfig, SolverConfig, SpgConfig, Subspace, TankConfig, Task, Trajectory,
+};
 use spg_robot::{PinvDamping, RobotModel};
 
 /// A planar chain of `n` revolute joints about z, 0.5 m links along x, 1 kg each.
@@ -54,8 +56,10 @@ pub fn loose_config(model: &RobotModel) -> SpgConfig {
             enabled: false,
             ..TankConfig::uniform(n, 1e6, 1e6)
         },
-        hold_tolerance: 1e-7,
-        max_iterations: 100,
+        solver: SolverConfig {
+            hold_tolerance: 1e-7,
+            ..SolverConfig::default()
+        },
     }
 }
 

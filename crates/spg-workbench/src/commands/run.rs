@@ -5,6 +5,7 @@ use std::io::Write as _;
 use std::path::PathBuf;
 
 use anyhow::{Context, Result};
+use spg_core::SolverKind;
 
 use crate::record::RunRecorder;
 use crate::runner::{self, Observer, Sample};
@@ -106,7 +107,10 @@ pub fn run_scene(
         })?
     };
     bar.finish_and_clear();
-    Ok((summary.finish(&scene.name, &stats, 0), stats))
+    Ok((
+        summary.finish(&scene.name, scene.spg.solver.kind, &stats, 0),
+        stats,
+    ))
 }
 
 fn fmt_vec(v: &[f64], digits: usize) -> String {
@@ -159,10 +163,30 @@ pub fn format_summary(s: &Summary) -> String {
     );
     out += &format!("  IFC energy (J)       {}\n", fmt_vec(&s.ifc_energy, 3));
     out += &format!(
-        "  QP time per step: p50 {:.0} us, p99 {:.0} us, max {:.0} us; max penetration {:.2} mm; output {} bytes\n",
+        "  SPG step ({}): p50 {:.0} us, p99 {:.0} us, max {:.0} us; of it QP: p50 {:.0} us, p99 {:.0} us, max {:.0} us\n",
+        s.solver,
+        s.step_p50 * 1e6,
+        s.step_p99 * 1e6,
+        s.step_max * 1e6,
         s.qp_p50 * 1e6,
         s.qp_p99 * 1e6,
         s.qp_max * 1e6,
+    );
+    if s.solver == SolverKind::ActiveSet.name() {
+        out += &format!(
+            "  active set: {:.1} % of level solves hot-started, at most {} iterations, {} handed to Clarabel{}\n",
+            100.0 * s.hot_start_fraction,
+            s.active_set_max_iterations,
+            s.clarabel_fallbacks,
+            if s.clarabel_fallback_reasons.is_empty() {
+                String::new()
+            } else {
+                format!(" ({:?})", s.clarabel_fallback_reasons)
+            }
+        );
+    }
+    out += &format!(
+        "  max penetration {:.2} mm; output {} bytes\n",
         s.max_penetration * 1e3,
         s.output_bytes
     );

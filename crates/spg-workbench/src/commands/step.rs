@@ -46,6 +46,32 @@ pub struct RowReport {
     pub state: &'static str,
 }
 
+/// One row of a level's QP exactly as the solver saw it.
+#[derive(Debug, Clone, Serialize)]
+pub struct QpRow {
+    /// The row of `A` (n numbers).
+    pub a: Vec<f64>,
+    /// β_m, or for a held row the lower end of its hold band (null when unbounded).
+    pub lower: Option<f64>,
+    /// β_M, or the upper end of the hold band (null when unbounded).
+    pub upper: Option<f64>,
+    /// An own row (soft, with a slack) rather than a held row of a level above (hard).
+    pub own: bool,
+}
+
+/// The bounds on one joint's q̇_v and what set each.
+#[derive(Debug, Serialize)]
+pub struct JointBoundExplained {
+    /// q̇_vm.
+    pub lower: f64,
+    /// q̇_vM.
+    pub upper: f64,
+    /// What set q̇_vm.
+    pub lower_source: String,
+    /// What set q̇_vM.
+    pub upper_source: String,
+}
+
 /// One level as explained.
 #[derive(Debug, Serialize)]
 pub struct LevelExplained {
@@ -53,8 +79,18 @@ pub struct LevelExplained {
     pub name: String,
     /// Solver status.
     pub status: String,
-    /// Iterations.
+    /// The solver whose answer the level uses (`active_set` or `clarabel`).
+    pub solver: &'static str,
+    /// Why the active set handed the level to Clarabel, if it did.
+    pub active_set_failure: Option<String>,
+    /// Iterations (working-set factorisations, plus Clarabel's interior-point iterations).
     pub iterations: u32,
+    /// Whether the active set started from the previous step's working set.
+    pub hot_started: bool,
+    /// Constraints in the active set's final working set.
+    pub working_set: usize,
+    /// The level's QP rows (own and held, in stack order); the joint bounds are `joint_bounds`.
+    pub rows: Vec<QpRow>,
     /// The level's q̇_v.
     pub qdot_v: Vec<f64>,
     /// Per task: name and rows.
@@ -66,10 +102,12 @@ pub struct LevelExplained {
 pub struct StepExplained {
     /// Outcome of the step.
     pub outcome: String,
+    /// ρ of eq. 10, the same in every level.
+    pub rho: f64,
     /// Per level.
     pub levels: Vec<LevelExplained>,
-    /// Per joint: lower bound, upper bound and what set each.
-    pub joint_bounds: Vec<(f64, f64, String, String)>,
+    /// Per joint: the bounds on q̇_v and what set each.
+    pub joint_bounds: Vec<JointBoundExplained>,
     /// The applied q̇_v.
     pub qdot_v: Vec<f64>,
     /// The new q_v.
@@ -80,6 +118,20 @@ pub struct StepExplained {
 
 fn finite(v: f64) -> Option<f64> {
     v.is_finite().then_some(v)
+}
+
+/// The rows of a level's QP: held rows within their hold band, then own rows.
+fn qp_rows(p: &spg_core::qp::LevelProblem<'_>) -> Vec<QpRow> {
+    let row = |r: usize, (lo, hi): (f64, f64), own: bool| QpRow {
+        a: (0..p.n()).map(|j| p.a(r, j)).collect(),
+        lower: finite(lo),
+        upper: finite(hi),
+        own,
+    };
+    p.held_rows()
+        .map(|r| row(r, p.held_bounds(r), false))
+        .chain(p.own_rows().map(|r| row(r, p.own_bounds(r), true)))
+        .collect()
 }
 
 /// Runs one step and explains it.
@@ -104,7 +156,11 @@ pub fn explain(args: &StepArgs) -> Result<StepExplained> {
     let stack = scene.stack()?;
     let mut spg =
         spg_core::SetPointGenerator::new(scene.model.clone(), scene.spg.clone(), stack, &q_v)?;
-    let r = spg.step(args.t, &q, Some(&qdot));
+    spg.step(args.t, &q, Some(&qdot));
+    let problems: Vec<Vec<QpRow>> = (0..spg.report().levels.len())
+        .map(|k| qp_rows(&spg.level_problem(k)))
+        .collect();
+    let r = spg.report();
     let tol = 1e-6;
     let levels = r
         .levels
@@ -117,7 +173,12 @@ pub fn explain(args: &StepArgs) -> Result<StepExplained> {
                 l.status,
                 if l.relaxed { " (relaxed retry)" } else { "" }
             ),
+            solver: l.solver.name(),
+            active_set_failure: l.active_set_failure.map(|f| format!("{f:?}")),
             iterations: l.iterations,
+            hot_started: l.hot_started,
+            working_set: l.working_set,
+            rows: problems[k].clone(),
             qdot_v: l.solution.clone(),
             tasks: r
                 .tasks
@@ -152,17 +213,16 @@ pub fn explain(args: &StepArgs) -> Result<StepExplained> {
         .collect();
     Ok(StepExplained {
         outcome: format!("{:?}", r.outcome),
+        rho: spg.config().rho,
         levels,
         joint_bounds: r
             .joint_bounds
             .iter()
-            .map(|b| {
-                (
-                    b.lower,
-                    b.upper,
-                    format!("{:?}", b.lower_source),
-                    format!("{:?}", b.upper_source),
-                )
+            .map(|b| JointBoundExplained {
+                lower: b.lower,
+                upper: b.upper,
+                lower_source: format!("{:?}", b.lower_source),
+                upper_source: format!("{:?}", b.upper_source),
             })
             .collect(),
         qdot_v: r.qdot_v.clone(),
@@ -190,11 +250,21 @@ pub fn run(args: &StepArgs) -> Result<()> {
     for (k, l) in e.levels.iter().enumerate() {
         let _ = writeln!(
             s,
-            "level {} '{}': {}, {} iterations",
+            "level {} '{}': {} by {}{}, {} iterations, {}, working set of {}",
             k + 1,
             l.name,
             l.status,
-            l.iterations
+            l.solver,
+            l.active_set_failure
+                .as_ref()
+                .map_or(String::new(), |f| format!(" (active set: {f})")),
+            l.iterations,
+            if l.hot_started {
+                "hot-started"
+            } else {
+                "cold start"
+            },
+            l.working_set
         );
         let _ = writeln!(s, "  q̇_v {}", row(&l.qdot_v));
         for (task, rows) in &l.tasks {
@@ -213,7 +283,8 @@ pub fn run(args: &StepArgs) -> Result<()> {
         }
     }
     let _ = writeln!(s, "joint bounds on q̇_v:");
-    for (i, (lo, hi, ls, us)) in e.joint_bounds.iter().enumerate() {
+    for (i, b) in e.joint_bounds.iter().enumerate() {
+        let (lo, hi, ls, us) = (b.lower, b.upper, &b.lower_source, &b.upper_source);
         let at = if (e.qdot_v[i] - lo).abs() < 1e-9 {
             " (active: lower)"
         } else if (e.qdot_v[i] - hi).abs() < 1e-9 {

@@ -8,7 +8,8 @@ use spg_core::task::joint_position::JointPosition;
 use spg_core::task::joint_torque::JointTorque;
 use spg_core::task::wrench::Wrench;
 use spg_core::{
-    Bounds, JointLimitConfig, Level, SpgConfig, Stack, Subspace, TankConfig, Task, Trajectory,
+    Bounds, JointLimitConfig, Level, SolverConfig, SpgConfig, Stack, Subspace, TankConfig, Task,
+    Trajectory,
 };
 use spg_robot::{PinvDamping, RobotData, RobotModel, forward_kinematics};
 use spg_sim::{Obstacle, Shape, SimConfig, damping_for_ratio};
@@ -125,8 +126,7 @@ pub(super) fn scene(path: &Path, file: SceneFile) -> Result<Scene, SceneError> {
             max: per_joint(path, "spg.tank.max", &tank.max, n)?,
             shuffle_power: per_joint(path, "spg.tank.shuffle_power", &tank.shuffle_power, n)?,
         },
-        hold_tolerance: 1e-6,
-        max_iterations: 100,
+        solver: SolverConfig::with_kind(file.spg.solver.map(Into::into).unwrap_or_default()),
     };
 
     let run = &file.run;

@@ -154,6 +154,8 @@ pub struct SpgSpec {
     /// Regularisation ρ.
     #[serde(default = "default_rho")]
     pub rho: f64,
+    /// The level solver; `spg_core::SolverKind::default()` when left out.
+    pub solver: Option<SolverName>,
     /// The energy tank.
     #[serde(default)]
     pub tank: TankSpec,
@@ -164,7 +166,27 @@ impl Default for SpgSpec {
         SpgSpec {
             dt: default_spg_dt(),
             rho: default_rho(),
+            solver: None,
             tank: TankSpec::default(),
+        }
+    }
+}
+
+/// `spg.solver`: `active_set` or `clarabel`.
+#[derive(Debug, Deserialize, Clone, Copy, PartialEq, Eq)]
+#[serde(rename_all = "snake_case")]
+pub enum SolverName {
+    /// The hot-started active-set method, Clarabel as its fallback.
+    ActiveSet,
+    /// Clarabel on every level.
+    Clarabel,
+}
+
+impl From<SolverName> for spg_core::SolverKind {
+    fn from(s: SolverName) -> spg_core::SolverKind {
+        match s {
+            SolverName::ActiveSet => spg_core::SolverKind::ActiveSet,
+            SolverName::Clarabel => spg_core::SolverKind::Clarabel,
         }
     }
 }

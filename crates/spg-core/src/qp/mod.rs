@@ -1,0 +1,405 @@
+//! The QP of one priority level (eqs. 10–13) and the solvers that solve it.
+//!
+//! Unknowns `x = (q̇_v, s)`, `q̇_v ∈ Rⁿ`, slack `s ∈ Rᵐ` of the level's own m rows:
+//! ```text
+//! min ½ sᵀs + ½ρ q̇_vᵀq̇_v                                       (10)
+//! s.t. β_m ≤ A q̇_v − s ≤ β_M            own rows, soft           (11)
+//!      β̄_m + s̄* ≤ Ā q̇_v ≤ β̄_M + s̄*      higher levels, hard      (12)
+//!      q̇_vm ≤ q̇_v ≤ q̇_vM                joint limits and tank    (13)
+//! ```
+//! The Hessian `diag(ρI, I)` is positive definite: the problem is strictly convex and its
+//! solution unique, so any solver that satisfies its KKT conditions gives *the* answer.
+//!
+//! A solved level's slack `s̄*` is recomputed from its solution (`A q̇* − clamp(A q̇*, β_m,
+//! β_M)`), so lower levels hold exactly what it achieved, widened by the *hold band*
+//! `hold_tolerance · (1 + |A q̇*|)`: an interior-point method needs a feasible set with an
+//! interior, and both solvers see the same band so that they solve the same problem.
+//!
+//! Two [`LevelSolver`]s solve a [`LevelProblem`]:
+//! - [`active_set::ActiveSetSolver`], the default: a dense primal active-set method hot-started
+//!   from the previous step's working set; on most steps one linear solve per level.
+//! - [`clarabel::ClarabelSolver`]: Clarabel's interior-point method, the reference, and the
+//!   fallback where the active-set method cannot certify its answer.
+//!
+//! [`LevelQp`] holds both for one level and applies the policy: active set, then Clarabel, then
+//! (for a level with held rows) Clarabel again with the hold band [`RELAXED_HOLD_FACTOR`] times
+//! wider; whatever solves the level, its slacks are written back for the levels below.
+
+pub mod active_set;
+pub mod clarabel;
+
+use std::ops::Range;
+use std::time::Instant;
+
+use nalgebra::DMatrix;
+
+use crate::config::{SolverConfig, SolverKind};
+use crate::limits::Interval;
+use crate::task::RowKind;
+
+use self::active_set::ActiveSetSolver;
+use self::clarabel::ClarabelSolver;
+
+/// The stacked task rows of all levels for one step: `β_m ≤ A q̇_v ≤ β_M` per row, and each
+/// row's optimal slack once its level is solved.
+#[derive(Clone, Debug)]
+pub struct Rows {
+    /// `A` of every row (rows × n).
+    pub a: DMatrix<f64>,
+    /// `β_m` (−∞ where the row has no lower side).
+    pub lower: Vec<f64>,
+    /// `β_M` (+∞ where the row has no upper side).
+    pub upper: Vec<f64>,
+    /// Which sides each row has.
+    pub kinds: Vec<RowKind>,
+    /// The optimal slack `s*` of each row (0 until its level is solved).
+    pub slack: Vec<f64>,
+    /// `1 + |A q̇*|` of each solved row: the hold band is relative to it.
+    pub scale: Vec<f64>,
+}
+
+impl Rows {
+    /// Buffers for rows of the given kinds and n joints.
+    pub fn new(kinds: Vec<RowKind>, n: usize) -> Rows {
+        let m = kinds.len();
+        Rows {
+            a: DMatrix::zeros(m, n),
+            lower: vec![0.0; m],
+            upper: vec![0.0; m],
+            kinds,
+            slack: vec![0.0; m],
+            scale: vec![1.0; m],
+        }
+    }
+
+    /// `A q̇` of row `r`.
+    pub fn value(&self, r: usize, qdot_v: &[f64]) -> f64 {
+        self.a.row(r).iter().zip(qdot_v).map(|(a, v)| a * v).sum()
+    }
+}
+
+/// One level's QP as a solver sees it: a view of the stacked rows (its own rows soft, the rows
+/// of the levels above hard within the hold band) and the joint bounds.
+#[derive(Clone)]
+pub struct LevelProblem<'a> {
+    rows: &'a Rows,
+    own: Range<usize>,
+    rho: f64,
+    hold_tolerance: f64,
+    joint_bounds: &'a [Interval],
+}
+
+impl<'a> LevelProblem<'a> {
+    /// The level whose own rows are `own` (the rows before them are held), with regularisation
+    /// `rho`, the hold band's `hold_tolerance` and the joint bounds on `q̇_v`.
+    pub fn new(
+        rows: &'a Rows,
+        own: Range<usize>,
+        rho: f64,
+        hold_tolerance: f64,
+        joint_bounds: &'a [Interval],
+    ) -> LevelProblem<'a> {
+        LevelProblem {
+            rows,
+            own,
+            rho,
+            hold_tolerance,
+            joint_bounds,
+        }
+    }
+
+    /// Number of joints n.
+    pub fn n(&self) -> usize {
+        self.rows.a.ncols()
+    }
+
+    /// `ρ` of eq. 10.
+    pub fn rho(&self) -> f64 {
+        self.rho
+    }
+
+    /// The hold band's relative width.
+    pub fn hold_tolerance(&self) -> f64 {
+        self.hold_tolerance
+    }
+
+    /// Indices (into the stacked rows) of the level's own rows.
+    pub fn own_rows(&self) -> Range<usize> {
+        self.own.clone()
+    }
+
+    /// Indices of the held rows of the levels above.
+    pub fn held_rows(&self) -> Range<usize> {
+        0..self.own.start
+    }
+
+    /// The stacked rows.
+    pub fn rows(&self) -> &'a Rows {
+        self.rows
+    }
+
+    /// Row `r` of `A`.
+    pub fn a(&self, r: usize, j: usize) -> f64 {
+        self.rows.a[(r, j)]
+    }
+
+    /// The side kinds of row `r`.
+    pub fn kind(&self, r: usize) -> RowKind {
+        self.rows.kinds[r]
+    }
+
+    /// `[β_m, β_M]` of an own row (±∞ on a missing side).
+    pub fn own_bounds(&self, r: usize) -> (f64, f64) {
+        (self.rows.lower[r], self.rows.upper[r])
+    }
+
+    /// The interval a held row is kept in: what its level achieved, widened by the hold band
+    /// (eq. 12; ±∞ on a missing side).
+    pub fn held_bounds(&self, r: usize) -> (f64, f64) {
+        let rows = self.rows;
+        let band = self.hold_tolerance * rows.scale[r];
+        (
+            rows.lower[r] + rows.slack[r] - band,
+            rows.upper[r] + rows.slack[r] + band,
+        )
+    }
+
+    /// The bounds on `q̇_v` (eq. 13).
+    pub fn joint_bounds(&self) -> &'a [Interval] {
+        self.joint_bounds
+    }
+
+    /// The level's cost (eq. 10) at `q̇_v` with the best slacks, `½ρ|q̇_v|² + ½ Σ dist(a_iᵀq̇_v,
+    /// [β_m, β_M])²`.
+    pub fn cost(&self, qdot_v: &[f64]) -> f64 {
+        let reg: f64 = qdot_v.iter().map(|v| v * v).sum();
+        let slack: f64 = self
+            .own_rows()
+            .map(|r| {
+                let v = self.rows.value(r, qdot_v);
+                let (lo, hi) = self.own_bounds(r);
+                let d = (v - hi).max(lo - v).max(0.0);
+                d * d
+            })
+            .sum();
+        0.5 * self.rho * reg + 0.5 * slack
+    }
+}
+
+/// Why a level solver gave no answer.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum SolveFailure {
+    /// The problem data hold a NaN or an infinity where a number is needed.
+    NonFinite,
+    /// An own row's lower bound lies above its upper bound (the row cannot be met by any slack).
+    CrossedBounds,
+    /// The active-set method reached its iteration cap.
+    IterationLimit,
+    /// The active-set method's working set became numerically singular.
+    SingularWorkingSet,
+    /// The active-set method's answer failed the KKT check.
+    NotCertified,
+    /// Clarabel did not solve the level; its status.
+    Clarabel(::clarabel::solver::SolverStatus),
+}
+
+/// How a solve went.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum SolveStatus {
+    /// Solved to full accuracy (for the active set: KKT conditions certified).
+    Solved,
+    /// Solved to Clarabel's reduced accuracy.
+    AlmostSolved,
+    /// Not solved.
+    Failed(SolveFailure),
+}
+
+impl SolveStatus {
+    /// Whether the solve produced an answer.
+    pub fn is_solved(self) -> bool {
+        !matches!(self, SolveStatus::Failed(_))
+    }
+}
+
+/// What one solver call did.
+#[derive(Clone, Copy, Debug)]
+pub struct SolveResult {
+    /// Status.
+    pub status: SolveStatus,
+    /// Iterations: linear solves of the working set (active set) or interior-point iterations.
+    pub iterations: u32,
+    /// Whether the answer was reached from the previous step's working set (active set only).
+    pub hot_started: bool,
+    /// Constraints in the final working set (active set only; 0 for Clarabel).
+    pub working_set: usize,
+}
+
+impl SolveResult {
+    fn failed(failure: SolveFailure) -> SolveResult {
+        SolveResult {
+            status: SolveStatus::Failed(failure),
+            iterations: 0,
+            hot_started: false,
+            working_set: 0,
+        }
+    }
+}
+
+/// A solver of one level's QP. Implementations keep their buffers (and any warm-start state)
+/// from step to step, and do not allocate after the first solve.
+pub trait LevelSolver {
+    /// Solves `problem`, writing `q̇_v` into `qdot_v`. `start` is a point that satisfies the
+    /// hard constraints (the solution of the level above, or 0 for the first level), which a
+    /// solver may start from.
+    fn solve(
+        &mut self,
+        problem: &LevelProblem<'_>,
+        start: &[f64],
+        qdot_v: &mut [f64],
+    ) -> SolveResult;
+}
+
+/// A retried level holds the levels above this many times more loosely: a lower level's feasible
+/// set can be thinner than Clarabel's tolerance (a nearly empty tank pins joints).
+pub const RELAXED_HOLD_FACTOR: f64 = 100.0;
+
+/// How one level was solved this step.
+#[derive(Clone, Copy, Debug)]
+pub struct LevelOutcome {
+    /// The final status.
+    pub status: SolveStatus,
+    /// The solver whose answer the level uses (the last one tried when none solved it).
+    pub solver: SolverKind,
+    /// Why the active-set method handed the level to Clarabel, if it did.
+    pub active_set_failure: Option<SolveFailure>,
+    /// Whether Clarabel succeeded only with the hold band widened by [`RELAXED_HOLD_FACTOR`].
+    pub relaxed: bool,
+    /// Iterations of every attempt.
+    pub iterations: u32,
+    /// See [`SolveResult::hot_started`].
+    pub hot_started: bool,
+    /// See [`SolveResult::working_set`].
+    pub working_set: usize,
+    /// Wall time of all attempts (s).
+    pub seconds: f64,
+}
+
+/// One level's QP with its solvers and the policy between them.
+pub struct LevelQp {
+    own: Range<usize>,
+    config: SolverConfig,
+    active_set: ActiveSetSolver,
+    clarabel: ClarabelSolver,
+    /// The level's `q̇_v`, valid after a successful solve.
+    pub solution: Vec<f64>,
+}
+
+impl LevelQp {
+    /// The QP of the level whose own rows are `rows.kinds[own]`, holding all rows before them.
+    pub fn new(rows: &Rows, own: Range<usize>, config: &SolverConfig) -> LevelQp {
+        let n = rows.a.ncols();
+        LevelQp {
+            active_set: ActiveSetSolver::new(n, own.len(), own.start, config),
+            clarabel: ClarabelSolver::new(&rows.kinds, own.clone(), n, config),
+            own,
+            config: config.clone(),
+            solution: vec![0.0; n],
+        }
+    }
+
+    /// The hold band's relative width this level is solved with (before any relaxed retry).
+    pub fn hold_tolerance(&self) -> f64 {
+        self.config.hold_tolerance
+    }
+
+    /// The level's problem as its first attempt sees it.
+    pub fn problem<'a>(
+        &self,
+        rows: &'a Rows,
+        rho: f64,
+        joint_bounds: &'a [Interval],
+    ) -> LevelProblem<'a> {
+        LevelProblem::new(
+            rows,
+            self.own.clone(),
+            rho,
+            self.config.hold_tolerance,
+            joint_bounds,
+        )
+    }
+
+    /// Solves the level for this step's rows and joint bounds, starting from `start` (the level
+    /// above's `q̇_v`). On success the level's `q̇_v` is in [`LevelQp::solution`] and its rows'
+    /// optimal slacks are written into `rows.slack`.
+    pub fn solve(
+        &mut self,
+        rows: &mut Rows,
+        rho: f64,
+        joint_bounds: &[Interval],
+        start: &[f64],
+    ) -> LevelOutcome {
+        let clock = Instant::now();
+        let mut outcome = LevelOutcome {
+            status: SolveStatus::Failed(SolveFailure::NonFinite),
+            solver: self.config.kind,
+            active_set_failure: None,
+            relaxed: false,
+            iterations: 0,
+            hot_started: false,
+            working_set: 0,
+            seconds: 0.0,
+        };
+        let problem = self.problem(rows, rho, joint_bounds);
+        if self.config.kind == SolverKind::ActiveSet {
+            let r = self.active_set.solve(&problem, start, &mut self.solution);
+            outcome.absorb(&r, SolverKind::ActiveSet);
+            if let SolveStatus::Failed(why) = r.status {
+                outcome.active_set_failure = Some(why);
+            }
+        }
+        if !outcome.status.is_solved() {
+            let r = self.clarabel.solve(&problem, start, &mut self.solution);
+            outcome.absorb(&r, SolverKind::Clarabel);
+        }
+        if !outcome.status.is_solved() && !self.own.is_empty() && self.own.start > 0 {
+            let relaxed = LevelProblem::new(
+                rows,
+                self.own.clone(),
+                rho,
+                RELAXED_HOLD_FACTOR * self.config.hold_tolerance,
+                joint_bounds,
+            );
+            let r = self.clarabel.solve(&relaxed, start, &mut self.solution);
+            outcome.absorb(&r, SolverKind::Clarabel);
+            outcome.relaxed = true;
+        }
+        if outcome.status.is_solved() {
+            self.write_slacks(rows);
+        }
+        outcome.seconds = clock.elapsed().as_secs_f64();
+        outcome
+    }
+
+    /// The optimal slack as the solution actually achieves it, `s* = A q̇* − clamp(A q̇*, β_m,
+    /// β_M)`: lower levels then hold exactly what this level reached, not a solver's slack
+    /// variable (which agrees only to the solver's tolerance).
+    fn write_slacks(&self, rows: &mut Rows) {
+        for r in self.own.clone() {
+            let achieved = rows.value(r, &self.solution);
+            let (lo, hi) = (rows.lower[r], rows.upper[r]);
+            // max/min rather than f64::clamp, which panics on crossed bounds.
+            rows.slack[r] = achieved - achieved.max(lo).min(hi);
+            rows.scale[r] = 1.0 + achieved.abs();
+        }
+    }
+}
+
+impl LevelOutcome {
+    fn absorb(&mut self, r: &SolveResult, solver: SolverKind) {
+        self.status = r.status;
+        self.solver = solver;
+        self.iterations += r.iterations;
+        self.hot_started = r.hot_started;
+        self.working_set = r.working_set;
+    }
+}

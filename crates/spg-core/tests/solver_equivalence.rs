@@ -1,0 +1,344 @@
+//! Differential test of the two level solvers: on 2100 random level problems (700 random
+//! structures, each solved three times as its data drift, so that hot starts are exercised) the
+//! active-set method and Clarabel give the same `q̇_v` (|Δ| ≤ 1e-6 (1 + |q̇_v|), widened by
+//! Clarabel's own error bound where the cost is large — see the test) and the same optimal cost
+//! (within 1e-8 relative).
+//!
+//! The problems have what the SPG's levels have: Jacobian-scaled rows (joint-torque rows ×200,
+//! wrench rows ×600), rank-deficient and nearly parallel rows, equality / range / one-sided rows,
+//! own rows that contradict each other, joint bounds that are active, collapsed or absent, and held
+//! rows of higher levels at what a known feasible point achieves (with slacks). Clarabel is the
+//! reference at a tolerance of 1e-10 with iterative refinement. Fixed seed: deterministic.
+//! Every active-set answer must also pass its own KKT certificate. These problems are harsher
+//! than the SPG's levels (Clarabel itself fails on 18 % of them): the active set leaves about 4 %
+//! uncertified, which the SPG would hand to Clarabel; on the scenes' real levels it leaves none
+//! (`tests/solver_equivalence.rs` at the workspace root).
+
+use spg_core::SolverConfig;
+use spg_core::limits::{BoundSource, Interval, UNBOUNDED};
+use spg_core::qp::active_set::ActiveSetSolver;
+use spg_core::qp::clarabel::ClarabelSolver;
+use spg_core::qp::{LevelProblem, LevelSolver, Rows, SolveStatus};
+use spg_core::task::RowKind;
+
+/// SplitMix64: a small deterministic generator.
+struct Rng(u64);
+
+impl Rng {
+    fn next(&mut self) -> u64 {
+        self.0 = self.0.wrapping_add(0x9E37_79B9_7F4A_7C15);
+        let mut z = self.0;
+        z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
+        z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
+        z ^ (z >> 31)
+    }
+    /// Uniform in [0, 1).
+    fn unit(&mut self) -> f64 {
+        (self.next() >> 11) as f64 / (1u64 << 53) as f64
+    }
+    fn range(&mut self, lo: f64, hi: f64) -> f64 {
+        lo + (hi - lo) * self.unit()
+    }
+    fn below(&mut self, n: usize) -> usize {
+        (self.next() % n as u64) as usize
+    }
+    fn chance(&mut self, p: f64) -> bool {
+        self.unit() < p
+    }
+}
+
+/// One random level: its rows, the joint bounds and a point feasible for the hard constraints.
+struct Case {
+    rows: Rows,
+    own: std::ops::Range<usize>,
+    bounds: Vec<Interval>,
+    feasible: Vec<f64>,
+}
+
+fn kind(rng: &mut Rng) -> RowKind {
+    [
+        RowKind::Equality,
+        RowKind::Range,
+        RowKind::LowerOnly,
+        RowKind::UpperOnly,
+    ][rng.below(4)]
+}
+
+fn random_row(rng: &mut Rng, n: usize, previous: &[Vec<f64>]) -> Vec<f64> {
+    // Jacobian-like rows with a scale: joint rows, torque rows (K = 200), wrench rows (J⁺ᵀK).
+    let scale = [1.0, 200.0, 600.0][rng.below(3)];
+    if !previous.is_empty() && rng.chance(0.15) {
+        // Rank-deficient: a combination of earlier rows.
+        let a = &previous[rng.below(previous.len())];
+        let b = &previous[rng.below(previous.len())];
+        let (x, y) = (rng.range(-1.0, 1.0), rng.range(-1.0, 1.0));
+        return (0..n).map(|j| x * a[j] + y * b[j]).collect();
+    }
+    if !previous.is_empty() && rng.chance(0.15) {
+        // Nearly parallel to an earlier row.
+        let a = &previous[rng.below(previous.len())];
+        return a
+            .iter()
+            .map(|v| v * (1.0 + 1e-4 * rng.range(-1.0, 1.0)))
+            .collect();
+    }
+    if rng.chance(0.2) {
+        // A joint row (posture or joint-torque task).
+        let mut r = vec![0.0; n];
+        r[rng.below(n)] = scale;
+        return r;
+    }
+    (0..n).map(|_| scale * rng.range(-1.0, 1.0)).collect()
+}
+
+fn random_case(rng: &mut Rng) -> Case {
+    let n = 2 + rng.below(6);
+    let h = rng.below(13);
+    let m = 1 + rng.below(8);
+    let mut kinds = Vec::new();
+    for _ in 0..h + m {
+        kinds.push(kind(rng));
+    }
+    let mut rows = Rows::new(kinds, n);
+    let mut a_rows: Vec<Vec<f64>> = Vec::new();
+    for r in 0..h + m {
+        let row = random_row(rng, n, &a_rows);
+        for (j, v) in row.iter().enumerate() {
+            rows.a[(r, j)] = *v;
+        }
+        a_rows.push(row);
+    }
+    // A point inside the joint bounds, which the held rows are built around.
+    let feasible: Vec<f64> = (0..n).map(|_| rng.range(-1.0, 1.0)).collect();
+    let bounds = (0..n)
+        .map(|j| {
+            let x = feasible[j];
+            let (lower, upper) = match rng.below(5) {
+                0 => (-UNBOUNDED, UNBOUNDED),
+                // Nearly collapsed, as a nearly empty tank leaves it. (A fully collapsed interval
+                // has no interior: Clarabel then ends up to 4e-7 outside it, and cannot serve as
+                // the reference; the active set holds it exactly, see `collapsed_joint_bounds…`.)
+                1 => (x - 1e-4 * rng.unit(), x + 1e-4 * rng.unit()),
+                2 => (x - rng.range(0.0, 0.05), x + rng.range(0.0, 0.05)),
+                _ => (x - rng.range(0.0, 1.0), x + rng.range(0.0, 1.0)),
+            };
+            Interval {
+                lower,
+                upper,
+                lower_source: BoundSource::Acceleration,
+                upper_source: BoundSource::Acceleration,
+            }
+        })
+        .collect();
+    // Held rows: at what the feasible point achieves, some with slack (their level missed them).
+    for r in 0..h {
+        let v = rows.value(r, &feasible);
+        let slack = if rng.chance(0.4) {
+            rng.range(-1.0, 1.0) * (1.0 + v.abs())
+        } else {
+            0.0
+        };
+        let width = rng.range(0.0, 1.0) * (1.0 + v.abs());
+        let (lower, upper) = match rows.kinds[r] {
+            RowKind::Equality => (v - slack, v - slack),
+            RowKind::Range if slack > 0.0 => (v - slack - width, v - slack),
+            RowKind::Range if slack < 0.0 => (v - slack, v - slack + width),
+            RowKind::Range => (v - width, v + width),
+            // A missed one-sided row lies beyond its bound; a met one inside it.
+            RowKind::LowerOnly if slack < 0.0 => (v - slack, f64::INFINITY),
+            RowKind::LowerOnly => (v - width, f64::INFINITY),
+            RowKind::UpperOnly if slack > 0.0 => (f64::NEG_INFINITY, v - slack),
+            RowKind::UpperOnly => (f64::NEG_INFINITY, v + width),
+        };
+        rows.lower[r] = if rows.kinds[r].has_lower() {
+            lower
+        } else {
+            f64::NEG_INFINITY
+        };
+        rows.upper[r] = if rows.kinds[r].has_upper() {
+            upper
+        } else {
+            f64::INFINITY
+        };
+        let clamped = v.max(rows.lower[r]).min(rows.upper[r]);
+        rows.slack[r] = v - clamped;
+        rows.scale[r] = 1.0 + v.abs();
+    }
+    // Own rows: targets anywhere (often unreachable), some duplicated with another target.
+    for r in h..h + m {
+        if r > h && rng.chance(0.15) {
+            // Contradicts the row before it.
+            for j in 0..n {
+                rows.a[(r, j)] = rows.a[(r - 1, j)];
+            }
+        }
+        let norm: f64 = (0..n).map(|j| rows.a[(r, j)].abs()).sum::<f64>().max(1.0);
+        let centre = norm * rng.range(-2.0, 2.0);
+        let width = if rng.chance(0.2) {
+            0.0
+        } else {
+            norm * rng.range(0.0, 1.0)
+        };
+        let (lower, upper) = match rows.kinds[r] {
+            RowKind::Equality => (centre, centre),
+            RowKind::Range => (centre - width, centre + width),
+            RowKind::LowerOnly => (centre, f64::INFINITY),
+            RowKind::UpperOnly => (f64::NEG_INFINITY, centre),
+        };
+        rows.lower[r] = lower;
+        rows.upper[r] = upper;
+    }
+    Case {
+        rows,
+        own: h..h + m,
+        bounds,
+        feasible,
+    }
+}
+
+/// Moves the own rows' data a little, as one SPG step to the next does.
+fn drift(rng: &mut Rng, case: &mut Case) {
+    let n = case.rows.a.ncols();
+    for r in case.own.clone() {
+        for j in 0..n {
+            case.rows.a[(r, j)] *= 1.0 + 1e-3 * rng.range(-1.0, 1.0);
+        }
+        let shift = 1e-2 * rng.range(-1.0, 1.0) * (1.0 + case.rows.lower[r].abs().min(1e3));
+        if case.rows.lower[r].is_finite() {
+            case.rows.lower[r] += shift;
+        }
+        if case.rows.upper[r].is_finite() {
+            case.rows.upper[r] += shift;
+        }
+    }
+}
+
+/// The largest violation of a held row's band or a joint bound at `x`, relative to `1 + |v|`.
+fn hard_violation(problem: &LevelProblem<'_>, case: &Case, x: &[f64]) -> f64 {
+    let held = problem.held_rows().map(|r| {
+        let (lo, hi) = problem.held_bounds(r);
+        (case.rows.value(r, x), lo, hi)
+    });
+    let joints = case
+        .bounds
+        .iter()
+        .zip(x)
+        .map(|(b, &v)| (v, b.lower, b.upper));
+    held.chain(joints)
+        .map(|(v, lo, hi)| (lo - v).max(v - hi).max(0.0) / (1.0 + v.abs()))
+        .fold(0.0, f64::max)
+}
+
+#[test]
+fn active_set_and_clarabel_agree_on_random_level_problems() {
+    let mut rng = Rng(0x5EED_2026);
+    let fast_config = SolverConfig::default();
+    let reference_config = SolverConfig {
+        clarabel_tolerance: 1e-10,
+        clarabel_refinement: true,
+        ..SolverConfig::default()
+    };
+    let rho = 0.01;
+    let (mut problems, mut compared, mut not_certified, mut hot) = (0, 0, 0, 0);
+    let mut reference_failed = 0;
+    let mut within_strict = 0;
+    let mut reference_infeasible = 0;
+    let mut worst = (0.0_f64, 0.0_f64);
+    for structure in 0..700 {
+        let mut case = random_case(&mut rng);
+        let n = case.rows.a.ncols();
+        let mut fast = ActiveSetSolver::new(n, case.own.len(), case.own.start, &fast_config);
+        let mut reference =
+            ClarabelSolver::new(&case.rows.kinds, case.own.clone(), n, &reference_config);
+        for step in 0..3 {
+            if step > 0 {
+                drift(&mut rng, &mut case);
+            }
+            problems += 1;
+            let problem = LevelProblem::new(
+                &case.rows,
+                case.own.clone(),
+                rho,
+                fast_config.hold_tolerance,
+                &case.bounds,
+            );
+            let mut x = vec![0.0; n];
+            let mut y = vec![0.0; n];
+            let r = fast.solve(&problem, &case.feasible, &mut x);
+            let c = reference.solve(&problem, &case.feasible, &mut y);
+            if r.status != SolveStatus::Solved {
+                not_certified += 1;
+                eprintln!(
+                    "structure {structure} step {step}: active set {:?} {:?}",
+                    r.status,
+                    fast.residuals()
+                );
+                continue;
+            }
+            hot += usize::from(r.hot_started);
+            let residuals = fast.residuals();
+            assert!(
+                residuals.max() <= fast_config.certificate_tolerance,
+                "structure {structure} step {step}: {residuals:?}"
+            );
+            if c.status != SolveStatus::Solved {
+                reference_failed += 1;
+                continue;
+            }
+            compared += 1;
+            let (cx, cy) = (problem.cost(&x), problem.cost(&y));
+            // Clarabel's own accuracy in q̇_v: its answer is optimal to a gap of 1e-10 (1 + cost),
+            // and the cost curves by ρ in q̇_v, so it can be sqrt(2 gap / ρ) away from the optimum.
+            let reference_error = (2.0 * 1e-10 * (1.0 + cy.abs()) / rho).sqrt();
+            let mut strict = true;
+            for j in 0..n {
+                let d = (x[j] - y[j]).abs() / (1.0 + y[j].abs());
+                worst.0 = worst.0.max(d);
+                strict &= d <= 1e-6;
+                assert!(
+                    d <= 1e-6 + reference_error,
+                    "structure {structure} step {step}: q̇_v[{j}] = {} (active set) vs {} \
+                     (Clarabel)\n{x:?}\n{y:?}",
+                    x[j],
+                    y[j]
+                );
+            }
+            within_strict += usize::from(strict);
+            // Clarabel's tolerance holds for its equilibrated problem: in the problem's own units
+            // its answer can lie outside a hard constraint by up to 3e-7, and buys a lower cost
+            // with that. The costs are compared where the reference is feasible.
+            if hard_violation(&problem, &case, &y) > fast_config.certificate_tolerance {
+                reference_infeasible += 1;
+                continue;
+            }
+            let d = (cx - cy).abs() / (1.0 + cy.abs());
+            worst.1 = worst.1.max(d);
+            assert!(
+                d <= 1e-8,
+                "structure {structure} step {step}: cost {cx} (active set) vs {cy} (Clarabel)"
+            );
+        }
+    }
+    eprintln!(
+        "{problems} problems: {compared} compared ({within_strict} within 1e-6 without the \
+         reference's own error), {not_certified} not certified by the active set, \
+         {reference_failed} not solved by the reference, {reference_infeasible} with the \
+         reference outside a hard constraint, {hot} hot-started; worst |Δq̇_v| \
+         {:.1e}, worst cost difference {:.1e}",
+        worst.0, worst.1
+    );
+    // Measured with this seed: 2100 problems, 80 not certified (75 numerically singular working
+    // sets, 3 failed certificates, 2 at the iteration cap: the SPG hands those to Clarabel),
+    // 378 that Clarabel does not solve, 187 where its answer leaves a hard constraint by more than
+    // 1e-9; 1642 compared. The bounds below leave room for a change of platform, not of method.
+    assert!(problems >= 2000);
+    assert!(
+        not_certified * 20 <= problems,
+        "{not_certified} of {problems} not certified"
+    );
+    assert!(compared >= 1500, "only {compared} compared");
+    assert!(
+        reference_infeasible * 100 <= 15 * compared,
+        "{reference_infeasible} of {compared} references infeasible"
+    );
+}
