@@ -2,7 +2,7 @@
 
 use crate::config::SolverKind;
 pub use crate::limits::BoundSource;
-use crate::qp::{SolveFailure, SolveStatus};
+use crate::qp::{LevelOutcome, SolveFailure, SolveStatus};
 
 /// How a level fared this step.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
@@ -56,6 +56,32 @@ pub struct LevelReport {
     pub seconds: f64,
     /// The level's `q̇_v` (valid when solved).
     pub solution: Vec<f64>,
+}
+
+impl LevelReport {
+    /// Takes over how the level's solvers fared.
+    pub(crate) fn record(&mut self, outcome: &LevelOutcome) {
+        self.status = outcome.status.into();
+        self.solver = outcome.solver;
+        self.active_set_failure = outcome.active_set_failure;
+        self.iterations = outcome.iterations;
+        self.hot_started = outcome.hot_started;
+        self.working_set = outcome.working_set;
+        self.relaxed = outcome.relaxed;
+        self.seconds = outcome.seconds;
+    }
+
+    /// Marks the level as not reached this step, clearing what a solve would have reported.
+    pub(crate) fn skip(&mut self) {
+        self.status = LevelStatus::Skipped;
+        self.active_set_failure = None;
+        self.iterations = 0;
+        self.hot_started = false;
+        self.working_set = 0;
+        self.relaxed = false;
+        self.slack_norm = 0.0;
+        self.seconds = 0.0;
+    }
 }
 
 /// One task's value and bounds (in its subspace coordinates).

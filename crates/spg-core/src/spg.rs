@@ -9,9 +9,7 @@ use crate::config::SpgConfig;
 use crate::error::SpgError;
 use crate::limits::{self, Interval, JointLimit};
 use crate::qp::{LevelProblem, LevelQp, Rows};
-use crate::report::{
-    JointBoundReport, LevelReport, LevelStatus, StepOutcome, StepReport, TaskReport,
-};
+use crate::report::{JointBoundReport, LevelReport, StepOutcome, StepReport, TaskReport};
 use crate::tank::{self, Tank};
 use crate::task::{Task, TaskContext};
 
@@ -330,22 +328,11 @@ impl SetPointGenerator {
         for (k, level) in self.levels.iter_mut().enumerate() {
             let report = &mut self.report.levels[k];
             if outcome != StepOutcome::Solved {
-                report.status = LevelStatus::Skipped;
-                report.active_set_failure = None;
-                report.iterations = 0;
-                report.seconds = 0.0;
-                report.slack_norm = 0.0;
+                report.skip();
                 continue;
             }
             let result = level.qp.solve(rows, cfg.rho, &self.bounds, &self.qdot_v);
-            report.status = result.status.into();
-            report.solver = result.solver;
-            report.active_set_failure = result.active_set_failure;
-            report.iterations = result.iterations;
-            report.hot_started = result.hot_started;
-            report.working_set = result.working_set;
-            report.relaxed = result.relaxed;
-            report.seconds = result.seconds;
+            report.record(&result);
             if !result.status.is_solved() {
                 outcome = StepOutcome::Fallback { failed_level: k };
                 report.slack_norm = f64::NAN;
@@ -378,10 +365,7 @@ impl SetPointGenerator {
         self.qdot_v.fill(0.0);
         self.report.outcome = StepOutcome::Held { reason };
         for level in &mut self.report.levels {
-            level.status = LevelStatus::Skipped;
-            level.iterations = 0;
-            level.seconds = 0.0;
-            level.active_set_failure = None;
+            level.skip();
         }
         self.fill_report();
     }

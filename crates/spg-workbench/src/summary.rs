@@ -64,8 +64,8 @@ pub struct Summary {
     pub clarabel_fallbacks: usize,
     /// The same, by the reason the active-set method gave.
     pub clarabel_fallback_reasons: BTreeMap<String, usize>,
-    /// Level solves the active-set method finished from the previous step's working set, as a
-    /// fraction of its level solves (0 with Clarabel).
+    /// Level solves the active-set method certified from the previous step's working set, as a
+    /// fraction of the level solves it certified (0 with Clarabel).
     pub hot_start_fraction: f64,
     /// Most working-set factorisations the active-set method spent on one level.
     pub active_set_max_iterations: u32,
@@ -167,6 +167,17 @@ fn percentile(sorted: &[f64], p: f64) -> f64 {
     sorted[i]
 }
 
+/// Median, 99th percentile and maximum of `samples` (0 for none).
+fn tail(samples: &[f64]) -> (f64, f64, f64) {
+    let mut sorted = samples.to_vec();
+    sorted.sort_by(f64::total_cmp);
+    (
+        percentile(&sorted, 0.5),
+        percentile(&sorted, 0.99),
+        sorted.last().copied().unwrap_or(0.0),
+    )
+}
+
 impl SummaryObserver {
     /// The summary, with the run's own numbers.
     pub fn finish(
@@ -177,10 +188,8 @@ impl SummaryObserver {
         output_bytes: u64,
     ) -> Summary {
         let n = self.samples.max(1) as f64;
-        let mut qp = self.qp.clone();
-        qp.sort_by(f64::total_cmp);
-        let mut step = self.step.clone();
-        step.sort_by(f64::total_cmp);
+        let (qp_p50, qp_p99, qp_max) = tail(&self.qp);
+        let (step_p50, step_p99, step_max) = tail(&self.step);
         Summary {
             scene: scene.to_string(),
             duration: stats.duration,
@@ -200,12 +209,12 @@ impl SummaryObserver {
             ifc_energy: stats.energy.clone(),
             max_penetration: stats.max_penetration,
             solver: solver.name().to_string(),
-            step_p50: percentile(&step, 0.5),
-            step_p99: percentile(&step, 0.99),
-            step_max: step.last().copied().unwrap_or(0.0),
-            qp_p50: percentile(&qp, 0.5),
-            qp_p99: percentile(&qp, 0.99),
-            qp_max: qp.last().copied().unwrap_or(0.0),
+            step_p50,
+            step_p99,
+            step_max,
+            qp_p50,
+            qp_p99,
+            qp_max,
             clarabel_fallbacks: self.fallback_reasons.values().sum(),
             clarabel_fallback_reasons: self.fallback_reasons.clone(),
             hot_start_fraction: self.hot_starts as f64 / self.active_set_solves.max(1) as f64,

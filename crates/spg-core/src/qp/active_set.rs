@@ -249,8 +249,9 @@ impl ActiveSetSolver {
         self.working.clear();
         for c in 0..self.count() {
             let s = self.admissible(c, sides(self, c));
-            self.side[c] = s;
-            if s != Side::Inactive {
+            if s == Side::Inactive {
+                self.side[c] = s;
+            } else {
                 self.add(c, s)?;
             }
         }
@@ -294,29 +295,18 @@ impl ActiveSetSolver {
             }
             self.lambda[p] = self.bound(cp);
         }
-        // Cholesky S = L Lᵀ in the lower triangle.
-        for p in 0..k {
-            let diagonal = self.schur[p * k + p];
-            let mut d = diagonal;
-            for r in 0..p {
-                d -= self.schur[p * k + r] * self.schur[p * k + r];
-            }
-            if d.is_nan() || d <= PIVOT_TOLERANCE * diagonal {
-                return Err(SolveFailure::SingularWorkingSet);
-            }
-            let d = d.sqrt();
-            self.schur[p * k + p] = d;
-            for q in p + 1..k {
-                let mut v = self.schur[q * k + p];
-                for r in 0..p {
-                    v -= self.schur[q * k + r] * self.schur[p * k + r];
-                }
-                self.schur[q * k + p] = v / d;
-            }
+        if !cholesky(&mut self.schur[..k * k], k) {
+            return Err(SolveFailure::SingularWorkingSet);
         }
-        self.cholesky_solve(k);
+        cholesky_solve(&self.schur[..k * k], k, &mut self.lambda[..k]);
+        let geometry = Geometry {
+            n: self.n,
+            m: self.m,
+            rho: self.rho,
+            normal: &self.normal,
+        };
         self.z_w.fill(0.0);
-        self.add_minimiser(false);
+        accumulate_minimiser(&geometry, &self.working, &self.lambda, &mut self.z_w);
         // Iterative refinement. z_W is a sum of terms λ_c c_c / ρ that can be 10⁸ times larger than
         // z_W itself (an unreachable own row pulls against hard constraints with multipliers of
         // 10⁵), so the working constraints miss their bounds by that many ulps. Correct by the
@@ -334,10 +324,8 @@ impl ActiveSetSolver {
             if worst <= 0.01 * self.tolerance {
                 break;
             }
-            std::mem::swap(&mut self.lambda, &mut self.correction);
-            self.cholesky_solve(k);
-            std::mem::swap(&mut self.lambda, &mut self.correction);
-            self.add_minimiser(true);
+            cholesky_solve(&self.schur[..k * k], k, &mut self.correction[..k]);
+            accumulate_minimiser(&geometry, &self.working, &self.correction, &mut self.z_w);
             for p in 0..k {
                 self.lambda[p] += self.correction[p];
             }
@@ -354,44 +342,6 @@ impl ActiveSetSolver {
         }
     }
 
-    /// Overwrites `lambda[..k]` with `S⁻¹ lambda[..k]`, S factorised in `schur`.
-    fn cholesky_solve(&mut self, k: usize) {
-        for p in 0..k {
-            let mut v = self.lambda[p];
-            for r in 0..p {
-                v -= self.schur[p * k + r] * self.lambda[r];
-            }
-            self.lambda[p] = v / self.schur[p * k + p];
-        }
-        for p in (0..k).rev() {
-            let mut v = self.lambda[p];
-            for r in p + 1..k {
-                v -= self.schur[r * k + p] * self.lambda[r];
-            }
-            self.lambda[p] = v / self.schur[p * k + p];
-        }
-    }
-
-    /// `z_W += H⁻¹ C_Wᵀ μ` with `μ` the multipliers (`correction` false) or their correction.
-    fn add_minimiser(&mut self, correction: bool) {
-        let n = self.n;
-        let inv_rho = 1.0 / self.rho;
-        for p in 0..self.working.len() {
-            let c = self.working[p];
-            let l = if correction {
-                self.correction[p]
-            } else {
-                self.lambda[p]
-            };
-            for j in 0..n {
-                self.z_w[j] += l * self.normal[c * n + j] * inv_rho;
-            }
-            if c < self.m {
-                self.z_w[n + c] -= l;
-            }
-        }
-    }
-
     /// How far `v` lies outside constraint c's interval, relative to `1 + |v|`.
     fn violation(&self, c: usize, v: f64) -> f64 {
         (self.lower[c] - v).max(v - self.upper[c]).max(0.0) / (1.0 + v.abs())
@@ -401,19 +351,29 @@ impl ActiveSetSolver {
         (0..self.count()).all(|c| self.violation(c, self.value(c, z)) <= self.tolerance)
     }
 
+    /// How far the multiplier of working constraint p (its position in `working`) has the
+    /// wrong sign: positive when wrong, ≤ 0 when right.
+    fn wrong_sign(&self, p: usize) -> f64 {
+        match self.side[self.working[p]] {
+            Side::Lower => -self.lambda[p],
+            Side::Upper => self.lambda[p],
+            Side::Fixed | Side::Inactive => 0.0,
+        }
+    }
+
+    /// `1 + max|λ|`: the scale multipliers are judged against.
+    fn multiplier_scale(&self) -> f64 {
+        let k = self.working.len();
+        1.0 + self.lambda[..k].iter().fold(0.0_f64, |a, l| a.max(l.abs()))
+    }
+
     /// The working constraint (its position in `working`) whose multiplier has the most wrong
     /// sign beyond the tolerance.
     fn worst_multiplier(&self) -> Option<usize> {
-        let k = self.working.len();
-        let scale = 1.0 + self.lambda[..k].iter().fold(0.0_f64, |a, l| a.max(l.abs()));
         let mut worst = None;
-        let mut worst_value = self.tolerance * scale;
-        for p in 0..k {
-            let wrong = match self.side[self.working[p]] {
-                Side::Lower => -self.lambda[p],
-                Side::Upper => self.lambda[p],
-                Side::Fixed | Side::Inactive => 0.0,
-            };
+        let mut worst_value = self.tolerance * self.multiplier_scale();
+        for p in 0..self.working.len() {
+            let wrong = self.wrong_sign(p);
             if wrong > worst_value {
                 worst_value = wrong;
                 worst = Some(p);
@@ -553,33 +513,16 @@ impl ActiveSetSolver {
         for c in 0..self.count() {
             out.primal = out.primal.max(self.violation(c, self.value(c, &self.z)));
         }
-        let lambda_scale = 1.0 + self.lambda[..k].iter().fold(0.0_f64, |a, l| a.max(l.abs()));
+        let lambda_scale = self.multiplier_scale();
         for p in 0..k {
             let c = self.working[p];
-            let wrong = match self.side[c] {
-                Side::Lower => -self.lambda[p],
-                Side::Upper => self.lambda[p],
-                Side::Fixed | Side::Inactive => 0.0,
-            };
-            out.dual = out.dual.max(wrong.max(0.0) / lambda_scale);
+            out.dual = out.dual.max(self.wrong_sign(p).max(0.0) / lambda_scale);
             let v = self.value(c, &self.z);
             out.complementarity = out
                 .complementarity
                 .max((v - self.bound(c)).abs() / (1.0 + v.abs()));
         }
         out
-    }
-
-    /// Forgets the previous working set: the next solve starts cold.
-    pub fn reset(&mut self) {
-        self.previous.fill(Side::Inactive);
-        self.has_previous = false;
-    }
-
-    /// The sides of the last certified working set, per constraint (own rows, held rows,
-    /// joints).
-    pub fn working_set(&self) -> &[Side] {
-        &self.previous
     }
 
     fn run(&mut self, start: &[f64], iterations: &mut u32) -> Result<bool, SolveFailure> {
@@ -598,6 +541,71 @@ impl ActiveSetSolver {
         self.cold_start(start)?;
         self.iterate(iterations, false)?;
         Ok(false)
+    }
+}
+
+/// The constraint normals' `q̇_v` parts (row-major, n per constraint), with n, m and ρ.
+struct Geometry<'a> {
+    n: usize,
+    m: usize,
+    rho: f64,
+    normal: &'a [f64],
+}
+
+/// Cholesky factorisation `S = L Lᵀ` of the symmetric k × k matrix whose lower triangle is in
+/// `s` (row-major), in place. False if a pivot falls below [`PIVOT_TOLERANCE`] of its diagonal
+/// entry (or is NaN): the matrix is numerically singular.
+fn cholesky(s: &mut [f64], k: usize) -> bool {
+    for p in 0..k {
+        let diagonal = s[p * k + p];
+        let mut d = diagonal;
+        for r in 0..p {
+            d -= s[p * k + r] * s[p * k + r];
+        }
+        if d.is_nan() || d <= PIVOT_TOLERANCE * diagonal {
+            return false;
+        }
+        let d = d.sqrt();
+        s[p * k + p] = d;
+        for q in p + 1..k {
+            let mut v = s[q * k + p];
+            for r in 0..p {
+                v -= s[q * k + r] * s[p * k + r];
+            }
+            s[q * k + p] = v / d;
+        }
+    }
+    true
+}
+
+/// Overwrites `v` with `(L Lᵀ)⁻¹ v`, L the factor [`cholesky`] left in `l`.
+fn cholesky_solve(l: &[f64], k: usize, v: &mut [f64]) {
+    for p in 0..k {
+        let mut x = v[p];
+        for r in 0..p {
+            x -= l[p * k + r] * v[r];
+        }
+        v[p] = x / l[p * k + p];
+    }
+    for p in (0..k).rev() {
+        let mut x = v[p];
+        for r in p + 1..k {
+            x -= l[r * k + p] * v[r];
+        }
+        v[p] = x / l[p * k + p];
+    }
+}
+
+/// `z += H⁻¹ C_Wᵀ μ`, with `μ[p]` the multiplier (or correction) of working constraint p.
+fn accumulate_minimiser(g: &Geometry<'_>, working: &[usize], mu: &[f64], z: &mut [f64]) {
+    let inv_rho = 1.0 / g.rho;
+    for (&c, &l) in working.iter().zip(mu) {
+        for (z, a) in z[..g.n].iter_mut().zip(&g.normal[c * g.n..(c + 1) * g.n]) {
+            *z += l * a * inv_rho;
+        }
+        if c < g.m {
+            z[g.n + c] -= l;
+        }
     }
 }
 
@@ -632,7 +640,8 @@ impl LevelSolver for ActiveSetSolver {
                 }
             }
             Err(failure) => {
-                self.reset();
+                // The next solve starts cold.
+                self.has_previous = false;
                 SolveResult {
                     status: SolveStatus::Failed(failure),
                     iterations,

@@ -45,8 +45,6 @@ pub struct ClarabelSolver {
     entries: Vec<usize>,
     nzval: Vec<f64>,
     b: Vec<f64>,
-    p: CscMatrix<f64>,
-    q: Vec<f64>,
     rho: f64,
     settings: DefaultSettings<f64>,
     solver: Option<DefaultSolver<f64>>,
@@ -124,17 +122,10 @@ impl ClarabelSolver {
             num_eq,
             colptr,
             entries,
-            p: CscMatrix::new(n + m, n + m, vec![0; n + m + 1], vec![], vec![]),
-            q: vec![0.0; n + m],
             rho: f64::NAN,
             settings,
             solver: None,
         }
-    }
-
-    /// Number of constraint rows handed to Clarabel.
-    pub fn num_constraints(&self) -> usize {
-        self.constraints.len()
     }
 
     /// Writes the problem into Clarabel's `A` values and `b`; false if a value is not finite.
@@ -171,18 +162,14 @@ impl ClarabelSolver {
         self.nzval.iter().chain(&self.b).all(|v| v.is_finite())
     }
 
-    /// Creates the Clarabel solver from this problem's data if it does not exist yet (the only
-    /// step on which this solver allocates beyond one buffer per solve).
-    pub fn build(&mut self, problem: &LevelProblem<'_>) {
-        if self.solver.is_some() || !self.fill(problem) {
-            return;
-        }
-        self.rho = problem.rho();
+    /// Creates the Clarabel solver from the data [`ClarabelSolver::fill`] wrote: on the level's
+    /// first solve (the only one on which this solver allocates beyond one buffer per solve),
+    /// and again should ρ change.
+    fn create(&mut self, rho: f64) {
+        self.rho = rho;
         let (n, m) = (self.n, self.m);
-        let diag: Vec<f64> = (0..n + m)
-            .map(|i| if i < n { self.rho } else { 1.0 })
-            .collect();
-        self.p = CscMatrix::new(
+        let diag: Vec<f64> = (0..n + m).map(|i| if i < n { rho } else { 1.0 }).collect();
+        let p = CscMatrix::new(
             n + m,
             n + m,
             (0..=n + m).collect(),
@@ -200,8 +187,8 @@ impl ClarabelSolver {
             SupportedConeT::ZeroConeT(self.num_eq),
             SupportedConeT::NonnegativeConeT(self.constraints.len() - self.num_eq),
         ];
-        self.solver =
-            DefaultSolver::new(&self.p, &self.q, &a, &self.b, &cones, self.settings.clone()).ok();
+        let q = vec![0.0; n + m];
+        self.solver = DefaultSolver::new(&p, &q, &a, &self.b, &cones, self.settings.clone()).ok();
     }
 }
 
@@ -215,14 +202,17 @@ impl LevelSolver for ClarabelSolver {
         if !self.fill(problem) {
             return SolveResult::failed(SolveFailure::NonFinite);
         }
-        if self.solver.is_none() || self.rho != problem.rho() {
-            self.solver = None;
-            self.build(problem);
-        } else if let Some(solver) = &mut self.solver {
-            let updated = solver.update_A(&self.nzval).is_ok() && solver.update_b(&self.b).is_ok();
-            if !updated {
-                return SolveResult::failed(SolveFailure::Clarabel(SolverStatus::NumericalError));
+        match &mut self.solver {
+            Some(solver) if self.rho == problem.rho() => {
+                let updated =
+                    solver.update_A(&self.nzval).is_ok() && solver.update_b(&self.b).is_ok();
+                if !updated {
+                    return SolveResult::failed(SolveFailure::Clarabel(
+                        SolverStatus::NumericalError,
+                    ));
+                }
             }
+            _ => self.create(problem.rho()),
         }
         let Some(solver) = &mut self.solver else {
             return SolveResult::failed(SolveFailure::Clarabel(SolverStatus::NumericalError));

@@ -118,11 +118,6 @@ impl<'a> LevelProblem<'a> {
         self.rho
     }
 
-    /// The hold band's relative width.
-    pub fn hold_tolerance(&self) -> f64 {
-        self.hold_tolerance
-    }
-
     /// Indices (into the stacked rows) of the level's own rows.
     pub fn own_rows(&self) -> Range<usize> {
         self.own.clone()
@@ -131,11 +126,6 @@ impl<'a> LevelProblem<'a> {
     /// Indices of the held rows of the levels above.
     pub fn held_rows(&self) -> Range<usize> {
         0..self.own.start
-    }
-
-    /// The stacked rows.
-    pub fn rows(&self) -> &'a Rows {
-        self.rows
     }
 
     /// Row `r` of `A`.
@@ -307,11 +297,6 @@ impl LevelQp {
         }
     }
 
-    /// The hold band's relative width this level is solved with (before any relaxed retry).
-    pub fn hold_tolerance(&self) -> f64 {
-        self.config.hold_tolerance
-    }
-
     /// The level's problem as its first attempt sees it.
     pub fn problem<'a>(
         &self,
@@ -361,7 +346,8 @@ impl LevelQp {
             let r = self.clarabel.solve(&problem, start, &mut self.solution);
             outcome.absorb(&r, SolverKind::Clarabel);
         }
-        if !outcome.status.is_solved() && !self.own.is_empty() && self.own.start > 0 {
+        // Only a level with held rows above it can be relaxed.
+        if !outcome.status.is_solved() && self.own.start > 0 {
             let relaxed = LevelProblem::new(
                 rows,
                 self.own.clone(),
