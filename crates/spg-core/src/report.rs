@@ -101,6 +101,16 @@ pub struct TaskReport {
     pub upper: Vec<f64>,
     /// The level's optimal slack for this task's rows.
     pub slack: Vec<f64>,
+    /// Rows whose β-bounds crossed this step and were reconciled to their centre
+    /// ([`crate::task::reconcile`]).
+    pub crossed: Vec<bool>,
+}
+
+impl TaskReport {
+    /// Number of rows reconciled this step.
+    pub fn crossed_rows(&self) -> usize {
+        self.crossed.iter().filter(|&&c| c).count()
+    }
 }
 
 /// The bounds on one joint's `q̇_v` and what set them.

@@ -56,7 +56,10 @@ pub struct SetPointGenerator {
     physical_data: RobotData,
     q_v: Vec<f64>,
     qdot_v: Vec<f64>,
+    /// The last usable measurement of `q`, and the SPG periods since it was taken (1 unless
+    /// steps were held in between).
     q_prev: Option<Vec<f64>>,
+    periods_since_q_prev: u32,
     qdot: Vec<f64>,
     bounds: Vec<Interval>,
     tank: Tank,
@@ -153,6 +156,7 @@ impl SetPointGenerator {
                         lower: vec![0.0; t.dim()],
                         upper: vec![0.0; t.dim()],
                         slack: vec![0.0; t.dim()],
+                        crossed: vec![false; t.dim()],
                     })
                 })
                 .collect(),
@@ -175,6 +179,7 @@ impl SetPointGenerator {
             q_v: q_v0.to_vec(),
             qdot_v: vec![0.0; n],
             q_prev: None,
+            periods_since_q_prev: 1,
             qdot: vec![0.0; n],
             bounds: vec![Interval::unbounded(); n],
             report,
@@ -256,10 +261,13 @@ impl SetPointGenerator {
         let n = self.model.dof();
         let dt = self.config.dt;
         let q_prev = self.q_prev.get_or_insert_with(|| q.to_vec());
+        // The interval since the last usable q: held steps in between lengthen it.
+        let elapsed = f64::from(self.periods_since_q_prev) * dt;
+        self.periods_since_q_prev = 1;
         for i in 0..n {
             self.qdot[i] = match qdot {
                 Some(v) => v[i],
-                None => (q[i] - q_prev[i]) / dt,
+                None => (q[i] - q_prev[i]) / elapsed,
             };
         }
         forward_kinematics(&self.model, &mut self.virtual_data, &self.q_v)
@@ -297,7 +305,7 @@ impl SetPointGenerator {
         let cfg = &self.config;
         for i in 0..n {
             let deflection = self.q_v[i] - q[i];
-            let credit = tank::min_dissipated(cfg.damping[i], q[i] - q_prev[i], dt)
+            let credit = tank::min_dissipated(cfg.damping[i], q[i] - q_prev[i], elapsed)
                 + cfg.tank.shuffle_power[i] * dt;
             let tank_interval = self
                 .tank
@@ -361,7 +369,13 @@ impl SetPointGenerator {
         &self.report
     }
 
+    /// Holds the set-point. The tank is left alone and `q_prev` kept: the next usable step
+    /// credits the damper's dissipation over the whole interval since `q_prev` was measured
+    /// (`ΔE_D,min = D Δq²/(k ΔT)` over k periods; crediting `D Δq²/ΔT` would be k times too much).
     fn hold(&mut self, reason: String) {
+        if self.q_prev.is_some() {
+            self.periods_since_q_prev = self.periods_since_q_prev.saturating_add(1);
+        }
         self.qdot_v.fill(0.0);
         self.report.outcome = StepOutcome::Held { reason };
         for level in &mut self.report.levels {
@@ -392,6 +406,7 @@ impl SetPointGenerator {
                 out.sigma.copy_from_slice(&task.sigma);
                 out.lower.copy_from_slice(&task.lower);
                 out.upper.copy_from_slice(&task.upper);
+                out.crossed.copy_from_slice(&task.crossed);
                 out.slack
                     .copy_from_slice(&self.rows.slack[offset..offset + m]);
                 offset += m;

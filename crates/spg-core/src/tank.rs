@@ -3,7 +3,8 @@
 //!
 //! Per joint and SPG step i, with spring deflection `Δq = q_v − q` and increment `δ = q̇_v ΔT`:
 //! - minimal dissipated energy `ΔE_D,min = D (q[i] − q[i−1])² / ΔT` (Cauchy–Schwarz on
-//!   `∫ D q̇² dt` over the interval);
+//!   `∫ D q̇² dt` over the interval). When steps were held for unusable input, `q[i−1]` is the
+//!   last usable measurement and the interval is `kΔT` long: `ΔE_D,min = D Δq² / (kΔT)`;
 //! - available energy `E_a = E_r[i−1] + ΔE_D,min + ΔE_shuffle`;
 //! - spring energy change `ΔE_K = ½K((Δq + δ)² − Δq²)` (eq. 17);
 //! - the constraint `ΔE_K ≤ E_a` is the interval

@@ -143,7 +143,12 @@ impl Trajectory {
                 let s = ((t - t0) / (t1 - t0)).clamp(0.0, 1.0);
                 let moving = t > *t0 && t < *t1;
                 for i in 0..value.len() {
-                    value[i] = from[i] + (to[i] - from[i]) * s;
+                    // Exactly `to` once reached: a ramp onto a constant bound meets it.
+                    value[i] = if s >= 1.0 {
+                        to[i]
+                    } else {
+                        from[i] + (to[i] - from[i]) * s
+                    };
                     rate[i] = if moving {
                         (to[i] - from[i]) / (t1 - t0)
                     } else {

@@ -14,38 +14,15 @@
 //! uncertified, which the SPG would hand to Clarabel; on the scenes' real levels it leaves none
 //! (`tests/solver_equivalence.rs` at the workspace root).
 
+mod common;
+
+use common::Rng;
 use spg_core::SolverConfig;
 use spg_core::limits::{BoundSource, Interval, UNBOUNDED};
 use spg_core::qp::active_set::ActiveSetSolver;
 use spg_core::qp::clarabel::ClarabelSolver;
 use spg_core::qp::{LevelProblem, LevelSolver, Rows, SolveStatus};
 use spg_core::task::RowKind;
-
-/// SplitMix64: a small deterministic generator.
-struct Rng(u64);
-
-impl Rng {
-    fn next(&mut self) -> u64 {
-        self.0 = self.0.wrapping_add(0x9E37_79B9_7F4A_7C15);
-        let mut z = self.0;
-        z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
-        z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
-        z ^ (z >> 31)
-    }
-    /// Uniform in [0, 1).
-    fn unit(&mut self) -> f64 {
-        (self.next() >> 11) as f64 / (1u64 << 53) as f64
-    }
-    fn range(&mut self, lo: f64, hi: f64) -> f64 {
-        lo + (hi - lo) * self.unit()
-    }
-    fn below(&mut self, n: usize) -> usize {
-        (self.next() % n as u64) as usize
-    }
-    fn chance(&mut self, p: f64) -> bool {
-        self.unit() < p
-    }
-}
 
 /// One random level: its rows, the joint bounds and a point feasible for the hard constraints.
 struct Case {

@@ -4,7 +4,7 @@ use std::collections::BTreeMap;
 
 use serde::Serialize;
 
-use spg_core::{LevelStatus, SolverKind};
+use spg_core::{BoundSource, LevelStatus, SolverKind};
 
 use crate::runner::{Observer, RunStats, Sample};
 
@@ -21,6 +21,8 @@ pub struct TaskSummary {
     pub rms_error: Vec<f64>,
     /// Largest bound violation per row.
     pub max_error: Vec<f64>,
+    /// Steps on which some row's β-bounds crossed and were reconciled to their centre.
+    pub crossed_steps: usize,
 }
 
 /// `summary.json`.
@@ -42,6 +44,10 @@ pub struct Summary {
     pub max_abs_contact: Vec<f64>,
     /// Minimum tank energy per joint (J).
     pub min_tank_energy: Vec<f64>,
+    /// Steps per joint on which `q̇_v` sat on a bound the tank set: the tank limited the motion.
+    pub tank_limited_steps: Vec<usize>,
+    /// Time per joint with the tank below 1 % of its initial energy (s).
+    pub tank_low_seconds: Vec<f64>,
     /// Energy the IFC delivered to the robot per joint, `∫ τ q̇ dt` (J).
     pub ifc_energy: Vec<f64>,
     /// Deepest contact penetration (m).
@@ -85,9 +91,15 @@ pub struct Summary {
     pub output_bytes: u64,
 }
 
+/// A tank below this fraction of its initial energy counts as low in [`Summary::tank_low_seconds`].
+pub const TANK_LOW_FRACTION: f64 = 0.01;
+
 /// Accumulates a [`Summary`] step by step.
-#[derive(Default)]
 pub struct SummaryObserver {
+    dt: f64,
+    tank_low: Vec<f64>,
+    tank_limited: Vec<usize>,
+    tank_low_steps: Vec<usize>,
     /// Per task; `rms_error` holds the sum of squares until [`SummaryObserver::finish`].
     tasks: Vec<TaskSummary>,
     samples: usize,
@@ -103,6 +115,38 @@ pub struct SummaryObserver {
     max_iterations: u32,
 }
 
+impl SummaryObserver {
+    /// An observer of SPG steps `dt` apart whose tanks start with `tank_initial` (J per joint).
+    pub fn new(dt: f64, tank_initial: &[f64]) -> SummaryObserver {
+        let n = tank_initial.len();
+        SummaryObserver {
+            dt,
+            tank_low: tank_initial.iter().map(|e| TANK_LOW_FRACTION * e).collect(),
+            tank_limited: vec![0; n],
+            tank_low_steps: vec![0; n],
+            tasks: Vec::new(),
+            samples: 0,
+            tau: Vec::new(),
+            h_s: [0.0; 6],
+            contact: [0.0; 6],
+            tank: Vec::new(),
+            qp: Vec::new(),
+            step: Vec::new(),
+            fallback_reasons: BTreeMap::new(),
+            active_set_solves: 0,
+            hot_starts: 0,
+            max_iterations: 0,
+        }
+    }
+}
+
+/// Whether `v` sits on a side of `bound` that the tank set.
+fn on_tank_bound(v: f64, bound: &spg_core::JointBoundReport) -> bool {
+    let on = |b: f64| (v - b).abs() <= 1e-9 * (1.0 + b.abs());
+    (bound.lower_source == BoundSource::Tank && on(bound.lower))
+        || (bound.upper_source == BoundSource::Tank && on(bound.upper))
+}
+
 impl Observer for SummaryObserver {
     fn observe(&mut self, s: &Sample<'_>) {
         let r = s.report;
@@ -116,6 +160,7 @@ impl Observer for SummaryObserver {
                     level: t.level,
                     rms_error: vec![0.0; t.sigma.len()],
                     max_error: vec![0.0; t.sigma.len()],
+                    crossed_steps: 0,
                 })
                 .collect();
             self.tau = vec![0.0; r.tau_s.len()];
@@ -128,6 +173,11 @@ impl Observer for SummaryObserver {
                 acc.rms_error[i] += e * e;
                 acc.max_error[i] = acc.max_error[i].max(e);
             }
+            acc.crossed_steps += usize::from(t.crossed_rows() > 0);
+        }
+        for (i, (v, b)) in r.qdot_v.iter().zip(&r.joint_bounds).enumerate() {
+            self.tank_limited[i] += usize::from(on_tank_bound(*v, b));
+            self.tank_low_steps[i] += usize::from(r.tank_energy[i] < self.tank_low[i]);
         }
         for (m, v) in self.tau.iter_mut().zip(&r.tau_s) {
             *m = m.max(v.abs());
@@ -206,6 +256,12 @@ impl SummaryObserver {
             max_abs_h_s: self.h_s.to_vec(),
             max_abs_contact: self.contact.to_vec(),
             min_tank_energy: self.tank.clone(),
+            tank_limited_steps: self.tank_limited.clone(),
+            tank_low_seconds: self
+                .tank_low_steps
+                .iter()
+                .map(|&k| k as f64 * self.dt)
+                .collect(),
             ifc_energy: stats.energy.clone(),
             max_penetration: stats.max_penetration,
             solver: solver.name().to_string(),

@@ -138,6 +138,17 @@ impl Bounds {
 /// compensated differential task variable `β = A q̇_v` (Sec. IV):
 /// `β_m = Λ(σ_m − σ) + σ̇_mff + γ`, `β_M = Λ(σ_M − σ) + σ̇_Mff + γ`,
 /// where the feed-forward `σ̇_ff` is the bounds' time derivative and `Λ` (`gain`) is diagonal.
+///
+/// **Crossing β-bounds.** `β_m − β_M = Λ(σ_m − σ_M) + σ̇_mff − σ̇_Mff` can be positive while
+/// `σ_m ≤ σ_M`: a lower bound ramping onto the upper one asks for more rate than the upper side
+/// allows. No `q̇_v` meets both sides, and one slack per row (eq. 11) cannot either. Such a row is
+/// reconciled before the QP ([`reconcile`]) into an equality: the centre `(β_m + β_M)/2` (the
+/// tracking law of the band's centre `(σ_m + σ_M)/2`, the compromise of two equally weighted
+/// slacks), limited to the feedback-only interval `[Λ(σ_m − σ) + γ, Λ(σ_M − σ) + γ]`, which is
+/// not crossed while `σ_m ≤ σ_M`. The limit keeps the row from driving `σ` across a bound it sits
+/// on or beyond: a posture at its upper bound stays there while the lower one ramps up to it,
+/// instead of being pushed past it by the ramp's feed-forward. With `σ_m > σ_M` the centre is
+/// used as it is. The step's [`crate::TaskReport::crossed`] says which rows were reconciled.
 pub struct Task {
     name: String,
     function: Box<dyn TaskFunction>,
@@ -150,8 +161,10 @@ pub struct Task {
     pub(crate) sigma: Vec<f64>,
     pub(crate) lower: Vec<f64>,
     pub(crate) upper: Vec<f64>,
+    gamma: Vec<f64>,
     lower_rate: Vec<f64>,
     upper_rate: Vec<f64>,
+    pub(crate) crossed: Vec<bool>,
 }
 
 impl Task {
@@ -168,8 +181,10 @@ impl Task {
             sigma: Vec::new(),
             lower: Vec::new(),
             upper: Vec::new(),
+            gamma: Vec::new(),
             lower_rate: Vec::new(),
             upper_rate: Vec::new(),
+            crossed: Vec::new(),
         }
     }
 
@@ -280,11 +295,13 @@ impl Task {
             &mut self.sigma,
             &mut self.lower,
             &mut self.upper,
+            &mut self.gamma,
             &mut self.lower_rate,
             &mut self.upper_rate,
         ] {
             *buf = vec![0.0; m];
         }
+        self.crossed = vec![false; m];
         Ok(())
     }
 
@@ -311,9 +328,7 @@ impl Task {
         for i in 0..m {
             let col = s.column(i);
             self.sigma[i] = col.dot(&full.sigma);
-            let gamma = col.dot(&full.gamma);
-            beta_lower[i] = gamma;
-            beta_upper[i] = gamma;
+            self.gamma[i] = col.dot(&full.gamma);
         }
         let (lower_traj, upper_traj) = match &self.bounds {
             Bounds::Equal(d) => (Some(d), Some(d)),
@@ -331,19 +346,47 @@ impl Task {
         }
         let ff = if self.feed_forward { 1.0 } else { 0.0 };
         for i in 0..m {
-            let g = self.gain[i];
-            beta_lower[i] = match lower_traj {
-                Some(_) => {
-                    g * (self.lower[i] - self.sigma[i]) + ff * self.lower_rate[i] + beta_lower[i]
-                }
-                None => f64::NEG_INFINITY,
+            let (g, gamma) = (self.gain[i], self.gamma[i]);
+            // Λ(σ_b − σ) + γ, and with the feed-forward σ̇_b: ±∞ on a missing side.
+            let feedback = |bound: f64| g * (bound - self.sigma[i]) + gamma;
+            let feedback_lower = if lower_traj.is_some() {
+                feedback(self.lower[i])
+            } else {
+                f64::NEG_INFINITY
             };
-            beta_upper[i] = match upper_traj {
-                Some(_) => {
-                    g * (self.upper[i] - self.sigma[i]) + ff * self.upper_rate[i] + beta_upper[i]
-                }
-                None => f64::INFINITY,
+            let feedback_upper = if upper_traj.is_some() {
+                feedback(self.upper[i])
+            } else {
+                f64::INFINITY
             };
+            let beta = (
+                feedback_lower + ff * self.lower_rate[i],
+                feedback_upper + ff * self.upper_rate[i],
+            );
+            let (lo, hi, crossed) = reconcile(beta, (feedback_lower, feedback_upper));
+            beta_lower[i] = lo;
+            beta_upper[i] = hi;
+            self.crossed[i] = crossed;
         }
     }
+}
+
+/// The β-bounds `(β_m, β_M)` of one row as the QP gets them, with the row's feedback-only
+/// interval `(Λ(σ_m − σ) + γ, Λ(σ_M − σ) + γ)`: unchanged when `β_m ≤ β_M`; otherwise both at
+/// the centre `(β_m + β_M)/2` clamped into the feedback interval (the centre alone when that
+/// interval is crossed too). See [`Task`]. Returns `(β_m, β_M, crossed)`. NaN passes through
+/// (the solver refuses it).
+pub fn reconcile(beta: (f64, f64), feedback: (f64, f64)) -> (f64, f64, bool) {
+    let (lower, upper) = beta;
+    // Only a strict crossing is reconciled (NaN compares false and passes through).
+    if lower.partial_cmp(&upper) != Some(std::cmp::Ordering::Greater) {
+        return (lower, upper, false);
+    }
+    let centre = 0.5 * lower + 0.5 * upper;
+    let value = if feedback.0 <= feedback.1 {
+        centre.max(feedback.0).min(feedback.1)
+    } else {
+        centre
+    };
+    (value, value, true)
 }

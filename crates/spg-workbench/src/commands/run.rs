@@ -79,7 +79,7 @@ pub fn run_scene(
     extra: Vec<&mut dyn Observer>,
     quiet: bool,
 ) -> Result<(Summary, crate::runner::RunStats)> {
-    let mut summary = SummaryObserver::default();
+    let mut summary = SummaryObserver::new(scene.spg.dt, &scene.spg.tank.initial);
     let bar = if quiet {
         indicatif::ProgressBar::hidden()
     } else {
@@ -143,12 +143,17 @@ pub fn format_summary(s: &Summary) -> String {
     );
     for t in &s.tasks {
         out += &format!(
-            "  {:<14} {:<15} {:>5}  {:<34} {}\n",
+            "  {:<14} {:<15} {:>5}  {:<34} {}{}\n",
             t.name,
             t.kind,
             t.level + 1,
             fmt_vec(&t.rms_error, 4),
-            fmt_vec(&t.max_error, 4)
+            fmt_vec(&t.max_error, 4),
+            if t.crossed_steps > 0 {
+                format!("  (bounds crossed on {} steps)", t.crossed_steps)
+            } else {
+                String::new()
+            }
         );
     }
     out += &format!("  max |tau_s| (Nm)     {}\n", fmt_vec(&s.max_abs_tau_s, 2));
@@ -160,6 +165,18 @@ pub fn format_summary(s: &Summary) -> String {
     out += &format!(
         "  min tank energy (J)  {}\n",
         fmt_vec(&s.min_tank_energy, 3)
+    );
+    out += &format!(
+        "  tank-limited steps   {}\n",
+        s.tank_limited_steps
+            .iter()
+            .map(|k| k.to_string())
+            .collect::<Vec<_>>()
+            .join(" ")
+    );
+    out += &format!(
+        "  tank < 1 % (s)       {}\n",
+        fmt_vec(&s.tank_low_seconds, 2)
     );
     out += &format!("  IFC energy (J)       {}\n", fmt_vec(&s.ifc_energy, 3));
     out += &format!(

@@ -42,8 +42,39 @@ pub struct RowReport {
     pub upper: Option<f64>,
     /// The level's optimal slack for the row.
     pub slack: f64,
-    /// `inside`, `at lower`, `at upper`, `violated`.
+    /// See [`row_state`].
     pub state: &'static str,
+    /// The row's β-bounds crossed and were reconciled to their centre.
+    pub crossed: bool,
+}
+
+/// The one tolerance of [`row_state`], relative: `|x − y| ≤ ROW_STATE_TOLERANCE · (1 + |y|)`
+/// counts as equal. It is the SPG's default hold band: what the stack itself does not resolve.
+pub const ROW_STATE_TOLERANCE: f64 = 1e-6;
+
+/// The state of a task row with value `σ`, bounds `[σ_m, σ_M]`, slack `s` and QP row value
+/// `a q̇_v = β` (what the slack is measured against):
+/// - `violated`: the level could not meet the row's β-bounds (`|s| > tol (1 + |β|)`);
+/// - `below lower, converging` / `above upper, converging`: σ is outside its bounds, and the
+///   row's bound law brings it back (zero slack);
+/// - `on target` (equality), `at lower`, `at upper`, `inside`.
+pub fn row_state(value: f64, lower: f64, upper: f64, slack: f64, beta: f64) -> &'static str {
+    let tol = |reference: f64| ROW_STATE_TOLERANCE * (1.0 + reference.abs());
+    if slack.abs() > tol(beta) {
+        "violated"
+    } else if value < lower - tol(lower) {
+        "below lower, converging"
+    } else if value > upper + tol(upper) {
+        "above upper, converging"
+    } else if lower == upper {
+        "on target"
+    } else if lower.is_finite() && value - lower <= tol(lower) {
+        "at lower"
+    } else if upper.is_finite() && upper - value <= tol(upper) {
+        "at upper"
+    } else {
+        "inside"
+    }
 }
 
 /// One row of a level's QP exactly as the solver saw it.
@@ -160,8 +191,24 @@ pub fn explain(args: &StepArgs) -> Result<StepExplained> {
     let problems: Vec<Vec<QpRow>> = (0..spg.report().levels.len())
         .map(|k| qp_rows(&spg.level_problem(k)))
         .collect();
+    // `a q̇_v` of each level's own rows at its solution, and each task's first row in its level.
+    let own_values: Vec<Vec<f64>> = problems
+        .iter()
+        .zip(&spg.report().levels)
+        .map(|(rows, l)| {
+            rows.iter()
+                .filter(|row| row.own)
+                .map(|row| row.a.iter().zip(&l.solution).map(|(a, v)| a * v).sum())
+                .collect()
+        })
+        .collect();
+    let mut task_offsets = Vec::new();
+    let mut level_rows = vec![0; problems.len()];
+    for t in &spg.report().tasks {
+        task_offsets.push(level_rows[t.level]);
+        level_rows[t.level] += t.sigma.len();
+    }
     let r = spg.report();
-    let tol = 1e-6;
     let levels = r
         .levels
         .iter()
@@ -183,26 +230,20 @@ pub fn explain(args: &StepArgs) -> Result<StepExplained> {
             tasks: r
                 .tasks
                 .iter()
-                .filter(|t| t.level == k)
-                .map(|t| {
+                .zip(&task_offsets)
+                .filter(|(t, _)| t.level == k)
+                .map(|(t, &offset)| {
                     let rows = (0..t.sigma.len())
                         .map(|i| {
                             let (v, lo, hi, s) = (t.sigma[i], t.lower[i], t.upper[i], t.slack[i]);
-                            let state = if s.abs() > tol {
-                                "violated"
-                            } else if (v - lo).abs() <= tol * (1.0 + lo.abs()) {
-                                "at lower"
-                            } else if (v - hi).abs() <= tol * (1.0 + hi.abs()) {
-                                "at upper"
-                            } else {
-                                "inside"
-                            };
+                            let beta = own_values[k][offset + i];
                             RowReport {
                                 value: v,
                                 lower: finite(lo),
                                 upper: finite(hi),
                                 slack: s,
-                                state,
+                                state: row_state(v, lo, hi, s, beta),
+                                crossed: t.crossed[i],
                             }
                         })
                         .collect();
@@ -272,12 +313,17 @@ pub fn run(args: &StepArgs) -> Result<()> {
                 let b = |v: Option<f64>| v.map_or("-".to_string(), |v| format!("{v:.4}"));
                 let _ = writeln!(
                     s,
-                    "  {task}[{i}] = {:.4} in [{}, {}], slack {:.2e}: {}",
+                    "  {task}[{i}] = {:.4} in [{}, {}], slack {:.2e}: {}{}",
                     r.value,
                     b(r.lower),
                     b(r.upper),
                     r.slack,
-                    r.state
+                    r.state,
+                    if r.crossed {
+                        " (β-bounds crossed: held at their centre)"
+                    } else {
+                        ""
+                    }
                 );
             }
         }
@@ -299,4 +345,37 @@ pub fn run(args: &StepArgs) -> Result<()> {
     let _ = writeln!(s, "tank (J)    {}", row(&e.tank_energy));
     print!("{s}");
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::row_state;
+
+    #[test]
+    fn row_states_use_one_relative_tolerance() {
+        let inf = f64::INFINITY;
+        assert_eq!(row_state(0.5, 0.0, 1.0, 0.0, 0.0), "inside");
+        // Outside the bounds with zero slack: the bound law brings σ back.
+        assert_eq!(
+            row_state(1.2, 0.0, 1.0, 0.0, -0.1),
+            "above upper, converging"
+        );
+        assert_eq!(
+            row_state(-0.2, 0.0, 1.0, 0.0, 0.1),
+            "below lower, converging"
+        );
+        // A slack within the tolerance of the row value is no violation; a larger one is.
+        assert_eq!(row_state(0.5, 0.0, 1.0, 1e-6, 0.5), "inside");
+        assert_eq!(row_state(0.5, 0.0, 1.0, 2e-6, 0.5), "violated");
+        assert_eq!(row_state(0.5, 0.0, 1.0, -2e-3, 2000.0), "inside");
+        // At a bound within the tolerance of the bound.
+        assert_eq!(row_state(1.0 + 1e-7, 0.0, 1.0, 0.0, 0.0), "at upper");
+        assert_eq!(row_state(-1e-7, 0.0, 1.0, 0.0, 0.0), "at lower");
+        assert_eq!(row_state(10.0, 10.0, 10.0, 0.0, 0.0), "on target");
+        assert_eq!(
+            row_state(3.0, -inf, 2.0, 0.0, 0.0),
+            "above upper, converging"
+        );
+        assert_eq!(row_state(3.0, 2.0, inf, 0.0, 0.0), "inside");
+    }
 }
