@@ -1,9 +1,13 @@
-//! `scenario/table1_c`: the whole 30 s experiment of `scenes/table1_c.toml` (SPG and simulated
-//! robot in closed loop), without recording. The real-time factor is 30 s over the median.
+//! `scenario/table1_c`: the first 30 s (one circle and the obstacle) of `scenes/table1_c.toml`
+//! (SPG and simulated robot in closed loop), without recording. The real-time factor is 30 s
+//! over the median.
 
 use criterion::{Criterion, criterion_group, criterion_main};
 use spg_workbench::runner;
 use spg_workbench::scene::Scene;
+
+/// Simulated time per iteration (s).
+const DURATION: f64 = 30.0;
 
 fn scenario(c: &mut Criterion) {
     let path = concat!(env!("CARGO_MANIFEST_DIR"), "/../../scenes/table1_c.toml");
@@ -13,7 +17,7 @@ fn scenario(c: &mut Criterion) {
     group.measurement_time(std::time::Duration::from_secs(60));
     group.bench_function("table1_c", |b| {
         b.iter(|| {
-            let stats = runner::run(&scene, None, &mut [], |_, _| {}).unwrap();
+            let stats = runner::run(&scene, Some(DURATION), &mut [], |_, _| {}).unwrap();
             assert_eq!(stats.fallbacks, 0);
             stats
         })

@@ -123,18 +123,18 @@ fn variant(
     let (size, centre) = obstacle;
     let frequency = speed / (2.0 * std::f64::consts::PI * 0.08);
     let edited = scene_text("table1_a.toml")
-        .replace(
+        .edit(
             "size = [0.3, 0.06, 0.08]\nposition = [0.46, -0.16, 0.2568]",
             &format!("size = {size:?}\nposition = {centre:?}"),
         )
-        .replace(
+        .edit(
             "friction = 0.3\n\n# The obstacle",
             &format!("friction = {friction}\n\n# The obstacle"),
         )
-        .replace("stiffness = 200.0", &format!("stiffness = {stiffness}"))
-        .replace("target = [10.0]", &format!("target = [{force}]"))
-        .replace("frequency = 0.04", &format!("frequency = {frequency}"))
-        .replace("duration = 30.0", &format!("duration = {duration}"));
+        .edit("stiffness = 200.0", &format!("stiffness = {stiffness}"))
+        .edit("target = [10.0]", &format!("target = [{force}]"))
+        .edit("frequency = 0.04", &format!("frequency = {frequency}"));
+    let edited = with_duration(&edited, duration);
     for must in [
         format!("{centre:?}"),
         format!("stiffness = {stiffness}"),
@@ -189,12 +189,11 @@ proptest! {
 #[test]
 fn tracking_resumes_when_the_obstacle_is_removed() {
     let dir = temp_dir("removed");
-    let text = scene_text("table1_a.toml")
-        .replace(
-            "[run]",
-            "[[events]]\nt = 13.0\nobstacle = \"obstacle\"\nremove = true\n\n[run]",
-        )
-        .replace("duration = 30.0", "duration = 17.0");
+    let text = scene_text("table1_a.toml").edit(
+        "[run]",
+        "[[events]]\nt = 13.0\nobstacle = \"obstacle\"\nremove = true\n\n[run]",
+    );
+    let text = with_duration(&text, 17.0);
     let (scene, inv, stats) = run(&dir, "removed", &text);
     check("obstacle removed", &scene, &inv, &stats, 2e-3);
     let worst = |a: f64, b: f64, k: usize| {
@@ -220,12 +219,11 @@ fn tracking_resumes_when_the_obstacle_is_removed() {
 #[test]
 fn a_table_raised_into_the_tip_is_met_with_bounded_force() {
     let dir = temp_dir("raised");
-    let text = scene_text("table1_a.toml")
-        .replace(
-            "[run]",
-            "[[events]]\nt = 3.0\nobstacle = \"table\"\nposition = [0.5, -0.1, 0.1718]\n\n[run]",
-        )
-        .replace("duration = 30.0", "duration = 6.0");
+    let text = scene_text("table1_a.toml").edit(
+        "[run]",
+        "[[events]]\nt = 3.0\nobstacle = \"table\"\nposition = [0.5, -0.1, 0.1718]\n\n[run]",
+    );
+    let text = with_duration(&text, 6.0);
     let (scene, inv, stats) = run(&dir, "raised", &text);
     // The table jumps 5 mm into the tip: that much penetration, then pushed out.
     check("table raised", &scene, &inv, &stats, 5.5e-3);
@@ -247,12 +245,11 @@ fn a_table_raised_into_the_tip_is_met_with_bounded_force() {
 fn sliding_off_the_table_edge_keeps_the_invariants() {
     let dir = temp_dir("edge");
     // A narrow table: the circle leaves it at x < 0.42 m.
-    let text = scene_text("table1_a.toml")
-        .replace(
-            "size = [0.6, 0.8, 0.1]\nposition = [0.5, -0.1, 0.1668]",
-            "size = [0.2, 0.8, 0.1]\nposition = [0.52, -0.1, 0.1668]",
-        )
-        .replace("duration = 30.0", "duration = 9.0");
+    let text = scene_text("table1_a.toml").edit(
+        "size = [0.6, 0.8, 0.1]\nposition = [0.5, -0.1, 0.1668]",
+        "size = [0.2, 0.8, 0.1]\nposition = [0.52, -0.1, 0.1668]",
+    );
+    let text = with_duration(&text, 9.0);
     let (scene, inv, stats) = run(&dir, "edge", &text);
     check("off the edge", &scene, &inv, &stats, 5e-3);
     let lost = inv
@@ -277,22 +274,19 @@ fn sliding_off_the_table_edge_keeps_the_invariants() {
 /// Gains of 1000/s and a small circle at 1.5 Hz, near the arm's natural frequency, pressed and
 /// sliding on the table.
 fn aggressive(tank: bool) -> String {
-    scene_text("table1_c.toml")
-        .replace(
-            "radius = 0.08, frequency = 0.04, phase_deg = 0.0, t0 = 2.0",
-            "radius = 0.03, frequency = 1.5, phase_deg = 0.0, t0 = 0.5",
+    let text = scene_text("table1_c.toml")
+        .edit(
+            "target = { circle = { center = [-0.08, 0.464810], u = [1.0, 0.0], v = [0.0, -1.0], \
+             radius = 0.08, frequency = 0.04, phase_deg = 0.0, t0 = 2.0 } }\ngain = 10.0",
+            "target = { circle = { center = [-0.03, 0.464810], u = [1.0, 0.0], v = [0.0, -1.0], \
+             radius = 0.03, frequency = 1.5, phase_deg = 0.0, t0 = 0.5 } }\ngain = 1000.0",
         )
-        .replace(
-            "center = [-0.232831, -0.08, 0.464810]",
-            "center = [-0.232831, -0.03, 0.464810]",
-        )
-        .replace("gain = [0.0, 10.0, 10.0]", "gain = [0.0, 1000.0, 1000.0]")
-        .replace(
+        .edit(
             "lower = [10.0, -10.0, -10.0]\nupper = [10.0, 10.0, 10.0]",
             "lower = [10.0, -1000.0, -1000.0]\nupper = [10.0, 1000.0, 1000.0]",
         )
-        .replace("enabled = true", &format!("enabled = {tank}"))
-        .replace("duration = 30.0", "duration = 5.0")
+        .edit("enabled = true", &format!("enabled = {tank}"));
+    with_duration(&text, 5.0)
 }
 
 #[test]

@@ -10,7 +10,7 @@ fn a_run_writes_the_documented_entities_reproducibly() {
     let scene = write_scene(
         &dir,
         "short.toml",
-        &scene_text("table1_c.toml").replace("duration = 30.0", "duration = 1.0"),
+        &with_duration(&scene_text("table1_c.toml"), 1.0),
     );
     let (out_a, out_b) = (dir.join("a"), dir.join("b"));
     for out in [&out_a, &out_b] {

@@ -44,7 +44,7 @@ fn malformed_toml_names_the_line() {
     let at = format!(".toml:{line}: ");
     fails(
         "malformed",
-        |s| s.replace("rho = 0.01", "rho = = 0.01"),
+        |s| s.edit("rho = 0.01", "rho = = 0.01"),
         &[&at],
     );
 }
@@ -53,12 +53,12 @@ fn malformed_toml_names_the_line() {
 fn unknown_keys_are_refused() {
     fails(
         "unknown_key",
-        |s| s.replace("rho = 0.01", "rho = 0.01\nrhoo = 0.02"),
+        |s| s.edit("rho = 0.01", "rho = 0.01\nrhoo = 0.02"),
         &["spg", "unknown field `rhoo`"],
     );
     fails(
         "unknown_task_key",
-        |s| s.replace("gain = 0.5", "gain = 0.5\nweight = 2"),
+        |s| s.edit("gain = 0.5", "gain = 0.5\nweight = 2"),
         &["levels[4].tasks[0]", "unknown field `weight`"],
     );
 }
@@ -68,7 +68,7 @@ fn wrong_lengths_name_the_key() {
     fails(
         "short_q0",
         |s| {
-            s.replace(
+            s.edit(
                 "q0 = [0.0, 0.45, 0.0, -1.85, 0.0, 0.8416, 0.0]",
                 "q0 = [0.0, 0.45, 0.0]",
             )
@@ -77,7 +77,7 @@ fn wrong_lengths_name_the_key() {
     );
     fails(
         "short_bounds",
-        |s| s.replace("lower = [10.0, -10.0, -10.0]", "lower = [10.0, -10.0]"),
+        |s| s.edit("lower = [10.0, -10.0, -10.0]", "lower = [10.0, -10.0]"),
         &[
             "levels[2].tasks[0]",
             "bounds have 2 values, the task has 3 rows",
@@ -89,7 +89,7 @@ fn wrong_lengths_name_the_key() {
 fn inconsistent_bounds_are_refused() {
     fails(
         "crossed",
-        |s| s.replace("upper = [10.0, 10.0, 10.0]", "upper = [10.0, -20.0, 10.0]"),
+        |s| s.edit("upper = [10.0, 10.0, 10.0]", "upper = [10.0, -20.0, 10.0]"),
         &[
             "levels[2].tasks[0]",
             "lower bound -10 exceeds upper bound -20 in row 1",
@@ -102,7 +102,7 @@ fn unknown_frames_and_links_are_named() {
     fails(
         "frame",
         |s| {
-            s.replace(
+            s.edit(
                 "name = \"wrench\"\ntype = \"wrench\"",
                 "name = \"wrench\"\ntype = \"wrench\"\nframe = \"hand\"",
             )
@@ -111,7 +111,7 @@ fn unknown_frames_and_links_are_named() {
     );
     fails(
         "tip",
-        |s| s.replace("tip = \"tool_tip\"", "tip = \"gripper\""),
+        |s| s.edit("tip = \"tool_tip\"", "tip = \"gripper\""),
         &["robot.urdf", "no link named 'gripper'"],
     );
 }
@@ -120,7 +120,7 @@ fn unknown_frames_and_links_are_named() {
 fn missing_or_broken_urdfs_are_named() {
     fails(
         "missing_urdf",
-        |s| s.replace("lbr4.urdf\"", "nothere.urdf\""),
+        |s| s.edit("lbr4.urdf\"", "nothere.urdf\""),
         &["robot.urdf", "nothere.urdf: cannot read URDF"],
     );
     let dir = temp_dir("broken_urdf_file");
@@ -142,17 +142,17 @@ fn missing_or_broken_urdfs_are_named() {
 fn non_positive_settings_are_refused() {
     fails(
         "stiffness",
-        |s| s.replace("stiffness = 200.0", "stiffness = 0.0"),
+        |s| s.edit("stiffness = 200.0", "stiffness = 0.0"),
         &["robot.stiffness[0]", "must be positive"],
     );
     fails(
         "dt",
-        |s| s.replace("dt = 0.002", "dt = -0.002"),
+        |s| s.edit("dt = 0.002", "dt = -0.002"),
         &["spg.dt", "must be positive"],
     );
     fails(
         "nan",
-        |s| s.replace("rho = 0.01", "rho = nan"),
+        |s| s.edit("rho = 0.01", "rho = nan"),
         &["spg.rho", "must be positive and finite, got NaN"],
     );
 }

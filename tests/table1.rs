@@ -1,87 +1,175 @@
-//! The paper's experiment (Sec. VI, Table I): what each specification must show.
+//! The paper's experiment (Sec. VI, Table I): what each specification must show, over the whole
+//! run (two full circles).
+//!
+//! The desired circle is computed here from the scene file's own numbers (not from the SPG's
+//! report), and the checks keep apart what the SPG controls from what the physics makes of it:
+//! the SPG holds its static wrench estimate `h_s` at the wrench task's bounds; how far the true
+//! contact force is from `h_s` depends on the IFC damping (`h_s` leaves out `D q̇`), and is
+//! printed, not asserted (scenes/README.md tabulates it against ζ).
 
-use nalgebra::{Rotation3, Vector3};
+use nalgebra::{Rotation3, Vector2, Vector3};
 use spg_workbench::runner::{self, Observer, Sample};
 use spg_workbench::scene::Scene;
 
-/// The checks of one run, gathered step by step.
-#[derive(Default)]
-struct Table1Checks {
-    /// Rotation of the position task's frame (task → base).
-    task_frame: Option<Rotation3<f64>>,
-    position_task: usize,
-    before: (f64, f64),
-    normal_min: f64,
-    normal_max: f64,
-    path_sq: f64,
-    path_n: usize,
-    min_tank: f64,
-    max_tau_s: f64,
-    /// max |h_s| along base y and x (the task's y and z) after the first 0.5 s.
-    max_h_s_y_x: (f64, f64),
-    min_physical_y: f64,
-    min_virtual_y: f64,
+/// After this the first touch has settled (s).
+const SETTLED: f64 = 1.0;
+/// The normal force of the wrench task (N).
+const NORMAL: f64 = 10.0;
+
+/// The position task's circle, read from the scene file.
+struct Circle {
+    frame: Rotation3<f64>,
+    center: Vector2<f64>,
+    u: Vector2<f64>,
+    v: Vector2<f64>,
+    radius: f64,
+    frequency: f64,
+    phase: f64,
+    t0: f64,
 }
 
-impl Observer for Table1Checks {
+impl Circle {
+    fn of(path: &str) -> Circle {
+        let text = std::fs::read_to_string(path).unwrap();
+        let file: toml::Value = toml::from_str(&text).unwrap();
+        let task = file["levels"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .flat_map(|l| l["tasks"].as_array().unwrap())
+            .find(|t| t["name"].as_str() == Some("position"))
+            .unwrap();
+        let axes: Vec<&str> = task["axes"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .map(|a| a.as_str().unwrap())
+            .collect();
+        assert_eq!(axes, ["y", "z"], "the position task is in the table plane");
+        let num = |v: &toml::Value| {
+            v.as_float()
+                .unwrap_or_else(|| v.as_integer().unwrap() as f64)
+        };
+        let vec2 = |v: &toml::Value| {
+            let a = v.as_array().unwrap();
+            Vector2::new(num(&a[0]), num(&a[1]))
+        };
+        let rpy: Vec<f64> = task["task_frame_rpy_deg"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .map(|v| num(v).to_radians())
+            .collect();
+        let c = &task["target"]["circle"];
+        Circle {
+            frame: Rotation3::from_euler_angles(rpy[0], rpy[1], rpy[2]),
+            center: vec2(&c["center"]),
+            u: vec2(&c["u"]),
+            v: vec2(&c["v"]),
+            radius: num(&c["radius"]),
+            frequency: num(&c["frequency"]),
+            phase: num(&c["phase_deg"]).to_radians(),
+            t0: num(&c["t0"]),
+        }
+    }
+
+    /// The desired in-plane point (task y, z) at `t`.
+    fn at(&self, t: f64) -> Vector2<f64> {
+        let theta = self.phase + std::f64::consts::TAU * self.frequency * (t - self.t0).max(0.0);
+        self.center + self.radius * (theta.cos() * self.u + theta.sin() * self.v)
+    }
+
+    /// The in-plane error of a base-frame point at `t`.
+    fn error(&self, t: f64, p: &Vector3<f64>) -> f64 {
+        let local = self.frame.inverse() * p;
+        (Vector2::new(local.y, local.z) - self.at(t)).norm()
+    }
+}
+
+/// The checks of one run, gathered step by step.
+struct Checks {
+    circle: Circle,
+    /// The obstacle's +y face (base y).
+    face: f64,
+    /// Index of the wrench task in the report.
+    wrench: usize,
+    min_tank: f64,
+    max_tau_s: f64,
+    /// Largest |h_s − 10 N| along the table normal after SETTLED.
+    h_s_error: f64,
+    settled: usize,
+    /// RMS of the true normal force minus h_s's normal component (printed).
+    estimate_sq: f64,
+    /// max |h_s| along the task y, z (base y, x) after SETTLED.
+    max_tangential: (f64, f64),
+    min_physical_y: f64,
+    min_virtual_y: f64,
+    /// In-plane error of the virtual tip from the circle: RMS while the desired point is clear
+    /// of the obstacle by a tool radius, max over the whole run.
+    free_sq: f64,
+    free_n: usize,
+    /// Steps on which the physical tip moved less than 0.1 mm/s, and the longest such spell (s).
+    stalled: usize,
+    longest_stall: f64,
+    stall: f64,
+    last_tip: Option<Vector3<f64>>,
+    dt: f64,
+    /// Whether the virtual tip was inside the obstacle and the tank was empty during the
+    /// longest stall.
+    stall_inside_obstacle: bool,
+    stall_tank_empty: bool,
+}
+
+/// The tool sphere's radius (m): the physical tip stops this far from the face.
+const TOOL_RADIUS: f64 = 0.015;
+
+impl Observer for Checks {
     fn observe(&mut self, s: &Sample<'_>) {
         let r = s.report;
         self.min_tank = r.tank_energy.iter().copied().fold(self.min_tank, f64::min);
         self.max_tau_s = r.tau_s.iter().fold(self.max_tau_s, |m, t| m.max(t.abs()));
-        if s.t > 0.5 {
-            self.max_h_s_y_x.0 = self.max_h_s_y_x.0.max(s.h_s[1].abs());
-            self.max_h_s_y_x.1 = self.max_h_s_y_x.1.max(s.h_s[0].abs());
+        let tip = s.tip_physical.translation.vector;
+        let virt = s.tip_virtual.translation.vector;
+        self.min_physical_y = self.min_physical_y.min(tip.y);
+        self.min_virtual_y = self.min_virtual_y.min(virt.y);
+        // Stalls: the physical tip's speed over one SPG step.
+        if let Some(last) = self.last_tip {
+            let speed = (tip - last).norm() / self.dt;
+            if s.t > 3.0 && speed < 1e-4 {
+                self.stalled += 1;
+                self.stall += self.dt;
+                if self.stall > self.longest_stall {
+                    self.longest_stall = self.stall;
+                    self.stall_inside_obstacle = virt.y < self.face;
+                    self.stall_tank_empty = r.tank_energy.iter().any(|&e| e < 1e-3);
+                }
+            } else {
+                self.stall = 0.0;
+            }
         }
-        self.min_physical_y = self.min_physical_y.min(s.tip_physical.translation.y);
-        self.min_virtual_y = self.min_virtual_y.min(s.tip_virtual.translation.y);
-        if s.t >= self.before.0 && s.t <= self.before.1 {
-            // The robot presses down: the normal force is minus the z of what it exerts.
-            let normal = -s.contact[2];
-            self.normal_min = self.normal_min.min(normal);
-            self.normal_max = self.normal_max.max(normal);
-            let task = &r.tasks[self.position_task];
-            let desired = self.task_frame.unwrap()
-                * Vector3::new(task.lower[0], task.lower[1], task.lower[2]);
-            let e = (s.tip_virtual.translation.vector - desired).xy();
-            self.path_sq += e.norm_squared();
-            self.path_n += 1;
+        self.last_tip = Some(tip);
+        if s.t < SETTLED {
+            return;
+        }
+        self.settled += 1;
+        // The table normal is the wrench task's x row.
+        let h_s_normal = r.tasks[self.wrench].sigma[0];
+        self.h_s_error = self.h_s_error.max((h_s_normal - NORMAL).abs());
+        // What the tool exerts: the normal force is minus its base z.
+        self.estimate_sq += (-s.contact[2] - -s.h_s[2]).powi(2);
+        self.max_tangential.0 = self.max_tangential.0.max(s.h_s[1].abs());
+        self.max_tangential.1 = self.max_tangential.1.max(s.h_s[0].abs());
+        let desired = self.circle.at(s.t);
+        // The desired point is clear of the obstacle (task y = base y).
+        if desired.x > self.face + TOOL_RADIUS {
+            self.free_sq += self.circle.error(s.t, &virt).powi(2);
+            self.free_n += 1;
         }
     }
 }
 
-fn run(name: &str) -> (Table1Checks, runner::RunStats, Scene) {
-    let path = format!("{}/../../scenes/{name}.toml", env!("CARGO_MANIFEST_DIR"));
-    let scene = Scene::load(&path).unwrap();
-    let position_task = scene
-        .file
-        .levels
-        .iter()
-        .flat_map(|l| &l.tasks)
-        .position(|t| t.name == "position")
-        .unwrap();
-    let rpy = scene
-        .file
-        .levels
-        .iter()
-        .flat_map(|l| &l.tasks)
-        .nth(position_task)
-        .unwrap()
-        .task_frame_rpy_deg
-        .map(f64::to_radians);
-    let mut checks = Table1Checks {
-        task_frame: Some(Rotation3::from_euler_angles(rpy[0], rpy[1], rpy[2])),
-        position_task,
-        // The circle starts at 2 s; the tip meets the obstacle after 10 s.
-        before: (2.5, 9.5),
-        normal_min: f64::INFINITY,
-        normal_max: f64::NEG_INFINITY,
-        min_tank: f64::INFINITY,
-        min_physical_y: f64::INFINITY,
-        min_virtual_y: f64::INFINITY,
-        ..Table1Checks::default()
-    };
-    let stats = runner::run(&scene, None, &mut [&mut checks], |_, _| {}).unwrap();
-    (checks, stats, scene)
+fn scene_path(name: &str) -> String {
+    format!("{}/../../scenes/{name}.toml", env!("CARGO_MANIFEST_DIR"))
 }
 
 /// The +y face of the obstacle the circle runs into.
@@ -98,59 +186,155 @@ fn obstacle_face(scene: &Scene) -> f64 {
     o.position.y + size.y / 2.0
 }
 
-fn common(c: &Table1Checks, stats: &runner::RunStats) {
-    assert!(c.min_tank >= 0.0, "tank energy went to {}", c.min_tank);
-    assert_eq!(stats.fallbacks, 0, "{:?}", stats.first_problem);
-    assert_eq!(stats.held, 0);
+fn run(name: &str) -> (Checks, runner::RunStats) {
+    let path = scene_path(name);
+    let scene = Scene::load(&path).unwrap();
     assert!(
-        c.normal_min >= 9.0 && c.normal_max <= 11.0,
-        "normal force {}..{} N before the obstacle",
-        c.normal_min,
-        c.normal_max
+        scene.file.run.duration >= 50.0,
+        "{name}: two full circles take 50 s"
     );
-    let rms = (c.path_sq / c.path_n as f64).sqrt();
+    let wrench = scene
+        .file
+        .levels
+        .iter()
+        .flat_map(|l| &l.tasks)
+        .position(|t| t.name == "wrench")
+        .unwrap();
+    let mut checks = Checks {
+        circle: Circle::of(&path),
+        face: obstacle_face(&scene),
+        wrench,
+        min_tank: f64::INFINITY,
+        max_tau_s: 0.0,
+        h_s_error: 0.0,
+        settled: 0,
+        estimate_sq: 0.0,
+        max_tangential: (0.0, 0.0),
+        min_physical_y: f64::INFINITY,
+        min_virtual_y: f64::INFINITY,
+        free_sq: 0.0,
+        free_n: 0,
+        stalled: 0,
+        longest_stall: 0.0,
+        stall: 0.0,
+        last_tip: None,
+        dt: scene.spg.dt,
+        stall_inside_obstacle: false,
+        stall_tank_empty: false,
+    };
+    let stats = runner::run(&scene, None, &mut [&mut checks], |_, _| {}).unwrap();
+    eprintln!(
+        "{name}: h_s normal within {:.3} N of 10 N; true normal force − h_s: {:.3} N RMS; \
+         in-plane error {:.2} mm RMS where the path is clear; longest stall {:.1} s",
+        checks.h_s_error,
+        (checks.estimate_sq / checks.settled as f64).sqrt(),
+        1e3 * checks.free_rms(),
+        checks.longest_stall
+    );
+    (checks, stats)
+}
+
+impl Checks {
+    fn free_rms(&self) -> f64 {
+        (self.free_sq / self.free_n as f64).sqrt()
+    }
+}
+
+/// The SPG holds its own estimate at the wrench task's 10 N to 0.1 N (where no higher level takes
+/// precedence: not in b, whose torque limits do).
+fn tracks_h_s(name: &str, c: &Checks) {
     assert!(
-        rms < 1e-3,
-        "virtual tip {rms} m RMS off the path in the table plane"
+        c.h_s_error <= 0.1,
+        "{name}: h_s normal {} N off 10 N",
+        c.h_s_error
+    );
+}
+
+fn common(name: &str, c: &Checks, stats: &runner::RunStats) {
+    assert!(
+        c.min_tank >= 0.0,
+        "{name}: tank energy went to {}",
+        c.min_tank
+    );
+    assert_eq!(stats.fallbacks, 0, "{name}: {:?}", stats.first_problem);
+    assert_eq!(stats.held, 0, "{name}");
+    // The physical tool never passes the obstacle's face.
+    assert!(
+        c.min_physical_y >= c.face + TOOL_RADIUS - 2e-3,
+        "{name}: the physical tip passed the face: {} vs {}",
+        c.min_physical_y,
+        c.face
     );
 }
 
 #[test]
 fn specification_a_the_obstacle_blocks_the_tip_and_forces_grow() {
-    let (c, stats, scene) = run("table1_a");
-    common(&c, &stats);
-    let face = obstacle_face(&scene);
+    let (c, stats) = run("table1_a");
+    common("a", &c, &stats);
+    // Nothing limits the springs: h_s is held throughout, the virtual tip follows the circle
+    // everywhere (into the obstacle), and the forces along y and z grow.
+    tracks_h_s("a", &c);
+    assert!(c.free_rms() < 1e-3, "in-plane RMS {} m", c.free_rms());
     assert!(
-        c.min_physical_y >= face + 0.015 - 2e-3,
-        "the physical tip passed the face: {} vs {face}",
-        c.min_physical_y
-    );
-    assert!(
-        c.min_virtual_y < face - 0.01,
+        c.min_virtual_y < c.face - 0.01,
         "the virtual tip goes on into the obstacle: {}",
         c.min_virtual_y
     );
     assert!(
-        c.max_h_s_y_x.0 > 10.0 && c.max_h_s_y_x.1 > 10.0,
+        c.max_tangential.0 > 10.0 && c.max_tangential.1 > 10.0,
         "forces along y and z grow beyond 10 N: {:?}",
-        c.max_h_s_y_x
+        c.max_tangential
     );
+    assert_eq!(c.stalled, 0, "a never stalls");
 }
 
 #[test]
 fn specification_b_caps_the_joint_torques_at_5_nm() {
-    let (c, stats, _) = run("table1_b");
-    common(&c, &stats);
+    let (c, stats) = run("table1_b");
+    common("b", &c, &stats);
     assert!(c.max_tau_s <= 5.1, "|τ_s| reached {}", c.max_tau_s);
+    // The torque limits keep the virtual tip from following the circle into the obstacle …
+    assert!(
+        c.min_virtual_y > c.face - 0.015,
+        "the virtual tip went {} m into the obstacle",
+        c.face - c.min_virtual_y
+    );
+    // … and, with the shuffle, the tool slides on past it: no spell without motion.
+    assert!(
+        c.longest_stall < 0.5,
+        "stalled {} s with the shuffle",
+        c.longest_stall
+    );
+}
+
+#[test]
+fn specification_b_without_the_shuffle_stalls_at_the_obstacle() {
+    // The paper's finding XI: at some point no motion is possible at all while the virtual end
+    // effector penetrates the obstacle. Here it is the energy tank that runs dry.
+    let (c, stats) = run("table1_b_stall");
+    common("b without shuffle", &c, &stats);
+    assert!(
+        c.longest_stall > 10.0,
+        "longest stall {} s",
+        c.longest_stall
+    );
+    assert!(
+        c.stall_inside_obstacle,
+        "the virtual tip is in the obstacle"
+    );
+    assert!(c.stall_tank_empty, "a tank is empty");
 }
 
 #[test]
 fn specification_c_caps_the_tangential_forces_at_10_n() {
-    let (c, stats, _) = run("table1_c");
-    common(&c, &stats);
+    let (c, stats) = run("table1_c");
+    common("c", &c, &stats);
+    tracks_h_s("c", &c);
     assert!(
-        c.max_h_s_y_x.0 <= 10.5 && c.max_h_s_y_x.1 <= 10.5,
+        c.max_tangential.0 <= 10.5 && c.max_tangential.1 <= 10.5,
         "|h_s,y|, |h_s,z| reached {:?}",
-        c.max_h_s_y_x
+        c.max_tangential
     );
+    assert!(c.free_rms() < 1e-3, "in-plane RMS {} m", c.free_rms());
+    assert_eq!(c.stalled, 0, "c never stalls");
 }

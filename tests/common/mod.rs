@@ -42,3 +42,26 @@ pub fn write_scene(dir: &Path, name: &str, text: &str) -> String {
     std::fs::write(&path, text).unwrap();
     path.display().to_string()
 }
+
+/// Edits of a scene's text that fail loudly: a scene variant can never silently stay unchanged
+/// because the scene it starts from was edited.
+pub trait SceneEdit {
+    /// The text with `from` replaced by `to`; panics when `from` does not occur.
+    fn edit(&self, from: &str, to: &str) -> String;
+}
+
+impl SceneEdit for str {
+    fn edit(&self, from: &str, to: &str) -> String {
+        assert!(self.contains(from), "the scene has no `{from}`");
+        self.replace(from, to)
+    }
+}
+
+/// `text` with its `[run]` duration set to `seconds`.
+pub fn with_duration(text: &str, seconds: f64) -> String {
+    let line = text
+        .lines()
+        .find(|l| l.trim_start().starts_with("duration ="))
+        .expect("the scene has a run duration");
+    text.replace(line, &format!("duration = {seconds:?}"))
+}

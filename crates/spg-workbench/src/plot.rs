@@ -22,14 +22,14 @@ pub struct PlotObserver {
     position: Vec<[f64; 6]>,
     desired: Vec<Option<[f64; 3]>>,
     /// (task index, task-frame rotation) of the first Cartesian position task.
-    desired_task: Option<(usize, nalgebra::Rotation3<f64>)>,
+    desired_task: Option<crate::record::DesiredPath>,
 }
 
 impl PlotObserver {
     /// A plot of a scene's run.
     pub fn new(scene: &crate::scene::Scene) -> PlotObserver {
         PlotObserver {
-            desired_task: crate::record::desired_position_task(scene),
+            desired_task: crate::record::DesiredPath::of(scene),
             ..PlotObserver::default()
         }
     }
@@ -72,9 +72,8 @@ impl Observer for PlotObserver {
             s.tip_physical.translation.vector,
         );
         self.position.push([v.x, v.y, v.z, p.x, p.y, p.z]);
-        self.desired.push(self.desired_task.map(|(k, rot)| {
-            let task = &r.tasks[k];
-            let d = rot * nalgebra::Vector3::new(task.lower[0], task.lower[1], task.lower[2]);
+        self.desired.push(self.desired_task.map(|path| {
+            let d = path.point(r, &v);
             [d.x, d.y, d.z]
         }));
     }

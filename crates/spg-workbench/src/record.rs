@@ -37,8 +37,8 @@ pub struct RunRecorder {
     data: RobotData,
     /// `(frame index, entity name)` of every link with geometry.
     links: Vec<(usize, String)>,
-    /// Rotation of each Cartesian-pose task's frame, for the desired path in base coordinates.
-    desired: Option<(usize, nalgebra::Rotation3<f64>)>,
+    /// The position task's path, if the stack has one.
+    desired: Option<DesiredPath>,
     paths: [Vec<[f32; 3]>; 3],
     error: Option<RecordError>,
 }
@@ -168,7 +168,7 @@ impl RunRecorder {
                 )?,
             }
         }
-        let desired = desired_position_task(scene);
+        let desired = DesiredPath::of(scene);
         Ok(RunRecorder {
             data: RobotData::new(&model),
             model,
@@ -227,10 +227,7 @@ impl RunRecorder {
             rec.scalar(&format!("plots/contact_force/{axis}"), t, s.contact[i]);
             rec.scalar(&format!("plots/h_s_base/{axis}"), t, s.h_s[i]);
         }
-        let desired = self.desired.map(|(k, rot)| {
-            let task = &r.tasks[k];
-            rot * Vector3::new(task.lower[0], task.lower[1], task.lower[2])
-        });
+        let desired = self.desired.map(|d| d.point(r, &pv));
         if let Some(d) = desired {
             for (i, axis) in ["x", "y", "z"].iter().enumerate() {
                 rec.scalar(&format!("plots/position/{axis}/desired"), t, d[i]);
@@ -324,24 +321,62 @@ impl RunRecorder {
     }
 }
 
-/// The first Cartesian pose task with three translation rows, whose bounds are the desired
-/// path: its index among the stack's tasks and its task frame's rotation from the base.
-pub fn desired_position_task(scene: &Scene) -> Option<(usize, nalgebra::Rotation3<f64>)> {
-    scene
-        .file
-        .levels
-        .iter()
-        .flat_map(|l| &l.tasks)
-        .enumerate()
-        .find_map(|(k, t)| {
-            let translation = t.axes.as_ref().is_some_and(|a| {
-                a.len() == 3 && a.iter().all(|s| ["x", "y", "z"].contains(&s.as_str()))
-            });
-            (t.kind == crate::scene::format::TaskKind::CartesianPose && translation).then(|| {
+/// Where the stack's position task wants the tool: the first Cartesian pose task with an
+/// equality bound (`target`) on at least two translation axes of its task frame.
+///
+/// Along a translation axis the task leaves free (a position task in the table plane leaves the
+/// table normal to the force task), the desired point is where the virtual tool is.
+#[derive(Clone, Copy, Debug)]
+pub struct DesiredPath {
+    /// The task's index among the stack's tasks.
+    pub task: usize,
+    /// The task frame's rotation from the base.
+    pub frame: nalgebra::Rotation3<f64>,
+    /// For the task frame's x, y, z: the task row that bounds it.
+    pub rows: [Option<usize>; 3],
+}
+
+impl DesiredPath {
+    /// The scene's desired path, if its stack has a position task.
+    pub fn of(scene: &Scene) -> Option<DesiredPath> {
+        scene
+            .file
+            .levels
+            .iter()
+            .flat_map(|l| &l.tasks)
+            .enumerate()
+            .find_map(|(k, t)| {
+                if t.kind != crate::scene::format::TaskKind::CartesianPose || t.target.is_none() {
+                    return None;
+                }
+                let axes: Vec<&str> = match &t.axes {
+                    Some(a) => a.iter().map(String::as_str).collect(),
+                    None => vec!["x", "y", "z", "rx", "ry", "rz"],
+                };
+                let rows = ["x", "y", "z"].map(|name| axes.iter().position(|a| *a == name));
+                if rows.iter().flatten().count() < 2 {
+                    return None;
+                }
                 let r = t.task_frame_rpy_deg.map(f64::to_radians);
-                (k, nalgebra::Rotation3::from_euler_angles(r[0], r[1], r[2]))
+                Some(DesiredPath {
+                    task: k,
+                    frame: nalgebra::Rotation3::from_euler_angles(r[0], r[1], r[2]),
+                    rows,
+                })
             })
-        })
+    }
+
+    /// The desired tool position (base frame) at this step, with the virtual tool at `virtual_tip`.
+    pub fn point(&self, report: &spg_core::StepReport, virtual_tip: &Vector3<f64>) -> Vector3<f64> {
+        let target = &report.tasks[self.task].lower;
+        let mut local = self.frame.inverse() * virtual_tip;
+        for (axis, row) in self.rows.iter().enumerate() {
+            if let Some(r) = row {
+                local[axis] = target[*r];
+            }
+        }
+        self.frame * local
+    }
 }
 
 impl Observer for RunRecorder {

@@ -45,8 +45,13 @@ pub struct CsvTrace {
 }
 
 impl CsvTrace {
-    /// The header line.
-    pub const HEADER: &'static str = "t,contact_fx,contact_fy,contact_fz,h_s_fx,h_s_fy,h_s_fz,tip_x,tip_y,tip_z,virtual_x,virtual_y,virtual_z,max_abs_tau_s,min_tank,qp_ms,outcome";
+    /// The header line for `n` joints (one tank column per joint, `tank_j1` …).
+    pub fn header(n: usize) -> String {
+        let tanks: String = (1..=n).map(|i| format!(",tank_j{i}")).collect();
+        format!(
+            "t,contact_fx,contact_fy,contact_fz,h_s_fx,h_s_fy,h_s_fz,tip_x,tip_y,tip_z,virtual_x,virtual_y,virtual_z,max_abs_tau_s,min_tank,qp_ms,outcome{tanks}"
+        )
+    }
 }
 
 impl Observer for CsvTrace {
@@ -69,6 +74,10 @@ impl Observer for CsvTrace {
             s.t, s.contact[0], s.contact[1], s.contact[2], s.h_s[0], s.h_s[1], s.h_s[2], p.x, p.y, p.z, v.x, v.y, v.z, tau, tank,
             s.report.qp_seconds() * 1e3, outcome
         ));
+        let row = self.rows.last_mut().expect("just pushed");
+        for e in &s.report.tank_energy {
+            let _ = std::fmt::Write::write_fmt(row, format_args!(",{e:.5}"));
+        }
     }
 }
 
@@ -269,7 +278,7 @@ pub fn run(args: &RunArgs) -> Result<()> {
             let path = out.join(format!("{}.csv", scene.name));
             let mut f = std::fs::File::create(&path)
                 .with_context(|| format!("{}: cannot write", path.display()))?;
-            writeln!(f, "{}", CsvTrace::HEADER)?;
+            writeln!(f, "{}", CsvTrace::header(scene.model.dof()))?;
             for row in &csv.rows {
                 writeln!(f, "{row}")?;
             }
