@@ -15,16 +15,14 @@ use std::hint::black_box;
 use std::sync::atomic::{AtomicUsize, Ordering};
 
 use criterion::{Criterion, criterion_group, criterion_main};
-use nalgebra::{Matrix3, Rotation3, Vector3};
-use spg_core::task::cartesian_pose::{CartesianPose, OrientationReference};
-use spg_core::task::joint_position::JointPosition;
-use spg_core::task::joint_torque::JointTorque;
-use spg_core::task::wrench::Wrench;
+use nalgebra::Rotation3;
+use spg_core::task::spec::{Axis, JointRows};
+use spg_core::task::{cartesian_pose, wrench};
 use spg_core::{
-    Bounds, Level, SetPointGenerator, SolverKind, SpgConfig, Stack, StepOutcome, Subspace, Task,
-    Trajectory,
+    Bounds, FunctionSpec, Level, SetPointGenerator, SolverKind, SpgConfig, Stack, StepOutcome,
+    TaskSpec, Trajectory,
 };
-use spg_robot::{PinvDamping, RobotData, RobotModel, forward_kinematics};
+use spg_robot::{RobotData, RobotModel, forward_kinematics};
 
 struct Counting;
 static ALLOCATIONS: AtomicUsize = AtomicUsize::new(0);
@@ -46,6 +44,9 @@ unsafe impl GlobalAlloc for Counting {
 #[global_allocator]
 static GLOBAL: Counting = Counting;
 
+/// Task frame: x along the table normal into the table (−z of the base), y along the base y.
+const TASK_FRAME_RPY_DEG: [f64; 3] = [0.0, 90.0, 0.0];
+
 /// Tool pointing down onto a table at x = 0.54 m in front of the robot.
 const Q_CONTACT: [f64; 7] = [0.0, 0.6, 0.0, -1.6, 0.0, 0.9416, 0.0];
 
@@ -55,39 +56,38 @@ fn table1_c(solver: SolverKind) -> SetPointGenerator {
     let mut data = RobotData::new(&model);
     forward_kinematics(&model, &mut data, &Q_CONTACT).unwrap();
     let tip = data.frame_pose(model.tip_frame()).translation.vector;
-    // Task frame: x along the table normal into the table (−z of the base), y along the base y.
-    let task_frame = Rotation3::from_matrix_unchecked(Matrix3::from_columns(&[
-        -Vector3::z(),
-        Vector3::y(),
-        Vector3::x(),
-    ]));
+    let r = TASK_FRAME_RPY_DEG.map(f64::to_radians);
+    let task_frame = Rotation3::from_euler_angles(r[0], r[1], r[2]);
     let in_task = task_frame.inverse() * tip;
     let n = model.dof();
-    let torque = Task::new(
+    let range = |lo: Vec<f64>, hi: Vec<f64>| Bounds::Range {
+        lower: Trajectory::Constant(lo),
+        upper: Trajectory::Constant(hi),
+    };
+    let torque = TaskSpec::new(
         "torque_limits",
-        Box::new(JointTorque::new(n)),
-        Bounds::Range {
-            lower: Trajectory::Constant(vec![-50.0; n]),
-            upper: Trajectory::Constant(vec![50.0; n]),
-        },
+        FunctionSpec::JointTorque(JointRows::default()),
+        range(vec![-50.0; n], vec![50.0; n]),
     )
     .with_gain(vec![20.0]);
-    let orientation = Task::new(
+    let orientation = TaskSpec::new(
         "orientation",
-        Box::new(CartesianPose::new(&model, "tool_tip", OrientationReference::Initial).unwrap()),
+        FunctionSpec::CartesianPose(cartesian_pose::Spec {
+            axes: Some(vec![Axis::Rx, Axis::Ry, Axis::Rz]),
+            ..cartesian_pose::Spec::default()
+        }),
         Bounds::Equal(Trajectory::Constant(vec![0.0; 3])),
     )
-    .with_subspace(Subspace::cartesian(&Rotation3::identity(), &[3, 4, 5]).unwrap())
     .with_gain(vec![10.0]);
-    let wrench = Task::new(
+    let wrench = TaskSpec::new(
         "wrench",
-        Box::new(Wrench::new(&model, "tool_tip", PinvDamping::default()).unwrap()),
-        Bounds::Range {
-            lower: Trajectory::Constant(vec![10.0, -10.0, -10.0]),
-            upper: Trajectory::Constant(vec![10.0, 10.0, 10.0]),
-        },
+        FunctionSpec::Wrench(wrench::Spec {
+            axes: Some(vec![Axis::X, Axis::Y, Axis::Z]),
+            task_frame_rpy_deg: TASK_FRAME_RPY_DEG,
+            ..wrench::Spec::default()
+        }),
+        range(vec![10.0, -10.0, -10.0], vec![10.0, 10.0, 10.0]),
     )
-    .with_subspace(Subspace::cartesian(&task_frame, &[0, 1, 2]).unwrap())
     .with_gain(vec![5.0]);
     let circle = Trajectory::Circle {
         center: vec![in_task.x, in_task.y - 0.1, in_task.z],
@@ -98,16 +98,19 @@ fn table1_c(solver: SolverKind) -> SetPointGenerator {
         phase: 0.0,
         t0: 0.0,
     };
-    let position = Task::new(
+    let position = TaskSpec::new(
         "position",
-        Box::new(CartesianPose::new(&model, "tool_tip", OrientationReference::Initial).unwrap()),
+        FunctionSpec::CartesianPose(cartesian_pose::Spec {
+            axes: Some(vec![Axis::X, Axis::Y, Axis::Z]),
+            task_frame_rpy_deg: TASK_FRAME_RPY_DEG,
+            ..cartesian_pose::Spec::default()
+        }),
         Bounds::Equal(circle),
     )
-    .with_subspace(Subspace::cartesian(&task_frame, &[0, 1, 2]).unwrap())
     .with_gain(vec![10.0]);
-    let posture = Task::new(
+    let posture = TaskSpec::new(
         "posture",
-        Box::new(JointPosition::new(n)),
+        FunctionSpec::JointPosition(JointRows::default()),
         Bounds::Equal(Trajectory::Constant(vec![0.0; n])),
     )
     .with_gain(vec![1.0]);

@@ -19,6 +19,9 @@ pub enum SpgError {
     Task {
         /// The task's name.
         task: String,
+        /// The task parameter at fault (`frame`, `lower`, `gain`, …), as named in a task table;
+        /// `None` for the task as a whole.
+        field: Option<&'static str>,
         /// What is wrong.
         reason: String,
     },
@@ -38,6 +41,19 @@ impl SpgError {
     pub(crate) fn task(task: &str, reason: impl Into<String>) -> SpgError {
         SpgError::Task {
             task: task.to_string(),
+            field: None,
+            reason: reason.into(),
+        }
+    }
+
+    pub(crate) fn task_field(
+        task: &str,
+        field: &'static str,
+        reason: impl Into<String>,
+    ) -> SpgError {
+        SpgError::Task {
+            task: task.to_string(),
+            field: Some(field),
             reason: reason.into(),
         }
     }

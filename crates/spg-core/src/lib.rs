@@ -15,10 +15,16 @@
 //!    each from the working set that solved it at the previous step;
 //! 5. apply the increment, update the tank, integrate `q_v`, and fill the [`StepReport`].
 //!
-//! This crate depends on the robot model, nalgebra and clarabel only — no simulator, recorder or
-//! file format — so that it can drive a real robot.
+//! The stack is plain data ([`Stack`] of [`TaskSpec`]s, built once and cloneable); the generator
+//! builds its runtime tasks from it and owns every per-step buffer.
+//!
+//! This crate depends on the robot model, nalgebra, clarabel and parry (the distance task's
+//! geometry) only — no simulator, recorder or file format; with the optional `serde` feature the
+//! stack deserialises from any serde format — so that it can drive a real robot. It must not
+//! depend on rapier, rerun or the workbench.
 
 mod config;
+mod environment;
 mod error;
 pub mod limits;
 pub mod qp;
@@ -30,11 +36,12 @@ pub mod task;
 mod trajectory;
 
 pub use config::{JointLimitConfig, SolverConfig, SolverKind, SpgConfig, TankConfig};
+pub use environment::{Environment, Obstacle};
 pub use error::SpgError;
 pub use report::{
     BoundSource, JointBoundReport, LevelReport, LevelStatus, StepOutcome, StepReport, TaskReport,
 };
-pub use spg::{Level, SetPointGenerator, Stack};
+pub use spg::SetPointGenerator;
 pub use subspace::Subspace;
-pub use task::{Bounds, Task};
+pub use task::{Bound, Bounds, FunctionSpec, Gain, Level, Stack, Task, TaskSpec};
 pub use trajectory::Trajectory;

@@ -102,6 +102,17 @@ impl Interval {
         }
     }
 
+    /// The interval narrowed to `[−UNBOUNDED, UNBOUNDED]`, the range the solvers work in (the
+    /// tank's far side can be astronomically large with a full tank and a tiny stiffness).
+    pub fn within_solver_range(self) -> Interval {
+        self.narrow(
+            -UNBOUNDED,
+            BoundSource::Unbounded,
+            UNBOUNDED,
+            BoundSource::Unbounded,
+        )
+    }
+
     /// Clamps a value into the interval.
     pub fn clamp(&self, v: f64) -> f64 {
         // max/min rather than f64::clamp, which panics on crossed or NaN bounds.

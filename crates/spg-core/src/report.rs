@@ -160,10 +160,16 @@ pub struct StepReport {
     pub joint_bounds: Vec<JointBoundReport>,
     /// The applied `q̇_v`.
     pub qdot_v: Vec<f64>,
+    /// The set-point the step started from: the task values `σ`, `τ_s`, `tip_wrench` and
+    /// [`crate::SetPointGenerator::virtual_data`] belong to it.
+    pub q_v_start: Vec<f64>,
     /// The new set-point `q_v` after the step.
     pub q_v: Vec<f64>,
-    /// `τ_s = K(q_v − q)` before the increment.
+    /// `τ_s = K(q_v − q)` at the step's start.
     pub tau_s: Vec<f64>,
+    /// The static wrench estimate at the robot's tip, `h_s = J(q)⁺ᵀ τ_s` (damped Moore–Penrose),
+    /// base axes: force (N) then moment (Nm) the springs exert on the environment.
+    pub tip_wrench: [f64; 6],
     /// Tank energy `E_r` per joint after the step (J).
     pub tank_energy: Vec<f64>,
     /// Wall time of the whole step (s): input check, kinematics, tasks, bounds, solves, report.

@@ -3,40 +3,21 @@
 
 use std::time::Instant;
 
-use spg_robot::{RobotData, RobotModel, forward_kinematics};
+use nalgebra::Matrix6xX;
+use spg_robot::{
+    PinvDamping, RobotData, RobotModel, forward_kinematics, frame_jacobian, jacobian_transpose_pinv,
+};
 
 use crate::config::SpgConfig;
+use crate::environment::Environment;
 use crate::error::SpgError;
 use crate::limits::{self, Interval, JointLimit};
 use crate::qp::{LevelProblem, LevelQp, Rows};
 use crate::report::{JointBoundReport, LevelReport, StepOutcome, StepReport, TaskReport};
 use crate::tank::{self, Tank};
-use crate::task::{Task, TaskContext};
+use crate::task::{BuildContext, Stack, Task, TaskContext};
 
-/// One priority level: tasks solved together in one QP.
-pub struct Level {
-    /// A name for reports.
-    pub name: String,
-    /// The level's tasks; their rows are stacked in this order.
-    pub tasks: Vec<Task>,
-}
-
-impl Level {
-    /// A level of the given tasks.
-    pub fn new(name: impl Into<String>, tasks: Vec<Task>) -> Level {
-        Level {
-            name: name.into(),
-            tasks,
-        }
-    }
-}
-
-/// The task hierarchy, highest priority first.
-pub struct Stack {
-    /// The levels.
-    pub levels: Vec<Level>,
-}
-
+/// One level at run time: its tasks, where their rows sit in the stacked rows, its QP.
 struct LevelState {
     name: String,
     tasks: Vec<Task>,
@@ -45,10 +26,29 @@ struct LevelState {
     qp: LevelQp,
 }
 
+/// The measured state of one step: `q` and `q̇` (measured or estimated), and the interval
+/// since the last usable `q`.
+struct Measured {
+    q_prev: Option<Vec<f64>>,
+    /// SPG periods since `q_prev` was measured (1 unless steps were held in between).
+    periods: u32,
+    qdot: Vec<f64>,
+}
+
+/// The static wrench at the tip, `h_s = J(q)⁺ᵀ τ_s`, for observers.
+struct TipWrench {
+    jacobian: Matrix6xX<f64>,
+    pinv: Matrix6xX<f64>,
+}
+
 /// The hierarchical set-point generator for one robot.
+///
+/// The model, the configuration and the stack are constant; everything else is per-step data
+/// owned here and reused step after step (a step allocates nothing).
 pub struct SetPointGenerator {
     model: RobotModel,
     config: SpgConfig,
+    stack: Stack,
     joint_limits: Vec<JointLimit>,
     levels: Vec<LevelState>,
     rows: Rows,
@@ -56,75 +56,39 @@ pub struct SetPointGenerator {
     physical_data: RobotData,
     q_v: Vec<f64>,
     qdot_v: Vec<f64>,
-    /// The last usable measurement of `q`, and the SPG periods since it was taken (1 unless
-    /// steps were held in between).
-    q_prev: Option<Vec<f64>>,
-    periods_since_q_prev: u32,
-    qdot: Vec<f64>,
+    measured: Measured,
     bounds: Vec<Interval>,
     tank: Tank,
+    tip: TipWrench,
     report: StepReport,
 }
 
 impl SetPointGenerator {
-    /// Builds the SPG for `model` with the task `stack`, starting at the set-point `q_v0`.
+    /// Builds the SPG for `model` with the task `stack`, starting at the set-point `q_v0`, with
+    /// no obstacles known.
     pub fn new(
         model: RobotModel,
         config: SpgConfig,
         stack: Stack,
         q_v0: &[f64],
     ) -> Result<SetPointGenerator, SpgError> {
+        SetPointGenerator::with_environment(model, config, stack, &Environment::default(), q_v0)
+    }
+
+    /// As [`SetPointGenerator::new`], with the obstacles the stack's distance tasks refer to.
+    pub fn with_environment(
+        model: RobotModel,
+        config: SpgConfig,
+        stack: Stack,
+        environment: &Environment,
+        q_v0: &[f64],
+    ) -> Result<SetPointGenerator, SpgError> {
         let n = model.dof();
         config.validate(n)?;
-        model.check_joint_vector("initial set-point q_v0", q_v0)?;
-        for (i, &q) in q_v0.iter().enumerate() {
-            if q < config.limits.lower[i] || q > config.limits.upper[i] {
-                return Err(SpgError::config(
-                    format!("q_v0[{i}]"),
-                    format!(
-                        "{q} is outside the joint limits [{}, {}]",
-                        config.limits.lower[i], config.limits.upper[i]
-                    ),
-                ));
-            }
-        }
-        if stack.levels.is_empty() {
-            return Err(SpgError::config("stack", "has no levels"));
-        }
-        let mut names = std::collections::HashSet::new();
-        let mut kinds = Vec::new();
-        let mut prepared = Vec::new();
-        for (k, mut level) in stack.levels.into_iter().enumerate() {
-            if level.tasks.is_empty() {
-                return Err(SpgError::config(
-                    format!("stack level {k} ('{}')", level.name),
-                    "has no tasks",
-                ));
-            }
-            let offset = kinds.len();
-            for task in &mut level.tasks {
-                if !names.insert(task.name().to_string()) {
-                    return Err(SpgError::task(
-                        task.name(),
-                        "the name is used twice in the stack",
-                    ));
-                }
-                task.prepare(n)?;
-                kinds.extend(std::iter::repeat_n(task.row_kind(), task.dim()));
-            }
-            prepared.push((level, offset, kinds.len() - offset));
-        }
-        let rows = Rows::new(kinds, n);
-        let levels: Vec<LevelState> = prepared
-            .into_iter()
-            .map(|(level, offset, m)| LevelState {
-                qp: LevelQp::new(&rows, offset..offset + m, &config.solver),
-                name: level.name,
-                tasks: level.tasks,
-                offset,
-                rows: m,
-            })
-            .collect();
+        check_start(&model, &config, q_v0)?;
+        let mut virtual_data = RobotData::new(&model);
+        forward_kinematics(&model, &mut virtual_data, q_v0)?;
+        let (levels, rows) = build_levels(&model, &config, &stack, environment, &virtual_data)?;
         let joint_limits = (0..n)
             .map(|i| JointLimit {
                 lower: config.limits.lower[i],
@@ -133,54 +97,28 @@ impl SetPointGenerator {
                 acceleration: config.limits.acceleration[i],
             })
             .collect();
-        let report = StepReport {
-            t: 0.0,
-            outcome: StepOutcome::Solved,
-            levels: levels
-                .iter()
-                .map(|l| LevelReport {
-                    name: l.name.clone(),
-                    solution: vec![0.0; n],
-                    ..LevelReport::default()
-                })
-                .collect(),
-            tasks: levels
-                .iter()
-                .enumerate()
-                .flat_map(|(k, l)| {
-                    l.tasks.iter().map(move |t| TaskReport {
-                        name: t.name().to_string(),
-                        kind: t.kind(),
-                        level: k,
-                        sigma: vec![0.0; t.dim()],
-                        lower: vec![0.0; t.dim()],
-                        upper: vec![0.0; t.dim()],
-                        slack: vec![0.0; t.dim()],
-                        crossed: vec![false; t.dim()],
-                    })
-                })
-                .collect(),
-            joint_bounds: vec![JointBoundReport::default(); n],
-            qdot_v: vec![0.0; n],
-            q_v: q_v0.to_vec(),
-            tau_s: vec![0.0; n],
-            tank_energy: config.tank.initial.clone(),
-            seconds: 0.0,
-        };
+        let report = empty_report(&levels, &config, q_v0);
         Ok(SetPointGenerator {
             tank: Tank::new(&config.tank.initial, &config.tank.max),
-            virtual_data: RobotData::new(&model),
-            physical_data: RobotData::new(&model),
+            physical_data: virtual_data.clone(),
+            virtual_data,
+            tip: TipWrench {
+                jacobian: Matrix6xX::zeros(n),
+                pinv: Matrix6xX::zeros(n),
+            },
             model,
             config,
+            stack,
             joint_limits,
             levels,
             rows,
             q_v: q_v0.to_vec(),
             qdot_v: vec![0.0; n],
-            q_prev: None,
-            periods_since_q_prev: 1,
-            qdot: vec![0.0; n],
+            measured: Measured {
+                q_prev: None,
+                periods: 1,
+                qdot: vec![0.0; n],
+            },
             bounds: vec![Interval::unbounded(); n],
             report,
         })
@@ -194,6 +132,11 @@ impl SetPointGenerator {
     /// The configuration.
     pub fn config(&self) -> &SpgConfig {
         &self.config
+    }
+
+    /// The stack as specified.
+    pub fn stack(&self) -> &Stack {
+        &self.stack
     }
 
     /// The current set-point `q_v` to command.
@@ -216,6 +159,16 @@ impl SetPointGenerator {
         &self.report
     }
 
+    /// The kinematics of the last step at the set-point it started from (`report().q_v_start`).
+    pub fn virtual_data(&self) -> &RobotData {
+        &self.virtual_data
+    }
+
+    /// The kinematics of the last step at the measured `q`.
+    pub fn physical_data(&self) -> &RobotData {
+        &self.physical_data
+    }
+
     /// The QP of level `k` as its solvers saw it at the last step: own rows, held rows with
     /// the hold band of the first attempt, joint bounds. (Held rows of a level above that failed
     /// are meaningless; the level was skipped.)
@@ -230,6 +183,31 @@ impl SetPointGenerator {
         self.levels.iter().flat_map(|l| l.tasks.iter())
     }
 
+    /// One SPG step at time `t` with the measured `q` (and `q̇`, or `None` to estimate it from
+    /// the previous `q`). Returns the report; the new set-point is [`SetPointGenerator::q_v`].
+    /// The stages are those of the crate documentation.
+    ///
+    /// Never fails: unusable input holds the set-point, a failing level falls back (see
+    /// [`StepOutcome`]).
+    pub fn step(&mut self, t: f64, q: &[f64], qdot: Option<&[f64]>) -> &StepReport {
+        let clock = Instant::now();
+        self.report.t = t;
+        self.report.q_v_start.copy_from_slice(&self.q_v);
+        if let Err(reason) = self.check_input(t, q, qdot) {
+            self.hold(reason);
+        } else {
+            let elapsed = self.measure(q, qdot);
+            self.kinematics(q);
+            self.evaluate_tasks(t, q);
+            self.shape_bounds(q, elapsed);
+            let outcome = self.solve_levels();
+            self.apply(q, outcome);
+        }
+        self.report.seconds = clock.elapsed().as_secs_f64();
+        &self.report
+    }
+
+    /// Stage 1a: refuses a non-finite time, or `q`, `q̇` of the wrong length or not finite.
     fn check_input(&self, t: f64, q: &[f64], qdot: Option<&[f64]>) -> Result<(), String> {
         if !t.is_finite() {
             return Err(format!("time t = {t} is not finite"));
@@ -245,42 +223,36 @@ impl SetPointGenerator {
         Ok(())
     }
 
-    /// One SPG step at time `t` with the measured `q` (and `q̇`, or `None` to estimate it from
-    /// the previous `q`). Returns the report; the new set-point is [`SetPointGenerator::q_v`].
-    ///
-    /// Never fails: unusable input holds the set-point, a failing level falls back (see
-    /// [`StepOutcome`]).
-    pub fn step(&mut self, t: f64, q: &[f64], qdot: Option<&[f64]>) -> &StepReport {
-        let clock = Instant::now();
-        self.report.t = t;
-        if let Err(reason) = self.check_input(t, q, qdot) {
-            self.hold(reason);
-            self.report.seconds = clock.elapsed().as_secs_f64();
-            return &self.report;
-        }
-        let n = self.model.dof();
-        let dt = self.config.dt;
-        let q_prev = self.q_prev.get_or_insert_with(|| q.to_vec());
-        // The interval since the last usable q: held steps in between lengthen it.
-        let elapsed = f64::from(self.periods_since_q_prev) * dt;
-        self.periods_since_q_prev = 1;
-        for i in 0..n {
-            self.qdot[i] = match qdot {
+    /// Stage 1b: `q̇` (measured, or estimated over the interval since the last usable `q`).
+    /// Returns that interval (s).
+    fn measure(&mut self, q: &[f64], qdot: Option<&[f64]>) -> f64 {
+        let m = &mut self.measured;
+        let q_prev = m.q_prev.get_or_insert_with(|| q.to_vec());
+        let elapsed = f64::from(m.periods) * self.config.dt;
+        for i in 0..q.len() {
+            m.qdot[i] = match qdot {
                 Some(v) => v[i],
                 None => (q[i] - q_prev[i]) / elapsed,
             };
         }
+        elapsed
+    }
+
+    /// Stage 1c: forward kinematics at `q_v` (virtual) and `q` (physical).
+    fn kinematics(&mut self, q: &[f64]) {
         forward_kinematics(&self.model, &mut self.virtual_data, &self.q_v)
             .expect("q_v is checked and finite");
         forward_kinematics(&self.model, &mut self.physical_data, q).expect("q is checked");
+    }
 
-        // Task rows.
+    /// Stage 2: every task's rows `A` and bounds `[β_m, β_M]`.
+    fn evaluate_tasks(&mut self, t: f64, q: &[f64]) {
         let ctx = TaskContext {
             model: &self.model,
             virtual_data: &self.virtual_data,
             physical_data: &self.physical_data,
             q,
-            qdot: &self.qdot,
+            qdot: &self.measured.qdot,
             q_v: &self.q_v,
             stiffness: &self.config.stiffness,
         };
@@ -300,27 +272,26 @@ impl SetPointGenerator {
             }
         }
         rows.slack.fill(0.0);
+    }
 
-        // Bounds on q̇_v: tank first, then the joint limits.
+    /// Stage 3: the bounds on `q̇_v` per joint — the tank's interval (credited with the damper's
+    /// least dissipation over `elapsed` and the shuffle), then the joint limits.
+    fn shape_bounds(&mut self, q: &[f64], elapsed: f64) {
         let cfg = &self.config;
-        for i in 0..n {
-            let deflection = self.q_v[i] - q[i];
+        let dt = cfg.dt;
+        let q_prev = self.measured.q_prev.as_ref().expect("set by measure");
+        for i in 0..q.len() {
             let credit = tank::min_dissipated(cfg.damping[i], q[i] - q_prev[i], elapsed)
                 + cfg.tank.shuffle_power[i] * dt;
-            let tank_interval = self
-                .tank
-                .credit(i, credit, cfg.stiffness[i], deflection, dt);
+            let tank_interval =
+                self.tank
+                    .credit(i, credit, cfg.stiffness[i], self.q_v[i] - q[i], dt);
             let start = if cfg.tank.enabled {
-                tank_interval
+                // The tank's far side can be huge: the solvers get finite numbers.
+                tank_interval.within_solver_range()
             } else {
                 Interval::unbounded()
             };
-            let start = start.narrow(
-                -limits::UNBOUNDED,
-                Default::default(),
-                limits::UNBOUNDED,
-                Default::default(),
-            );
             self.bounds[i] = limits::shape(
                 self.q_v[i],
                 self.qdot_v[i],
@@ -329,8 +300,11 @@ impl SetPointGenerator {
                 start,
             );
         }
+    }
 
-        // The levels, highest first.
+    /// Stage 4: the levels, highest first, each holding the ones above; the first that fails
+    /// ends the cascade (the step uses the level above's `q̇_v`).
+    fn solve_levels(&mut self) -> StepOutcome {
         let mut outcome = StepOutcome::Solved;
         self.qdot_v.fill(0.0);
         for (k, level) in self.levels.iter_mut().enumerate() {
@@ -339,42 +313,75 @@ impl SetPointGenerator {
                 report.skip();
                 continue;
             }
-            let result = level.qp.solve(rows, cfg.rho, &self.bounds, &self.qdot_v);
+            let result =
+                level
+                    .qp
+                    .solve(&mut self.rows, self.config.rho, &self.bounds, &self.qdot_v);
             report.record(&result);
             if !result.status.is_solved() {
                 outcome = StepOutcome::Fallback { failed_level: k };
                 report.slack_norm = f64::NAN;
                 continue;
             }
-            let slack = &rows.slack[level.offset..level.offset + level.rows];
+            let slack = &self.rows.slack[level.offset..level.offset + level.rows];
             report.slack_norm = slack.iter().map(|s| s * s).sum::<f64>().sqrt();
             self.qdot_v.copy_from_slice(&level.qp.solution);
             report.solution.copy_from_slice(&level.qp.solution);
         }
+        outcome
+    }
 
-        // Apply: clamp into the bounds (solver tolerance), debit the tank, integrate q_v.
+    /// Stage 5: clamps `q̇_v` into its bounds (solver tolerance), debits the tank, integrates
+    /// `q_v`, and fills the report.
+    fn apply(&mut self, q: &[f64], outcome: StepOutcome) {
+        let cfg = &self.config;
         for (i, &q_i) in q.iter().enumerate() {
             self.report.tau_s[i] = cfg.stiffness[i] * (self.q_v[i] - q_i);
             let qdot_v = self.bounds[i].clamp(self.qdot_v[i]);
             self.qdot_v[i] = qdot_v;
-            let delta = qdot_v * dt;
+            let delta = qdot_v * cfg.dt;
             self.tank
                 .debit(i, cfg.stiffness[i], self.q_v[i] - q_i, delta);
             self.q_v[i] += delta;
         }
-        q_prev.copy_from_slice(q);
+        let m = &mut self.measured;
+        m.q_prev
+            .as_mut()
+            .expect("set by measure")
+            .copy_from_slice(q);
+        m.periods = 1;
         self.report.outcome = outcome;
+        self.tip_wrench();
         self.fill_report();
-        self.report.seconds = clock.elapsed().as_secs_f64();
-        &self.report
+    }
+
+    /// `h_s = J(q)⁺ᵀ τ_s` at the tip, base axes, for observers.
+    fn tip_wrench(&mut self) {
+        let tip = self.model.tip_frame();
+        frame_jacobian(
+            &self.model,
+            &self.physical_data,
+            tip,
+            &mut self.tip.jacobian,
+        )
+        .expect("sized for the model");
+        jacobian_transpose_pinv(
+            &self.tip.jacobian,
+            PinvDamping::default(),
+            &mut self.tip.pinv,
+        );
+        let tau = &self.report.tau_s;
+        for (r, h) in self.report.tip_wrench.iter_mut().enumerate() {
+            *h = (0..tau.len()).map(|j| self.tip.pinv[(r, j)] * tau[j]).sum();
+        }
     }
 
     /// Holds the set-point. The tank is left alone and `q_prev` kept: the next usable step
     /// credits the damper's dissipation over the whole interval since `q_prev` was measured
     /// (`ΔE_D,min = D Δq²/(k ΔT)` over k periods; crediting `D Δq²/ΔT` would be k times too much).
     fn hold(&mut self, reason: String) {
-        if self.q_prev.is_some() {
-            self.periods_since_q_prev = self.periods_since_q_prev.saturating_add(1);
+        if self.measured.q_prev.is_some() {
+            self.measured.periods = self.measured.periods.saturating_add(1);
         }
         self.qdot_v.fill(0.0);
         self.report.outcome = StepOutcome::Held { reason };
@@ -413,5 +420,126 @@ impl SetPointGenerator {
                 k += 1;
             }
         }
+    }
+}
+
+/// `q_v0` has the model's length, is finite and within the joint limits.
+fn check_start(model: &RobotModel, config: &SpgConfig, q_v0: &[f64]) -> Result<(), SpgError> {
+    model.check_joint_vector("initial set-point q_v0", q_v0)?;
+    for (i, &q) in q_v0.iter().enumerate() {
+        if q < config.limits.lower[i] || q > config.limits.upper[i] {
+            return Err(SpgError::config(
+                format!("q_v0[{i}]"),
+                format!(
+                    "{q} is outside the joint limits [{}, {}]",
+                    config.limits.lower[i], config.limits.upper[i]
+                ),
+            ));
+        }
+    }
+    Ok(())
+}
+
+/// The runtime levels and their stacked rows; `start` holds the kinematics at `q_v0`, where
+/// `"initial"` bounds take their tasks' values (with `q = q_v0`, `q̇ = 0`).
+fn build_levels(
+    model: &RobotModel,
+    config: &SpgConfig,
+    stack: &Stack,
+    environment: &Environment,
+    start: &RobotData,
+) -> Result<(Vec<LevelState>, Rows), SpgError> {
+    if stack.levels.is_empty() {
+        return Err(SpgError::config("stack", "has no levels"));
+    }
+    let n = model.dof();
+    let cx = BuildContext { model, environment };
+    let zeros = vec![0.0; n];
+    let start = TaskContext {
+        model,
+        virtual_data: start,
+        physical_data: start,
+        q: start.q(),
+        qdot: &zeros,
+        q_v: start.q(),
+        stiffness: &config.stiffness,
+    };
+    let mut names = std::collections::HashSet::new();
+    let mut kinds = Vec::new();
+    let mut built = Vec::new();
+    for (k, level) in stack.levels.iter().enumerate() {
+        if level.tasks.is_empty() {
+            return Err(SpgError::config(
+                format!("stack level {k} ('{}')", level.name),
+                "has no tasks",
+            ));
+        }
+        let offset = kinds.len();
+        let mut tasks = Vec::new();
+        for spec in &level.tasks {
+            if !names.insert(spec.name.as_str()) {
+                return Err(SpgError::task(
+                    &spec.name,
+                    "the name is used twice in the stack",
+                ));
+            }
+            let task = Task::build(spec, &cx, &start)?;
+            kinds.extend(std::iter::repeat_n(task.row_kind(), task.dim()));
+            tasks.push(task);
+        }
+        built.push((level.name.clone(), tasks, offset, kinds.len() - offset));
+    }
+    let rows = Rows::new(kinds, n);
+    let levels = built
+        .into_iter()
+        .map(|(name, tasks, offset, m)| LevelState {
+            qp: LevelQp::new(&rows, offset..offset + m, &config.solver),
+            name,
+            tasks,
+            offset,
+            rows: m,
+        })
+        .collect();
+    Ok((levels, rows))
+}
+
+/// The report's buffers, sized for the levels and tasks.
+fn empty_report(levels: &[LevelState], config: &SpgConfig, q_v0: &[f64]) -> StepReport {
+    let n = q_v0.len();
+    StepReport {
+        t: 0.0,
+        outcome: StepOutcome::Solved,
+        levels: levels
+            .iter()
+            .map(|l| LevelReport {
+                name: l.name.clone(),
+                solution: vec![0.0; n],
+                ..LevelReport::default()
+            })
+            .collect(),
+        tasks: levels
+            .iter()
+            .enumerate()
+            .flat_map(|(k, l)| {
+                l.tasks.iter().map(move |t| TaskReport {
+                    name: t.name().to_string(),
+                    kind: t.kind(),
+                    level: k,
+                    sigma: vec![0.0; t.dim()],
+                    lower: vec![0.0; t.dim()],
+                    upper: vec![0.0; t.dim()],
+                    slack: vec![0.0; t.dim()],
+                    crossed: vec![false; t.dim()],
+                })
+            })
+            .collect(),
+        joint_bounds: vec![JointBoundReport::default(); n],
+        qdot_v: vec![0.0; n],
+        q_v_start: q_v0.to_vec(),
+        q_v: q_v0.to_vec(),
+        tau_s: vec![0.0; n],
+        tip_wrench: [0.0; 6],
+        tank_energy: config.tank.initial.clone(),
+        seconds: 0.0,
     }
 }

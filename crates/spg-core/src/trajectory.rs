@@ -3,10 +3,16 @@
 use std::f64::consts::TAU;
 
 /// A vector-valued function of time for task bounds `σ_m(t)`, `σ_M(t)`.
+///
+/// With the `serde` feature it reads as a list (a constant) or a one-key table
+/// `{ ramp = {…} }`, `{ circle = {…} }` (the phase in degrees, `phase_deg`), `{ waypoints = {…} }`.
 #[derive(Clone, Debug, PartialEq)]
+#[cfg_attr(
+    feature = "serde",
+    derive(serde::Deserialize),
+    serde(rename_all = "snake_case", deny_unknown_fields)
+)]
 pub enum Trajectory {
-    /// A constant value (derivative 0).
-    Constant(Vec<f64>),
     /// A linear ramp from `from` at `t0` to `to` at `t1`, constant before and after.
     Ramp {
         /// Value until `t0`.
@@ -30,9 +36,14 @@ pub enum Trajectory {
         radius: f64,
         /// Revolutions per second (negative: the other way round).
         frequency: f64,
-        /// Angle at `t0` (rad).
+        /// Angle at `t0` (rad; `phase_deg` in degrees in a scene file, default 0).
+        #[cfg_attr(
+            feature = "serde",
+            serde(rename = "phase_deg", default, deserialize_with = "degrees")
+        )]
         phase: f64,
-        /// Time at which the motion starts (s).
+        /// Time at which the motion starts (s, default 0).
+        #[cfg_attr(feature = "serde", serde(default))]
         t0: f64,
     },
     /// Piecewise-linear interpolation between `points` at increasing `times`; constant before
@@ -43,6 +54,14 @@ pub enum Trajectory {
         /// One point per time, all of the same length.
         points: Vec<Vec<f64>>,
     },
+    /// A constant value (derivative 0).
+    #[cfg_attr(feature = "serde", serde(untagged))]
+    Constant(Vec<f64>),
+}
+
+#[cfg(feature = "serde")]
+fn degrees<'de, D: serde::Deserializer<'de>>(d: D) -> Result<f64, D::Error> {
+    <f64 as serde::Deserialize>::deserialize(d).map(f64::to_radians)
 }
 
 impl Trajectory {

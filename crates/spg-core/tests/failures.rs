@@ -3,8 +3,11 @@
 mod common;
 
 use common::*;
+use spg_core::task::spec::CustomFunction;
 use spg_core::task::{TaskContext, TaskFunction, TaskValue};
-use spg_core::{Bounds, Level, LevelStatus, SetPointGenerator, Stack, StepOutcome, Task};
+use spg_core::{
+    Bounds, FunctionSpec, Level, LevelStatus, SetPointGenerator, Stack, StepOutcome, TaskSpec,
+};
 
 /// A task whose function breaks down (as a bad sensor or a singular model would): NaN rows.
 struct Broken;
@@ -33,7 +36,11 @@ fn two_levels_with_broken_second() -> SetPointGenerator {
         Bounds::Equal(constant(&[0.5, 0.5])),
         5.0,
     );
-    let broken = Task::new("broken", Box::new(Broken), Bounds::Equal(constant(&[0.0])));
+    let broken = TaskSpec::new(
+        "broken",
+        FunctionSpec::Custom(CustomFunction(std::sync::Arc::new(|_| Box::new(Broken)))),
+        Bounds::Equal(constant(&[0.0])),
+    );
     let third = joint_task("third", 2, &[1], Bounds::Equal(constant(&[-1.0])), 5.0);
     let levels = vec![
         Level::new("first", vec![first]),

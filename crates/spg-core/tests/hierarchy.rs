@@ -3,9 +3,10 @@
 mod common;
 
 use common::*;
-use spg_core::task::joint_position::JointPosition;
+use spg_core::task::spec::JointRows;
 use spg_core::{
-    Bounds, Level, LevelStatus, SetPointGenerator, SolverKind, Stack, StepOutcome, Subspace, Task,
+    Bounds, FunctionSpec, Level, LevelStatus, SetPointGenerator, SolverKind, Stack, StepOutcome,
+    TaskSpec,
 };
 
 fn spg(model: spg_robot::RobotModel, levels: Vec<Level>, q0: &[f64]) -> SetPointGenerator {
@@ -38,12 +39,15 @@ fn conflicting_levels_higher_exact_lower_least_squares_in_its_null_space() {
     let model = planar(2);
     let u = nalgebra::DMatrix::from_column_slice(2, 1, &[1.0 / 2f64.sqrt(), 1.0 / 2f64.sqrt()]);
     // Level 1: (q0 + q1)/√2 = 1.0; level 2: q = (1.0, −0.5), which disagrees with level 1.
-    let high = Task::new(
+    let rows = (0..2).map(|i| vec![u[(i, 0)]]).collect();
+    let high = TaskSpec::new(
         "sum",
-        Box::new(JointPosition::new(2)),
+        FunctionSpec::JointPosition(JointRows {
+            joints: None,
+            subspace: Some(rows),
+        }),
         Bounds::Equal(constant(&[1.0])),
     )
-    .with_subspace(Subspace::explicit(u).unwrap())
     .with_gain(vec![2.0]);
     let low = joint_task(
         "both",

@@ -3,19 +3,18 @@
 
 mod common;
 
-use common::{Rng, constant, joint_task, lbr4, loose_config, torque_task};
+use common::{Rng, axes, constant, joint_task, lbr4, loose_config, torque_task};
 use nalgebra::{Rotation3, UnitQuaternion, Vector3};
 use spg_core::tank::{min_dissipated, spring_energy_change};
-use spg_core::task::cartesian_pose::{CartesianPose, OrientationReference};
-use spg_core::task::joint_position::JointPosition;
-use spg_core::task::joint_torque::JointTorque;
+use spg_core::task::cartesian_pose::{self, OrientationSpec};
 use spg_core::task::reconcile;
-use spg_core::task::wrench::Wrench;
+use spg_core::task::spec::JointRows;
+use spg_core::task::wrench::{self, Pseudoinverse};
 use spg_core::{
-    Bounds, JointLimitConfig, Level, SetPointGenerator, SolverConfig, SpgConfig, Stack,
-    StepOutcome, Subspace, TankConfig, Task, Trajectory,
+    Bounds, FunctionSpec, JointLimitConfig, Level, SetPointGenerator, SolverConfig, SpgConfig,
+    Stack, StepOutcome, TankConfig, TaskSpec, Trajectory,
 };
-use spg_robot::{PinvDamping, RobotModel};
+use spg_robot::RobotModel;
 
 const Q0: [f64; 7] = [0.0, 0.45, 0.0, -1.85, 0.0, 0.8416, 0.0];
 
@@ -348,58 +347,76 @@ fn random_rotation(rng: &mut Rng) -> Rotation3<f64> {
     ))
 }
 
-fn random_task(rng: &mut Rng, model: &RobotModel, name: String) -> Task {
+/// Roll, pitch, yaw of a random task frame (degrees).
+fn random_rpy(rng: &mut Rng) -> [f64; 3] {
+    [
+        rng.range(-180.0, 180.0),
+        rng.range(-90.0, 90.0),
+        rng.range(-180.0, 180.0),
+    ]
+}
+
+fn random_task(rng: &mut Rng, model: &RobotModel, name: String) -> TaskSpec {
     let n = model.dof();
     let gain = vec![[0.0, 1.0, 10.0, 50.0][rng.below(4)]];
     let task = match rng.below(4) {
         0 => {
             let rows = random_axes(rng, n);
             let centre = vec![0.0; rows.len()];
-            Task::new(
+            TaskSpec::new(
                 name,
-                Box::new(JointPosition::new(n)),
+                FunctionSpec::JointPosition(JointRows::joints(&rows)),
                 random_bounds(rng, &centre, 1.0),
             )
-            .with_subspace(Subspace::rows(n, &rows).unwrap())
         }
         1 => {
             let rows = random_axes(rng, n);
             let centre = vec![0.0; rows.len()];
-            Task::new(
+            TaskSpec::new(
                 name,
-                Box::new(JointTorque::new(n)),
+                FunctionSpec::JointTorque(JointRows::joints(&rows)),
                 random_bounds(rng, &centre, 30.0),
             )
-            .with_subspace(Subspace::rows(n, &rows).unwrap())
         }
         2 => {
             let position = rng.chance(0.5);
-            let axes: Vec<usize> = if position {
+            let rows: Vec<usize> = if position {
                 vec![0, 1, 2]
             } else {
                 random_axes(rng, 6)
             };
-            let reference = if rng.chance(0.5) {
-                OrientationReference::Initial
+            let orientation = if rng.chance(0.5) {
+                None
             } else {
-                OrientationReference::Fixed(UnitQuaternion::from_rotation_matrix(&random_rotation(
-                    rng,
-                )))
+                let q = UnitQuaternion::from_rotation_matrix(&random_rotation(rng));
+                Some(OrientationSpec::Quaternion([q.i, q.j, q.k, q.w]))
             };
-            let centre: Vec<f64> = axes
+            let centre: Vec<f64> = rows
                 .iter()
                 .map(|&a| [0.5, 0.0, 0.4, 0.0, 0.0, 0.0][a])
                 .collect();
-            let f = CartesianPose::new(model, "tool_tip", reference).unwrap();
-            Task::new(name, Box::new(f), random_bounds(rng, &centre, 0.3))
-                .with_subspace(Subspace::cartesian(&random_rotation(rng), &axes).unwrap())
+            let f = FunctionSpec::CartesianPose(cartesian_pose::Spec {
+                axes: axes(&rows),
+                task_frame_rpy_deg: random_rpy(rng),
+                orientation,
+                ..cartesian_pose::Spec::default()
+            });
+            TaskSpec::new(name, f, random_bounds(rng, &centre, 0.3))
         }
         _ => {
-            let axes = random_axes(rng, 6);
-            let centre = vec![0.0; axes.len()];
-            let f = Wrench::new(model, "tool_tip", PinvDamping::default()).unwrap();
-            Task::new(name, Box::new(f), random_bounds(rng, &centre, 20.0))
-                .with_subspace(Subspace::cartesian(&random_rotation(rng), &axes).unwrap())
+            let rows = random_axes(rng, 6);
+            let centre = vec![0.0; rows.len()];
+            let f = FunctionSpec::Wrench(wrench::Spec {
+                axes: axes(&rows),
+                task_frame_rpy_deg: random_rpy(rng),
+                pseudoinverse: if rng.chance(0.5) {
+                    Pseudoinverse::MoorePenrose
+                } else {
+                    Pseudoinverse::DynamicallyConsistent
+                },
+                ..wrench::Spec::default()
+            });
+            TaskSpec::new(name, f, random_bounds(rng, &centre, 20.0))
         }
     };
     task.with_gain(gain).with_feed_forward(!rng.chance(0.2))

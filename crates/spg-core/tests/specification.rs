@@ -4,7 +4,10 @@ mod common;
 
 use common::*;
 use nalgebra::{DMatrix, Rotation3, Vector3};
-use spg_core::{Bounds, Level, SetPointGenerator, SpgError, Stack, Subspace, Trajectory};
+use spg_core::task::spec::JointRows;
+use spg_core::{
+    Bounds, FunctionSpec, Level, SetPointGenerator, SpgError, Stack, Subspace, TaskSpec, Trajectory,
+};
 
 fn check_rate(tr: &Trajectory, times: &[f64]) {
     tr.validate().unwrap();
@@ -254,13 +257,21 @@ fn inconsistent_specifications_are_errors_naming_the_task() {
         let e = build_err(levels);
         assert!(e.to_string().contains(message), "{e}");
     }
-    // A Cartesian subspace on a joint task.
-    let t = joint_task("x", 2, &[0], Bounds::Equal(constant(&[0.0])), 1.0)
-        .with_subspace(Subspace::cartesian(&Rotation3::identity(), &[0]).unwrap());
+    // A 6-row subspace on a joint task of a 2-joint robot.
+    let mut six = vec![vec![0.0]; 6];
+    six[0][0] = 1.0;
+    let t = TaskSpec::new(
+        "x",
+        FunctionSpec::JointPosition(JointRows {
+            joints: None,
+            subspace: Some(six),
+        }),
+        Bounds::Equal(constant(&[0.0])),
+    );
+    let e = build_err(vec![Level::new("a", vec![t])]).to_string();
     assert!(
-        build_err(vec![Level::new("a", vec![t])])
-            .to_string()
-            .contains("S has 6 rows, a joint_position task needs 2")
+        e.contains("task 'x': must be 2 rows of equal length"),
+        "{e}"
     );
 }
 

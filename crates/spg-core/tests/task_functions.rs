@@ -7,47 +7,66 @@
 
 mod common;
 
-use common::{lbr4, loose_config};
+use common::{axes, lbr4, loose_config};
 use nalgebra::{Rotation3, UnitQuaternion, Vector3};
-use spg_core::task::cartesian_pose::{CartesianPose, OrientationReference};
-use spg_core::task::joint_position::JointPosition;
-use spg_core::task::joint_torque::JointTorque;
-use spg_core::task::wrench::Wrench;
-use spg_core::{Bounds, Level, SetPointGenerator, Stack, Subspace, Task, Trajectory};
-use spg_robot::{PinvDamping, RobotData, RobotModel, forward_kinematics, frame_jacobian};
+use spg_core::task::cartesian_pose::{self, OrientationSpec};
+use spg_core::task::spec::JointRows;
+use spg_core::task::wrench::{self, Pseudoinverse};
+use spg_core::{Bounds, FunctionSpec, Level, SetPointGenerator, Stack, TaskSpec, Trajectory};
+use spg_robot::{RobotData, RobotModel, forward_kinematics, frame_jacobian};
 
 const Q: [f64; 7] = [0.3, 0.5, -0.4, -1.4, 0.6, 0.9, -0.2];
 const QDOT: [f64; 7] = [0.2, -0.1, 0.3, 0.15, -0.25, 0.05, 0.4];
 
-/// A task frame that is neither the base frame nor a permutation of it.
+/// A task frame that is neither the base frame nor a permutation of it (roll, pitch, yaw, rad).
+const RPY: [f64; 3] = [0.4, -0.7, 1.1];
+
 fn task_frame() -> Rotation3<f64> {
-    Rotation3::from_euler_angles(0.4, -0.7, 1.1)
+    Rotation3::from_euler_angles(RPY[0], RPY[1], RPY[2])
+}
+
+fn rpy_deg() -> [f64; 3] {
+    RPY.map(f64::to_degrees)
 }
 
 /// Builds a task of each type; `kind` picks it. Bounds are wide (the values do not matter here).
-fn task(model: &RobotModel, kind: &str) -> Task {
-    let n = model.dof();
+fn task(_model: &RobotModel, kind: &str) -> TaskSpec {
     let wide = |m: usize| Bounds::Range {
         lower: Trajectory::Constant(vec![-1e3; m]),
         upper: Trajectory::Constant(vec![1e3; m]),
     };
+    let wrench = |pseudoinverse| {
+        FunctionSpec::Wrench(wrench::Spec {
+            axes: axes(&[0, 1, 2, 3, 5]),
+            task_frame_rpy_deg: rpy_deg(),
+            pseudoinverse,
+            ..wrench::Spec::default()
+        })
+    };
     match kind {
-        "joint_position" => Task::new(kind, Box::new(JointPosition::new(n)), wide(3))
-            .with_subspace(Subspace::rows(n, &[0, 3, 6]).unwrap()),
-        "joint_torque" => Task::new(kind, Box::new(JointTorque::new(n)), wide(4))
-            .with_subspace(Subspace::rows(n, &[1, 2, 4, 5]).unwrap()),
+        "joint_position" => TaskSpec::new(
+            kind,
+            FunctionSpec::JointPosition(JointRows::joints(&[0, 3, 6])),
+            wide(3),
+        ),
+        "joint_torque" => TaskSpec::new(
+            kind,
+            FunctionSpec::JointTorque(JointRows::joints(&[1, 2, 4, 5])),
+            wide(4),
+        ),
         "cartesian_pose" => {
             // A reference 0.9 rad away from the frame's orientation at Q.
-            let reference = UnitQuaternion::from_scaled_axis(Vector3::new(0.5, -0.6, 0.4));
-            let f = CartesianPose::new(model, "tool_tip", OrientationReference::Fixed(reference))
-                .unwrap();
-            Task::new(kind, Box::new(f), wide(6))
-                .with_subspace(Subspace::cartesian(&task_frame(), &[0, 1, 2, 3, 4, 5]).unwrap())
+            let r = UnitQuaternion::from_scaled_axis(Vector3::new(0.5, -0.6, 0.4));
+            let f = FunctionSpec::CartesianPose(cartesian_pose::Spec {
+                task_frame_rpy_deg: rpy_deg(),
+                orientation: Some(OrientationSpec::Quaternion([r.i, r.j, r.k, r.w])),
+                ..cartesian_pose::Spec::default()
+            });
+            TaskSpec::new(kind, f, wide(6))
         }
-        "wrench" => {
-            let f = Wrench::new(model, "tool_tip", PinvDamping::default()).unwrap();
-            Task::new(kind, Box::new(f), wide(5))
-                .with_subspace(Subspace::cartesian(&task_frame(), &[0, 1, 2, 3, 5]).unwrap())
+        "wrench" => TaskSpec::new(kind, wrench(Pseudoinverse::MoorePenrose), wide(5)),
+        "wrench_dynamically_consistent" => {
+            TaskSpec::new(kind, wrench(Pseudoinverse::DynamicallyConsistent), wide(5))
         }
         _ => unreachable!(),
     }
@@ -73,7 +92,13 @@ fn every_task_jacobian_is_the_derivative_of_its_value() {
     let model = lbr4();
     let q_v: Vec<f64> = Q.iter().zip(&QDOT).map(|(q, v)| q + 0.05 * v).collect();
     let eps = 1e-6;
-    for kind in ["joint_position", "joint_torque", "cartesian_pose", "wrench"] {
+    for kind in [
+        "joint_position",
+        "joint_torque",
+        "cartesian_pose",
+        "wrench",
+        "wrench_dynamically_consistent",
+    ] {
         let (sigma, a) = evaluate(&model, kind, &q_v);
         let scale = a.iter().flatten().fold(1.0_f64, |m, v| m.max(v.abs()));
         for j in 0..7 {
@@ -120,7 +145,7 @@ fn orientation_rows_far_from_the_reference_are_not_the_angular_velocity() {
 }
 
 /// The level's solution for one task with target = its current value and gain 0.
-fn follow(model: &RobotModel, task: Task, q_v: &[f64]) -> Vec<f64> {
+fn follow(model: &RobotModel, task: TaskSpec, q_v: &[f64]) -> Vec<f64> {
     let stack = Stack {
         levels: vec![Level::new("only", vec![task])],
     };
@@ -135,9 +160,9 @@ fn a_torque_task_at_its_target_with_no_gain_follows_the_measured_velocity() {
     let rho = loose_config(&model).rho;
     let q_v: Vec<f64> = Q.iter().map(|q| q + 0.01).collect();
     let tau: Vec<f64> = q_v.iter().zip(&Q).map(|(v, q)| k * (v - q)).collect();
-    let t = Task::new(
+    let t = TaskSpec::new(
         "torque",
-        Box::new(JointTorque::new(7)),
+        FunctionSpec::JointTorque(JointRows::default()),
         Bounds::Equal(Trajectory::Constant(tau)),
     )
     .with_gain(vec![0.0]);
@@ -163,9 +188,9 @@ fn a_wrench_task_at_its_target_with_no_gain_keeps_the_wrench() {
         levels: vec![Level::new(
             "only",
             vec![
-                Task::new(
+                TaskSpec::new(
                     "wrench",
-                    Box::new(Wrench::new(&model, "tool_tip", PinvDamping::default()).unwrap()),
+                    FunctionSpec::Wrench(wrench::Spec::default()),
                     Bounds::Lower(Trajectory::Constant(vec![-1e6; 6])),
                 )
                 .with_gain(vec![0.0]),
@@ -174,9 +199,9 @@ fn a_wrench_task_at_its_target_with_no_gain_keeps_the_wrench() {
     };
     let mut spg = SetPointGenerator::new(model.clone(), loose_config(&model), probe, &q_v).unwrap();
     let h_s = spg.step(0.0, &Q, Some(&QDOT)).tasks[0].sigma.clone();
-    let t = Task::new(
+    let t = TaskSpec::new(
         "wrench",
-        Box::new(Wrench::new(&model, "tool_tip", PinvDamping::default()).unwrap()),
+        FunctionSpec::Wrench(wrench::Spec::default()),
         Bounds::Equal(Trajectory::Constant(h_s)),
     )
     .with_gain(vec![0.0]);

@@ -113,4 +113,7 @@ pub enum ModelError {
         /// The value.
         value: f64,
     },
+    /// The mass matrix at a configuration is not positive definite.
+    #[error("the mass matrix is not positive definite")]
+    MassNotPositiveDefinite,
 }

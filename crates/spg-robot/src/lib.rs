@@ -22,9 +22,10 @@ pub use dynamics::{gravity_torque, mass_matrix, potential_energy};
 pub use error::ModelError;
 pub use kinematics::{forward_kinematics, frame_jacobian};
 pub use model::{
-    Body, Frame, FrameId, FrameParent, Inertia, Joint, JointKind, JointLimits, RobotModel,
+    Body, Collision, Frame, FrameId, FrameParent, Geometry, Inertia, Joint, JointKind, JointLimits,
+    RobotModel,
 };
-pub use pinv::{PinvDamping, PinvInfo, jacobian_transpose_pinv};
+pub use pinv::{PinvDamping, PinvInfo, dynamically_consistent_pinv, jacobian_transpose_pinv};
 
 /// The Jacobian type: 6 rows (linear velocity first, then angular), one column per joint.
 pub type Jacobian = nalgebra::Matrix6xX<f64>;

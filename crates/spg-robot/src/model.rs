@@ -142,6 +142,46 @@ pub struct Frame {
     pub offset: Isometry3<f64>,
 }
 
+/// A primitive shape, centred at its frame's origin.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum Geometry {
+    /// A box with these side lengths (m).
+    Box {
+        /// Side lengths along x, y, z.
+        size: Vector3<f64>,
+    },
+    /// A cylinder along z.
+    Cylinder {
+        /// Radius (m).
+        radius: f64,
+        /// Length (m).
+        length: f64,
+    },
+    /// A sphere.
+    Sphere {
+        /// Radius (m).
+        radius: f64,
+    },
+    /// A capsule along z: a cylinder of `length` with hemispheres on its ends.
+    Capsule {
+        /// Radius (m).
+        radius: f64,
+        /// Length of the cylindrical part (m).
+        length: f64,
+    },
+}
+
+/// A collision primitive of a frame's URDF link (`<collision>`; meshes are not read).
+#[derive(Clone, Debug, PartialEq)]
+pub struct Collision {
+    /// The frame (link) it belongs to.
+    pub frame: FrameId,
+    /// Its pose in the frame.
+    pub origin: Isometry3<f64>,
+    /// Its shape.
+    pub geometry: Geometry,
+}
+
 /// A serial chain from a base link to a tip link, read from a URDF.
 ///
 /// Constant after construction; per-step results live in [`crate::RobotData`].
@@ -154,9 +194,15 @@ pub struct RobotModel {
     pub(crate) base: FrameId,
     pub(crate) tip: FrameId,
     pub(crate) gravity: Vector3<f64>,
+    pub(crate) collisions: Vec<Collision>,
 }
 
 impl RobotModel {
+    /// The collision primitives of the chain's frames.
+    pub fn collisions(&self) -> &[Collision] {
+        &self.collisions
+    }
+
     /// The URDF robot name.
     pub fn name(&self) -> &str {
         &self.name

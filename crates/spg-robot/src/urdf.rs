@@ -8,7 +8,8 @@ use urdf_rs::{JointType, Robot};
 
 use crate::error::ModelError;
 use crate::model::{
-    Body, Frame, FrameId, FrameParent, Inertia, Joint, JointKind, JointLimits, RobotModel,
+    Body, Collision, Frame, FrameId, FrameParent, Geometry, Inertia, Joint, JointKind, JointLimits,
+    RobotModel,
 };
 
 impl RobotModel {
@@ -154,8 +155,21 @@ impl RobotModel {
             }
         }
 
+        let mut collisions = Vec::new();
+        for (f, frame) in builder.frames.iter().enumerate() {
+            for c in &links[frame.name.as_str()].collision {
+                if let Some(geometry) = primitive(&c.geometry) {
+                    collisions.push(Collision {
+                        frame: FrameId(f),
+                        origin: pose(&c.origin),
+                        geometry,
+                    });
+                }
+            }
+        }
         let tip_id = builder.frame_index(tip);
         Ok(RobotModel {
+            collisions,
             name: robot.name.clone(),
             joints: builder.joints,
             bodies: builder.bodies,
@@ -203,6 +217,25 @@ impl ChainBuilder {
 }
 
 /// The URDF pose `xyz rpy` as an isometry (rpy: fixed-axis roll, pitch, yaw: `Rz Ry Rx`).
+/// A URDF primitive as a [`Geometry`]; `None` for meshes.
+fn primitive(g: &urdf_rs::Geometry) -> Option<Geometry> {
+    match g {
+        urdf_rs::Geometry::Box { size } => Some(Geometry::Box {
+            size: Vector3::from(size.0),
+        }),
+        urdf_rs::Geometry::Cylinder { radius, length } => Some(Geometry::Cylinder {
+            radius: *radius,
+            length: *length,
+        }),
+        urdf_rs::Geometry::Capsule { radius, length } => Some(Geometry::Capsule {
+            radius: *radius,
+            length: *length,
+        }),
+        urdf_rs::Geometry::Sphere { radius } => Some(Geometry::Sphere { radius: *radius }),
+        urdf_rs::Geometry::Mesh { .. } => None,
+    }
+}
+
 fn pose(p: &urdf_rs::Pose) -> Isometry3<f64> {
     let [x, y, z] = p.xyz.0;
     let [r, pi, ya] = p.rpy.0;

@@ -8,7 +8,8 @@ use std::path::Path;
 use nalgebra::{Isometry3, Vector3};
 use rerun::components::FillMode;
 use rerun::{Arrows3D, Boxes3D, Color, Cylinders3D, Ellipsoids3D, LineStrips3D, TextLog};
-use spg_core::StepOutcome;
+use spg_core::task::spec::Axis;
+use spg_core::{FunctionSpec, StepOutcome};
 use spg_record::{RecordError, Recorder};
 use spg_robot::urdf_rs;
 use spg_robot::{RobotData, forward_kinematics};
@@ -340,27 +341,26 @@ impl DesiredPath {
     /// The scene's desired path, if its stack has a position task.
     pub fn of(scene: &Scene) -> Option<DesiredPath> {
         scene
-            .file
+            .stack
             .levels
             .iter()
             .flat_map(|l| &l.tasks)
             .enumerate()
             .find_map(|(k, t)| {
-                if t.kind != crate::scene::format::TaskKind::CartesianPose || t.target.is_none() {
+                let FunctionSpec::CartesianPose(pose) = &t.function else {
+                    return None;
+                };
+                if t.target.is_none() || pose.subspace.is_some() {
                     return None;
                 }
-                let axes: Vec<&str> = match &t.axes {
-                    Some(a) => a.iter().map(String::as_str).collect(),
-                    None => vec!["x", "y", "z", "rx", "ry", "rz"],
-                };
-                let rows = ["x", "y", "z"].map(|name| axes.iter().position(|a| *a == name));
+                let axes = pose.axes.as_deref().unwrap_or(&Axis::ALL);
+                let rows = [Axis::X, Axis::Y, Axis::Z].map(|a| axes.iter().position(|x| *x == a));
                 if rows.iter().flatten().count() < 2 {
                     return None;
                 }
-                let r = t.task_frame_rpy_deg.map(f64::to_radians);
                 Some(DesiredPath {
                     task: k,
-                    frame: nalgebra::Rotation3::from_euler_angles(r[0], r[1], r[2]),
+                    frame: pose.rows().task_frame(),
                     rows,
                 })
             })

@@ -7,11 +7,83 @@
 //! left Jacobian of SO(3) ([`rotation_vector_rate`]); at `φ = 0` it is the identity, so for an
 //! orientation held at its reference (Table I) the rows are `J_ω`.
 
-use nalgebra::{Matrix3, Matrix6xX, UnitQuaternion, Vector3};
+use nalgebra::{Matrix3, Matrix6xX, Quaternion, UnitQuaternion, Vector3};
 use spg_robot::{FrameId, RobotModel, frame_jacobian};
 
-use super::{TaskContext, TaskFunction, TaskValue};
+use super::spec::{Axis, CartesianRows};
+use super::{BuildContext, Built, TaskContext, TaskFunction, TaskValue};
 use crate::error::SpgError;
+
+/// Parameters of a Cartesian pose task.
+#[derive(Clone, Debug, PartialEq, Default)]
+#[cfg_attr(
+    feature = "serde",
+    derive(serde::Deserialize),
+    serde(deny_unknown_fields)
+)]
+pub struct Spec {
+    /// The frame (URDF link); the robot's tip when left out.
+    pub frame: Option<String>,
+    /// Axes of the task frame (`x y z` translation, `rx ry rz` rotation); all six by default.
+    pub axes: Option<Vec<Axis>>,
+    /// Roll, pitch, yaw of the task frame from the base (degrees).
+    #[cfg_attr(feature = "serde", serde(default))]
+    pub task_frame_rpy_deg: [f64; 3],
+    /// An explicit `S` instead of axes (6 rows, orthonormal columns).
+    pub subspace: Option<Vec<Vec<f64>>>,
+    /// The reference of the rotation rows: `"initial"` (default) or a unit quaternion
+    /// `[x, y, z, w]` in the base frame.
+    pub orientation: Option<OrientationSpec>,
+}
+
+/// The reference orientation as specified.
+#[derive(Clone, Debug, PartialEq)]
+#[cfg_attr(feature = "serde", derive(serde::Deserialize), serde(untagged))]
+pub enum OrientationSpec {
+    /// `"initial"`.
+    Named(String),
+    /// `[x, y, z, w]`.
+    Quaternion([f64; 4]),
+}
+
+impl Spec {
+    /// The rows: the axes of the task frame, or the explicit `S`.
+    pub fn rows(&self) -> CartesianRows {
+        CartesianRows {
+            axes: self.axes.clone(),
+            task_frame_rpy_deg: self.task_frame_rpy_deg,
+            subspace: self.subspace.clone(),
+        }
+    }
+
+    /// The reference orientation, checked.
+    pub fn reference(&self, task: &str) -> Result<OrientationReference, SpgError> {
+        let field = |reason: &str| SpgError::task_field(task, "orientation", reason);
+        match &self.orientation {
+            None => Ok(OrientationReference::Initial),
+            Some(OrientationSpec::Named(n)) if n == "initial" => Ok(OrientationReference::Initial),
+            Some(OrientationSpec::Named(other)) => Err(field(&format!(
+                "unknown orientation '{other}' (\"initial\" or [x, y, z, w])"
+            ))),
+            Some(OrientationSpec::Quaternion([x, y, z, w])) => {
+                let q = Quaternion::new(*w, *x, *y, *z);
+                if (q.norm() - 1.0).abs() < 1e-6 {
+                    Ok(OrientationReference::Fixed(UnitQuaternion::new_normalize(
+                        q,
+                    )))
+                } else {
+                    Err(field("the quaternion must have unit length"))
+                }
+            }
+        }
+    }
+}
+
+pub(crate) fn build(spec: &Spec, task: &str, cx: &BuildContext<'_>) -> Result<Built, SpgError> {
+    let frame = cx.frame(task, spec.frame.as_deref())?;
+    let f = CartesianPose::new(cx.model, frame, spec.reference(task)?)?;
+    Ok((Box::new(f), spec.rows().subspace(task)?))
+}
 
 /// The orientation the rotation rows are measured from.
 #[derive(Clone, Copy, Debug, PartialEq)]

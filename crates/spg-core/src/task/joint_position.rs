@@ -1,6 +1,16 @@
 //! Joint position task: `σ = q_v`, `A = I_n` (eq. 5), `γ = 0`.
 
-use super::{TaskContext, TaskFunction, TaskValue};
+use super::spec::JointRows;
+use super::{BuildContext, Built, TaskContext, TaskFunction, TaskValue};
+use crate::error::SpgError;
+
+/// Parameters: the joints (rows) the task acts on.
+pub type Spec = JointRows;
+
+pub(crate) fn build(spec: &Spec, task: &str, cx: &BuildContext<'_>) -> Result<Built, SpgError> {
+    let n = cx.model.dof();
+    Ok((Box::new(JointPosition::new(n)), spec.subspace(task, n)?))
+}
 
 /// The virtual joint positions.
 pub struct JointPosition {

@@ -1,7 +1,17 @@
 //! Static joint torque task: `σ = τ_s = K(q_v − q)`, `A = K`, `γ = K q̇` (Sec. III-C: the
 //! compensated differential torque `β_τ = τ̇_s + K q̇ = K q̇_v`).
 
-use super::{TaskContext, TaskFunction, TaskValue};
+use super::spec::JointRows;
+use super::{BuildContext, Built, TaskContext, TaskFunction, TaskValue};
+use crate::error::SpgError;
+
+/// Parameters: the joints (rows) the task acts on.
+pub type Spec = JointRows;
+
+pub(crate) fn build(spec: &Spec, task: &str, cx: &BuildContext<'_>) -> Result<Built, SpgError> {
+    let n = cx.model.dof();
+    Ok((Box::new(JointTorque::new(n)), spec.subspace(task, n)?))
+}
 
 /// The static interaction torques of the IFC springs.
 pub struct JointTorque {

@@ -7,20 +7,53 @@
 //! | Cartesian pose | `x_v = g(q_v)` | `J(q_v)` (eq. 6) | 0 | [`cartesian_pose`] |
 //! | joint torque | `τ_s = K(q_v − q)` | `K` | `K q̇` | [`joint_torque`] |
 //! | wrench | `h_s = J(q)⁺ᵀ K(q_v − q)` | `J⁺ᵀK` (eq. 8) | `J⁺ᵀK q̇` (eq. 7) | [`wrench`] |
+//! | distance | `d(q_v)` to an obstacle | `−n̂ᵀ J_p(q_v)` | 0 | [`distance`] |
 //!
-//! Adding a task type means adding one module with a [`TaskFunction`].
+//! What a task *is* lives in [`spec`] as plain data ([`TaskSpec`], one [`FunctionSpec`] variant per
+//! type); the SPG builds the runtime [`Task`] with its buffers from it. Adding a task type means
+//! one module (its parameters, its `build`, its [`TaskFunction`]) and one variant.
 
 pub mod cartesian_pose;
+pub mod distance;
 pub mod joint_position;
 pub mod joint_torque;
+pub mod spec;
 pub mod wrench;
 
 use nalgebra::{DMatrix, DVector};
 use spg_robot::{RobotData, RobotModel};
 
+use crate::environment::Environment;
 use crate::error::SpgError;
 use crate::subspace::Subspace;
 use crate::trajectory::Trajectory;
+
+use spec::BoundSides;
+pub use spec::{Bound, Bounds, FunctionSpec, Gain, Level, Stack, TaskSpec};
+
+/// What building a task function may read: the model and the environment.
+pub(crate) struct BuildContext<'a> {
+    pub model: &'a RobotModel,
+    pub environment: &'a Environment,
+}
+
+impl BuildContext<'_> {
+    /// The frame of a Cartesian task, the robot's tip when `None`; checked.
+    pub fn frame<'n>(&'n self, task: &str, frame: Option<&'n str>) -> Result<&'n str, SpgError> {
+        let name = frame.unwrap_or(&self.model.frame(self.model.tip_frame()).name);
+        match self.model.frame_id(name) {
+            Some(_) => Ok(name),
+            None => Err(SpgError::task_field(
+                task,
+                "frame",
+                format!("the robot has no frame '{name}'"),
+            )),
+        }
+    }
+}
+
+/// A built task function and its subspace.
+pub(crate) type Built = (Box<dyn TaskFunction>, Subspace);
 
 /// What a task function may read: the model, the kinematics at the virtual and the physical
 /// configuration, and the joint state.
@@ -70,24 +103,6 @@ pub trait TaskFunction: Send {
     fn dim(&self) -> usize;
     /// Writes `σ`, `A`, `γ` into `out`.
     fn evaluate(&mut self, ctx: &TaskContext<'_>, out: &mut TaskValue);
-}
-
-/// The bounds of a task (in the subspace's coordinates).
-#[derive(Clone, Debug, PartialEq)]
-pub enum Bounds {
-    /// Equality `σ = σ_d(t)` (`σ_m = σ_M`).
-    Equal(Trajectory),
-    /// `σ_m(t) ≤ σ ≤ σ_M(t)`.
-    Range {
-        /// `σ_m`.
-        lower: Trajectory,
-        /// `σ_M`.
-        upper: Trajectory,
-    },
-    /// `σ_m(t) ≤ σ` only.
-    Lower(Trajectory),
-    /// `σ ≤ σ_M(t)` only.
-    Upper(Trajectory),
 }
 
 /// Which sides of a task row bound it.
@@ -152,12 +167,12 @@ impl Bounds {
 pub struct Task {
     name: String,
     function: Box<dyn TaskFunction>,
-    subspace: Option<Subspace>,
+    subspace: Subspace,
     bounds: Bounds,
     gain: Vec<f64>,
     feed_forward: bool,
-    // Per-step buffers, sized at validation.
-    full: Option<TaskValue>,
+    // Per-step buffers.
+    full: TaskValue,
     pub(crate) sigma: Vec<f64>,
     pub(crate) lower: Vec<f64>,
     pub(crate) upper: Vec<f64>,
@@ -168,42 +183,88 @@ pub struct Task {
 }
 
 impl Task {
-    /// A task from a function and bounds; `S = I` and `Λ = 1` until set.
-    pub fn new(name: impl Into<String>, function: Box<dyn TaskFunction>, bounds: Bounds) -> Task {
-        Task {
-            name: name.into(),
-            function,
-            subspace: None,
-            bounds,
-            gain: vec![1.0],
-            feed_forward: true,
-            full: None,
-            sigma: Vec::new(),
-            lower: Vec::new(),
-            upper: Vec::new(),
-            gamma: Vec::new(),
-            lower_rate: Vec::new(),
-            upper_rate: Vec::new(),
-            crossed: Vec::new(),
+    /// Builds the task `spec` for a model with `n` joints; `start` is the state at which
+    /// `"initial"` bounds take the task's own value.
+    pub(crate) fn build(
+        spec: &TaskSpec,
+        cx: &BuildContext<'_>,
+        start: &TaskContext<'_>,
+    ) -> Result<Task, SpgError> {
+        let name = spec.name.as_str();
+        let (function, subspace) = match &spec.function {
+            FunctionSpec::JointPosition(s) => joint_position::build(s, name, cx)?,
+            FunctionSpec::CartesianPose(s) => cartesian_pose::build(s, name, cx)?,
+            FunctionSpec::JointTorque(s) => joint_torque::build(s, name, cx)?,
+            FunctionSpec::Wrench(s) => wrench::build(s, name, cx)?,
+            FunctionSpec::Distance(s) => distance::build(s, name, cx)?,
+            FunctionSpec::Custom(f) => {
+                let function = (f.0)(cx.model);
+                let dim = function.dim();
+                (function, Subspace::full(dim))
+            }
+        };
+        let full_dim = function.dim();
+        if subspace.full_dim() != full_dim {
+            return Err(SpgError::task_field(
+                name,
+                "subspace",
+                format!(
+                    "S has {} rows, a {} task needs {full_dim}",
+                    subspace.full_dim(),
+                    function.kind()
+                ),
+            ));
         }
+        let m = subspace.dim();
+        let n = cx.model.dof();
+        let mut task = Task {
+            name: spec.name.clone(),
+            function,
+            subspace,
+            // Replaced below, once the task can evaluate its own initial value.
+            bounds: Bounds::Lower(Trajectory::Constant(Vec::new())),
+            gain: spec.gain.per_row(name, m)?,
+            feed_forward: spec.feed_forward,
+            full: TaskValue::zeros(full_dim, n),
+            sigma: vec![0.0; m],
+            lower: vec![0.0; m],
+            upper: vec![0.0; m],
+            gamma: vec![0.0; m],
+            lower_rate: vec![0.0; m],
+            upper_rate: vec![0.0; m],
+            crossed: vec![false; m],
+        };
+        let sides = spec.sides()?;
+        let mut initial = None;
+        let mut resolve = |b: &Bound| -> Trajectory {
+            match b {
+                Bound::Given(t) => t.clone(),
+                Bound::Initial => {
+                    Trajectory::Constant(initial.get_or_insert_with(|| task.value(start)).clone())
+                }
+            }
+        };
+        let bounds = match sides {
+            BoundSides::Equal(d) => Bounds::Equal(resolve(d)),
+            BoundSides::Range(l, u) => Bounds::Range {
+                lower: resolve(l),
+                upper: resolve(u),
+            },
+            BoundSides::Lower(l) => Bounds::Lower(resolve(l)),
+            BoundSides::Upper(u) => Bounds::Upper(resolve(u)),
+        };
+        check_bounds(name, &bounds, m)?;
+        task.bounds = bounds;
+        Ok(task)
     }
 
-    /// Sets the subspace `S`.
-    pub fn with_subspace(mut self, subspace: Subspace) -> Task {
-        self.subspace = Some(subspace);
-        self
-    }
-
-    /// Sets the gain `Λ`: one value per row, or one value for all rows.
-    pub fn with_gain(mut self, gain: Vec<f64>) -> Task {
-        self.gain = gain;
-        self
-    }
-
-    /// Switches the bounds' feed-forward on (default) or off.
-    pub fn with_feed_forward(mut self, on: bool) -> Task {
-        self.feed_forward = on;
-        self
+    /// `Sᵀσ` at the state of `ctx`.
+    fn value(&mut self, ctx: &TaskContext<'_>) -> Vec<f64> {
+        self.function.evaluate(ctx, &mut self.full);
+        (self.subspace.matrix().transpose() * &self.full.sigma)
+            .iter()
+            .copied()
+            .collect()
     }
 
     /// The task's name.
@@ -218,91 +279,22 @@ impl Task {
 
     /// Dimension `m` of the task (columns of `S`).
     pub fn dim(&self) -> usize {
-        self.subspace
-            .as_ref()
-            .map_or(self.function.dim(), Subspace::dim)
+        self.subspace.dim()
+    }
+
+    /// The subspace `S`.
+    pub fn subspace(&self) -> &Subspace {
+        &self.subspace
+    }
+
+    /// The resolved bounds (`"initial"` replaced by the value at the start).
+    pub fn bounds(&self) -> &Bounds {
+        &self.bounds
     }
 
     /// The task's row kind.
     pub fn row_kind(&self) -> RowKind {
         self.bounds.kind()
-    }
-
-    /// Checks dimensions against a model with `n` joints and sizes the buffers.
-    pub(crate) fn prepare(&mut self, n: usize) -> Result<(), SpgError> {
-        let full_dim = self.function.dim();
-        let subspace = self
-            .subspace
-            .get_or_insert_with(|| Subspace::full(full_dim));
-        if subspace.full_dim() != full_dim {
-            return Err(SpgError::task(
-                &self.name,
-                format!(
-                    "S has {} rows, a {} task needs {full_dim}",
-                    subspace.full_dim(),
-                    self.function.kind()
-                ),
-            ));
-        }
-        let m = subspace.dim();
-        for t in self.bounds.trajectories() {
-            t.validate()
-                .map_err(|e| SpgError::task(&self.name, format!("bounds: {e}")))?;
-            if t.dim() != m {
-                return Err(SpgError::task(
-                    &self.name,
-                    format!("bounds have {} values, the task has {m} rows", t.dim()),
-                ));
-            }
-            if t.is_infinite() {
-                return Err(SpgError::task(
-                    &self.name,
-                    "an infinite bound: use a one-sided bound instead",
-                ));
-            }
-        }
-        if let Bounds::Range {
-            lower: Trajectory::Constant(lo),
-            upper: Trajectory::Constant(hi),
-        } = &self.bounds
-            && let Some(i) = (0..m).find(|&i| lo[i] > hi[i])
-        {
-            return Err(SpgError::task(
-                &self.name,
-                format!(
-                    "lower bound {} exceeds upper bound {} in row {i}",
-                    lo[i], hi[i]
-                ),
-            ));
-        }
-        if self.gain.len() == 1 {
-            self.gain = vec![self.gain[0]; m];
-        }
-        if self.gain.len() != m {
-            return Err(SpgError::task(
-                &self.name,
-                format!("gain has {} values, the task has {m} rows", self.gain.len()),
-            ));
-        }
-        if let Some(g) = self.gain.iter().find(|g| !(g.is_finite() && **g >= 0.0)) {
-            return Err(SpgError::task(
-                &self.name,
-                format!("gain {g} must be finite and non-negative"),
-            ));
-        }
-        self.full = Some(TaskValue::zeros(full_dim, n));
-        for buf in [
-            &mut self.sigma,
-            &mut self.lower,
-            &mut self.upper,
-            &mut self.gamma,
-            &mut self.lower_rate,
-            &mut self.upper_rate,
-        ] {
-            *buf = vec![0.0; m];
-        }
-        self.crossed = vec![false; m];
-        Ok(())
     }
 
     /// Evaluates the task at time `t` and writes its projected Jacobian `SᵀA` into `a` (m × n)
@@ -315,12 +307,8 @@ impl Task {
         beta_lower: &mut [f64],
         beta_upper: &mut [f64],
     ) {
-        let full = self.full.as_mut().expect("prepared before use");
-        let s = self
-            .subspace
-            .as_ref()
-            .expect("prepared before use")
-            .matrix();
+        let full = &mut self.full;
+        let s = self.subspace.matrix();
         self.function.evaluate(ctx, full);
         a.gemm_tr(1.0, s, &full.jacobian, 0.0);
         let m = s.ncols();
@@ -369,6 +357,49 @@ impl Task {
             self.crossed[i] = crossed;
         }
     }
+}
+
+/// Checks resolved bounds against a task of `m` rows.
+fn check_bounds(task: &str, bounds: &Bounds, m: usize) -> Result<(), SpgError> {
+    let field = match bounds {
+        Bounds::Equal(_) => "target",
+        Bounds::Range { .. } | Bounds::Lower(_) => "lower",
+        Bounds::Upper(_) => "upper",
+    };
+    for t in bounds.trajectories() {
+        t.validate()
+            .map_err(|e| SpgError::task_field(task, field, format!("bounds: {e}")))?;
+        if t.dim() != m {
+            return Err(SpgError::task_field(
+                task,
+                field,
+                format!("bounds have {} values, the task has {m} rows", t.dim()),
+            ));
+        }
+        if t.is_infinite() {
+            return Err(SpgError::task_field(
+                task,
+                field,
+                "an infinite bound: use a one-sided bound instead",
+            ));
+        }
+    }
+    if let Bounds::Range {
+        lower: Trajectory::Constant(lo),
+        upper: Trajectory::Constant(hi),
+    } = bounds
+        && let Some(i) = (0..m).find(|&i| lo[i] > hi[i])
+    {
+        return Err(SpgError::task_field(
+            task,
+            "upper",
+            format!(
+                "lower bound {} exceeds upper bound {} in row {i}",
+                lo[i], hi[i]
+            ),
+        ));
+    }
+    Ok(())
 }
 
 /// The β-bounds `(β_m, β_M)` of one row as the QP gets them, with the row's feedback-only

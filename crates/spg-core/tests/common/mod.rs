@@ -1,14 +1,13 @@
 //! Test robots and stacks for the SPG tests.
 #![allow(dead_code)]
 
-use spg_core::task::cartesian_pose::{CartesianPose, OrientationReference};
-use spg_core::task::joint_position::JointPosition;
-use spg_core::task::joint_torque::JointTorque;
-use spg_core::task::wrench::Wrench;
+use spg_core::task::spec::{Axis, JointRows};
+use spg_core::task::{cartesian_pose, wrench};
 use spg_core::{
-    Bounds, JointLimitConfig, SolverConfig, SpgConfig, Subspace, TankConfig, Task, Trajectory,
+    Bounds, FunctionSpec, JointLimitConfig, SolverConfig, SpgConfig, TankConfig, TaskSpec,
+    Trajectory,
 };
-use spg_robot::{PinvDamping, RobotModel};
+use spg_robot::RobotModel;
 
 /// A planar chain of `n` revolute joints about z, 0.5 m links along x, 1 kg each.
 pub fn planar(n: usize) -> RobotModel {
@@ -67,41 +66,58 @@ pub fn constant(v: &[f64]) -> Trajectory {
     Trajectory::Constant(v.to_vec())
 }
 
-pub fn joint_task(name: &str, n: usize, rows: &[usize], bounds: Bounds, gain: f64) -> Task {
-    Task::new(name, Box::new(JointPosition::new(n)), bounds)
-        .with_subspace(Subspace::rows(n, rows).unwrap())
-        .with_gain(vec![gain])
+pub fn joint_task(name: &str, _n: usize, rows: &[usize], bounds: Bounds, gain: f64) -> TaskSpec {
+    TaskSpec::new(
+        name,
+        FunctionSpec::JointPosition(JointRows::joints(rows)),
+        bounds,
+    )
+    .with_gain(vec![gain])
 }
 
-pub fn torque_task(name: &str, n: usize, bounds: Bounds, gain: f64) -> Task {
-    Task::new(name, Box::new(JointTorque::new(n)), bounds).with_gain(vec![gain])
+pub fn torque_task(name: &str, _n: usize, bounds: Bounds, gain: f64) -> TaskSpec {
+    TaskSpec::new(
+        name,
+        FunctionSpec::JointTorque(JointRows::default()),
+        bounds,
+    )
+    .with_gain(vec![gain])
+}
+
+/// The axes with these row indices (0–2 translation, 3–5 rotation).
+pub fn axes(rows: &[usize]) -> Option<Vec<Axis>> {
+    Some(rows.iter().map(|&r| Axis::ALL[r]).collect())
 }
 
 pub fn wrench_task(
-    model: &RobotModel,
+    _model: &RobotModel,
     name: &str,
-    axes: &[usize],
+    rows: &[usize],
     bounds: Bounds,
     gain: f64,
-) -> Task {
-    let f = Wrench::new(model, "tool_tip", PinvDamping::default()).unwrap();
-    Task::new(name, Box::new(f), bounds)
-        .with_subspace(Subspace::cartesian(&nalgebra::Rotation3::identity(), axes).unwrap())
-        .with_gain(vec![gain])
+) -> TaskSpec {
+    let f = FunctionSpec::Wrench(wrench::Spec {
+        frame: Some("tool_tip".into()),
+        axes: axes(rows),
+        ..wrench::Spec::default()
+    });
+    TaskSpec::new(name, f, bounds).with_gain(vec![gain])
 }
 
 pub fn pose_task(
-    model: &RobotModel,
+    _model: &RobotModel,
     name: &str,
     frame: &str,
-    axes: &[usize],
+    rows: &[usize],
     bounds: Bounds,
     gain: f64,
-) -> Task {
-    let f = CartesianPose::new(model, frame, OrientationReference::Initial).unwrap();
-    Task::new(name, Box::new(f), bounds)
-        .with_subspace(Subspace::cartesian(&nalgebra::Rotation3::identity(), axes).unwrap())
-        .with_gain(vec![gain])
+) -> TaskSpec {
+    let f = FunctionSpec::CartesianPose(cartesian_pose::Spec {
+        frame: Some(frame.into()),
+        axes: axes(rows),
+        ..cartesian_pose::Spec::default()
+    });
+    TaskSpec::new(name, f, bounds).with_gain(vec![gain])
 }
 
 /// SplitMix64: a small deterministic generator.

@@ -184,9 +184,13 @@ pub fn explain(args: &StepArgs) -> Result<StepExplained> {
         Some(s) => parse_joint_values(s, n, "--qv")?,
         None => q.clone(),
     };
-    let stack = scene.stack()?;
-    let mut spg =
-        spg_core::SetPointGenerator::new(scene.model.clone(), scene.spg.clone(), stack, &q_v)?;
+    let mut spg = spg_core::SetPointGenerator::with_environment(
+        scene.model.clone(),
+        scene.spg.clone(),
+        scene.stack.clone(),
+        &scene.environment,
+        &q_v,
+    )?;
     spg.step(args.t, &q, Some(&qdot));
     let problems: Vec<Vec<QpRow>> = (0..spg.report().levels.len())
         .map(|k| qp_rows(&spg.level_problem(k)))

@@ -1,7 +1,8 @@
 //! The TOML scene format as plain serde structs (documented in `scenes/README.md`).
 //!
 //! Every table refuses unknown keys. Vectors that may be one value for all joints are
-//! [`PerJoint`]; bounds are [`BoundSpec`].
+//! [`PerJoint`]. The task stack is not mirrored here: `[[levels]]` deserialises straight into
+//! `spg_core::Level` (its `serde` feature).
 
 use serde::Deserialize;
 
@@ -20,8 +21,8 @@ pub struct SceneFile {
     /// Set-point generator settings.
     #[serde(default)]
     pub spg: SpgSpec,
-    /// The task hierarchy, highest priority first.
-    pub levels: Vec<LevelSpec>,
+    /// The task hierarchy, highest priority first: spg-core's own specification types.
+    pub levels: Vec<spg_core::Level>,
     /// Duration and stepping of the run.
     pub run: RunSpec,
     /// Changes of the environment during the run.
@@ -242,132 +243,6 @@ fn default_tank_max() -> PerJoint {
 
 fn zero() -> PerJoint {
     PerJoint::All(0.0)
-}
-
-/// `[[levels]]`.
-#[derive(Debug, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct LevelSpec {
-    /// A name for reports.
-    pub name: String,
-    /// The level's tasks.
-    pub tasks: Vec<TaskSpec>,
-}
-
-/// Task types.
-#[derive(Debug, Deserialize, Clone, Copy, PartialEq, Eq)]
-#[serde(rename_all = "snake_case")]
-pub enum TaskKind {
-    /// σ = q_v.
-    JointPosition,
-    /// σ = x_v (position, rotation vector to a reference).
-    CartesianPose,
-    /// σ = τ_s.
-    JointTorque,
-    /// σ = h_s.
-    Wrench,
-}
-
-/// `[[levels.tasks]]`.
-#[derive(Debug, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct TaskSpec {
-    /// Unique name.
-    pub name: String,
-    /// Task type.
-    #[serde(rename = "type")]
-    pub kind: TaskKind,
-    /// Frame (URDF link) of Cartesian tasks; the robot's tip by default.
-    pub frame: Option<String>,
-    /// Cartesian axes in the task frame: `x y z` (translation / force) and `rx ry rz`
-    /// (rotation / moment). Default all six.
-    pub axes: Option<Vec<String>>,
-    /// Rotation of the task frame from the base, roll-pitch-yaw in degrees.
-    #[serde(default)]
-    pub task_frame_rpy_deg: [f64; 3],
-    /// Joint indices of joint tasks (0-based). Default all.
-    pub joints: Option<Vec<usize>>,
-    /// An explicit subspace S, one row per full-space row (6 or n), columns orthonormal.
-    pub subspace: Option<Vec<Vec<f64>>>,
-    /// Equality bound σ_d.
-    pub target: Option<BoundSpec>,
-    /// Lower bound σ_m.
-    pub lower: Option<BoundSpec>,
-    /// Upper bound σ_M.
-    pub upper: Option<BoundSpec>,
-    /// Gain Λ (1/s): one value or one per row.
-    pub gain: PerJoint,
-    /// Whether the bounds' time derivative is fed forward (default true).
-    #[serde(default = "yes")]
-    pub feed_forward: bool,
-    /// Reference orientation of Cartesian pose tasks: `initial` (default) or a quaternion
-    /// `[x, y, z, w]`.
-    pub orientation: Option<OrientationSpec>,
-}
-
-/// Reference orientation.
-#[derive(Debug, Deserialize)]
-#[serde(untagged)]
-pub enum OrientationSpec {
-    /// `"initial"`.
-    Named(String),
-    /// `[x, y, z, w]`.
-    Quaternion([f64; 4]),
-}
-
-/// A bound: a constant vector, the task's initial value, or a function of time.
-#[derive(Debug, Deserialize, Clone)]
-#[serde(untagged)]
-pub enum BoundSpec {
-    /// A constant.
-    Constant(Vec<f64>),
-    /// `"initial"`: the task value at the start.
-    Named(String),
-    /// A function of time.
-    Function(FunctionSpec),
-}
-
-/// Time functions.
-#[derive(Debug, Deserialize, Clone)]
-#[serde(deny_unknown_fields, rename_all = "snake_case")]
-pub enum FunctionSpec {
-    /// `{ ramp = { from, to, t0, t1 } }`.
-    Ramp {
-        /// Value until t0.
-        from: Vec<f64>,
-        /// Value from t1.
-        to: Vec<f64>,
-        /// Start (s).
-        t0: f64,
-        /// End (s).
-        t1: f64,
-    },
-    /// `{ circle = { center, u, v, radius, frequency, phase_deg, t0 } }`.
-    Circle {
-        /// Centre.
-        center: Vec<f64>,
-        /// First in-plane direction.
-        u: Vec<f64>,
-        /// Second in-plane direction.
-        v: Vec<f64>,
-        /// Radius.
-        radius: f64,
-        /// Revolutions per second.
-        frequency: f64,
-        /// Angle at t0 (degrees).
-        #[serde(default)]
-        phase_deg: f64,
-        /// Start time (s).
-        #[serde(default)]
-        t0: f64,
-    },
-    /// `{ waypoints = { times, points } }`.
-    Waypoints {
-        /// Increasing times (s).
-        times: Vec<f64>,
-        /// One point per time.
-        points: Vec<Vec<f64>>,
-    },
 }
 
 /// `[run]`.

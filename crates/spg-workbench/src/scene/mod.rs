@@ -9,7 +9,7 @@ pub mod format;
 
 use std::path::{Path, PathBuf};
 
-use spg_core::{SetPointGenerator, SpgConfig, SpgError, Stack};
+use spg_core::{Environment, SetPointGenerator, SpgConfig, SpgError, Stack};
 use spg_robot::RobotModel;
 use spg_sim::SimConfig;
 
@@ -30,6 +30,10 @@ pub struct Scene {
     pub spg: SpgConfig,
     /// Simulator settings.
     pub sim: SimConfig,
+    /// The task stack (the file's `[[levels]]`), built once.
+    pub stack: Stack,
+    /// The obstacles as the SPG knows them (shape and pose), for its distance tasks.
+    pub environment: Environment,
 }
 
 impl Scene {
@@ -45,18 +49,13 @@ impl Scene {
         Ok(scene)
     }
 
-    /// Builds the task stack (tasks hold per-step buffers, so each run gets its own).
-    pub fn stack(&self) -> Result<Stack, SceneError> {
-        build::stack(self)
-    }
-
     /// A fresh set-point generator at `q0`.
     pub fn spg_generator(&self) -> Result<SetPointGenerator, SceneError> {
-        let stack = self.stack()?;
-        SetPointGenerator::new(
+        SetPointGenerator::with_environment(
             self.model.clone(),
             self.spg.clone(),
-            stack,
+            self.stack.clone(),
+            &self.environment,
             &self.file.robot.q0,
         )
         .map_err(|e| self.spg_error(e))
@@ -70,9 +69,13 @@ impl Scene {
     /// Maps an SPG configuration error onto the scene's key.
     fn spg_error(&self, e: SpgError) -> SceneError {
         match e {
-            SpgError::Task { task, reason } => {
-                let key = self
-                    .file
+            SpgError::Task {
+                task,
+                field,
+                reason,
+            } => {
+                let mut key = self
+                    .stack
                     .levels
                     .iter()
                     .enumerate()
@@ -83,7 +86,10 @@ impl Scene {
                             .position(|t| t.name == task)
                             .map(|k| format!("levels[{l}].tasks[{k}]"))
                     })
-                    .unwrap_or_default();
+                    .unwrap_or_else(|| "levels".into());
+                if let Some(f) = field {
+                    key = format!("{key}.{f}");
+                }
                 SceneError::new(&self.path, key, format!("task '{task}': {reason}"))
             }
             SpgError::Config { field, reason } => {
