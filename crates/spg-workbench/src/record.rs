@@ -12,7 +12,6 @@ use spg_core::task::spec::Axis;
 use spg_core::{FunctionSpec, StepOutcome};
 use spg_record::{RecordError, Recorder};
 use spg_robot::urdf_rs;
-use spg_robot::{RobotData, forward_kinematics};
 use spg_sim::Shape;
 
 use crate::runner::{Observer, Sample};
@@ -34,8 +33,6 @@ fn color([r, g, b, a]: [u8; 4]) -> Color {
 /// Writes a scene's run into a `.rrd` file.
 pub struct RunRecorder {
     recorder: Recorder,
-    model: spg_robot::RobotModel,
-    data: RobotData,
     /// `(frame index, entity name)` of every link with geometry.
     links: Vec<(usize, String)>,
     /// The position task's path, if the stack has one.
@@ -59,7 +56,7 @@ impl RunRecorder {
         let mut recorder = Recorder::create(path, "spg-workbench", &scene.name)?;
         let robot = urdf_rs::read_file(&scene.sim.urdf)
             .map_err(|e| RecordError::Data(format!("{}: {e}", scene.sim.urdf.display())))?;
-        let model = scene.model.clone();
+        let model = &scene.model;
         let mut links = Vec::new();
         for link in &robot.links {
             let Some(frame) = model.frame_id(&link.name) else {
@@ -171,8 +168,6 @@ impl RunRecorder {
         }
         let desired = DesiredPath::of(scene);
         Ok(RunRecorder {
-            data: RobotData::new(&model),
-            model,
             recorder,
             links,
             desired,
@@ -244,11 +239,10 @@ impl RunRecorder {
             )?,
         }
         if s.step.is_multiple_of(POSE_EVERY) {
-            // Both robots as the step found them, like the tip samples above.
-            for (robot_kind, q) in [("physical", s.readout.q.as_slice()), ("virtual", s.q_v)] {
-                forward_kinematics(&self.model, &mut self.data, q).expect("finite state");
+            // Both robots as the step found them (the SPG's own kinematics), like the tip samples.
+            for (robot_kind, data) in [("physical", s.physical_data), ("virtual", s.virtual_data)] {
                 for (frame, name) in &self.links {
-                    let pose = self.data.frame_poses()[*frame];
+                    let pose = data.frame_poses()[*frame];
                     let tr = pose.translation.vector;
                     rec.transform(
                         &format!("world/robot/{robot_kind}/{name}"),

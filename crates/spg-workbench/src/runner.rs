@@ -3,11 +3,9 @@
 
 use std::time::Instant;
 
-use nalgebra::{DVector, Isometry3, Matrix6xX, Vector3, Vector6};
+use nalgebra::{Isometry3, Vector3, Vector6};
 use spg_core::{SetPointGenerator, StepOutcome, StepReport};
-use spg_robot::{
-    PinvDamping, RobotData, RobotModel, forward_kinematics, frame_jacobian, jacobian_transpose_pinv,
-};
+use spg_robot::RobotData;
 use spg_sim::{Readout, Simulation};
 
 use crate::scene::{Scene, SceneError};
@@ -18,12 +16,16 @@ pub struct Sample<'a> {
     pub step: usize,
     /// Time (s).
     pub t: f64,
-    /// The SPG's report of this step (task values before the increment, new q_v).
+    /// The SPG's report of this step (task values at `q_v_start`, the new `q_v`).
     pub report: &'a StepReport,
+    /// The SPG's kinematics of this step at `q_v_start` (virtual robot)…
+    pub virtual_data: &'a RobotData,
+    /// … and at the measured `q` (physical robot).
+    pub physical_data: &'a RobotData,
     /// The simulator's state the SPG read.
     pub readout: &'a Readout,
-    /// The static wrench estimate `h_s = J(q)⁺ᵀ K (q_v − q)` at the tip, base axes (before the
-    /// increment): force and moment the springs exert on the environment.
+    /// The static wrench estimate `h_s = J(q)⁺ᵀ K (q_v − q)` at the tip, base axes, as the SPG
+    /// computed it (`report.tip_wrench`): force and moment the springs exert on the environment.
     pub h_s: Vector6<f64>,
     /// The contact wrench the robot's tool exerts on the environment (minus the readout's
     /// wrench on the tool), at the tip, base axes.
@@ -32,8 +34,6 @@ pub struct Sample<'a> {
     pub tip_physical: Isometry3<f64>,
     /// Tip of the virtual robot (at the q_v the step started from).
     pub tip_virtual: Isometry3<f64>,
-    /// The set-point `q_v` the step started from (the report's `q_v` is the new one).
-    pub q_v: &'a [f64],
     /// The simulation (for link poses).
     pub sim: &'a Simulation,
 }
@@ -67,36 +67,6 @@ pub struct RunStats {
     pub max_penetration: f64,
 }
 
-/// The static wrench estimate at a frame.
-pub struct WrenchEstimator {
-    data: RobotData,
-    jacobian: Matrix6xX<f64>,
-    pinv: Matrix6xX<f64>,
-    tau: DVector<f64>,
-}
-
-impl WrenchEstimator {
-    /// Buffers for `model`.
-    pub fn new(model: &RobotModel) -> WrenchEstimator {
-        WrenchEstimator {
-            data: RobotData::new(model),
-            jacobian: Matrix6xX::zeros(model.dof()),
-            pinv: Matrix6xX::zeros(model.dof()),
-            tau: DVector::zeros(model.dof()),
-        }
-    }
-
-    /// `J(q)⁺ᵀ τ` at the model's tip.
-    pub fn wrench(&mut self, model: &RobotModel, q: &[f64], tau: &[f64]) -> Vector6<f64> {
-        forward_kinematics(model, &mut self.data, q).expect("state is finite");
-        frame_jacobian(model, &self.data, model.tip_frame(), &mut self.jacobian)
-            .expect("sized for the model");
-        jacobian_transpose_pinv(&self.jacobian, PinvDamping::default(), &mut self.pinv);
-        self.tau.as_mut_slice().copy_from_slice(tau);
-        &self.pinv * &self.tau
-    }
-}
-
 /// Runs a scene for its duration (or `duration` if given), calling every observer each SPG step.
 pub fn run(
     scene: &Scene,
@@ -111,9 +81,6 @@ pub fn run(
     let duration = duration.unwrap_or(scene.file.run.duration);
     let dt = scene.spg.dt;
     let steps = (duration / dt).round() as usize;
-    let mut estimator = WrenchEstimator::new(model);
-    let mut virtual_data = RobotData::new(model);
-    let mut tau_s = vec![0.0; model.dof()];
     let mut stats = RunStats {
         steps,
         duration: steps as f64 * dt,
@@ -147,12 +114,12 @@ pub fn run(
             }
             next_event += 1;
         }
-        let q_v_before = spg.q_v().to_vec();
         let (q, qdot) = {
             let r = sim.readout();
             (r.q.clone(), r.qdot.clone())
         };
-        let report = spg.step(t, &q, Some(&qdot));
+        spg.step(t, &q, Some(&qdot));
+        let report = spg.report();
         if report.levels.iter().any(|l| l.relaxed) {
             stats.relaxed += 1;
         }
@@ -174,21 +141,17 @@ pub fn run(
                     .get_or_insert_with(|| format!("t = {t:.3} s: set-point held: {reason}"));
             }
         }
-        for i in 0..model.dof() {
-            tau_s[i] = scene.spg.stiffness[i] * (q_v_before[i] - q[i]);
-        }
-        let h_s = estimator.wrench(model, &q, &tau_s);
-        forward_kinematics(model, &mut virtual_data, &q_v_before).expect("q_v is finite");
         let sample = Sample {
             step,
             t,
             report,
+            virtual_data: spg.virtual_data(),
+            physical_data: spg.physical_data(),
             readout: sim.readout(),
-            h_s,
+            h_s: Vector6::from(report.tip_wrench),
             contact: -sim.readout().tool_wrench(),
             tip_physical: sim.tip_pose(),
-            tip_virtual: *virtual_data.frame_pose(model.tip_frame()),
-            q_v: &q_v_before,
+            tip_virtual: *spg.virtual_data().frame_pose(model.tip_frame()),
             sim: &sim,
         };
         for o in observers.iter_mut() {

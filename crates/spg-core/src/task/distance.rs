@@ -1,5 +1,5 @@
 //! Distance task: `σ = d(q_v)`, the signed distance between a link of the *virtual* robot (its
-//! URDF collision primitives) and a named obstacle of the [`crate::Environment`] — positive when
+//! URDF collision primitives; optionally of the physical robot, see [`Robot`]) and a named obstacle of the [`crate::Environment`] — positive when
 //! apart, minus the penetration depth when they overlap — computed with parry's closest points
 //! and contact queries. With the witness point `p` on the link and the unit normal `n̂` from the
 //! link towards the obstacle, `A = −n̂ᵀ J_p(q_v)` where `J_p = J_v − [p − o]× J_ω` is the
@@ -31,6 +31,27 @@ pub struct Spec {
     pub frame: Option<String>,
     /// The obstacle's name in the environment.
     pub obstacle: String,
+    /// Which robot's link is measured (default `virtual`).
+    #[cfg_attr(feature = "serde", serde(default))]
+    pub robot: Robot,
+}
+
+/// Which robot a distance task measures.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
+#[cfg_attr(
+    feature = "serde",
+    derive(serde::Deserialize),
+    serde(rename_all = "snake_case")
+)]
+pub enum Robot {
+    /// The virtual robot at `q_v`: `σ = d(q_v)`, `A = ∂d/∂q_v` exactly. The physical link lags
+    /// its set-point by the springs' deflection (a few millimetres against friction).
+    #[default]
+    Virtual,
+    /// The physical robot at the measured `q`: `σ = d(q)`, `A = −n̂ᵀ J_p(q)`, the rate the link
+    /// would have if it followed its set-point. Like the force tasks, the row then closes the
+    /// loop through the springs: the set-point moves until the *physical* link keeps the bound.
+    Physical,
 }
 
 pub(crate) fn build(spec: &Spec, task: &str, cx: &BuildContext<'_>) -> Result<Built, SpgError> {
@@ -42,8 +63,9 @@ pub(crate) fn build(spec: &Spec, task: &str, cx: &BuildContext<'_>) -> Result<Bu
             format!("no obstacle named '{}' is known to the SPG", spec.obstacle),
         )
     })?;
-    let f = Distance::new(cx.model, frame, &obstacle.geometry, &obstacle.pose)
+    let mut f = Distance::new(cx.model, frame, &obstacle.geometry, &obstacle.pose)
         .map_err(|reason| SpgError::task_field(task, "frame", reason))?;
+    f.robot = spec.robot;
     Ok((Box::new(f), Subspace::full(1)))
 }
 
@@ -58,6 +80,7 @@ pub struct Distance {
     frame: FrameId,
     link: Vec<Placed>,
     obstacle: Placed,
+    robot: Robot,
     jacobian: Matrix6xX<f64>,
 }
 
@@ -99,6 +122,7 @@ impl Distance {
             frame: id,
             link,
             obstacle: placed(geometry, pose),
+            robot: Robot::Virtual,
             jacobian: Matrix6xX::zeros(model.dof()),
         })
     }
@@ -147,9 +171,13 @@ impl TaskFunction for Distance {
     }
 
     fn evaluate(&mut self, ctx: &TaskContext<'_>, out: &mut TaskValue) {
-        let link_pose = ctx.virtual_data.frame_pose(self.frame);
+        let data = match self.robot {
+            Robot::Virtual => ctx.virtual_data,
+            Robot::Physical => ctx.physical_data,
+        };
+        let link_pose = data.frame_pose(self.frame);
         let c = self.closest(link_pose);
-        frame_jacobian(ctx.model, ctx.virtual_data, self.frame, &mut self.jacobian)
+        frame_jacobian(ctx.model, data, self.frame, &mut self.jacobian)
             .expect("buffer sized for the model");
         let lever = c.on_link - link_pose.translation.vector;
         out.sigma[0] = c.distance;
