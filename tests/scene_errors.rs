@@ -156,3 +156,45 @@ fn non_positive_settings_are_refused() {
         &["spg.rho", "must be positive and finite, got NaN"],
     );
 }
+
+#[test]
+fn task_parameters_belong_to_their_type() {
+    fails(
+        "joint_axes",
+        |s| {
+            s.edit(
+                "type = \"joint_position\"",
+                "type = \"joint_position\"\naxes = [\"x\"]",
+            )
+        },
+        &[
+            "levels[4].tasks[0]",
+            "unknown field `axes`, expected `joints` or `subspace`",
+        ],
+    );
+    fails(
+        "unknown_type",
+        |s| s.edit("type = \"joint_position\"", "type = \"joint_velocity\""),
+        &["levels[4].tasks[0]", "unknown variant `joint_velocity`"],
+    );
+    fails(
+        "unknown_obstacle",
+        |s| {
+            s.edit(
+                "type = \"joint_position\"\ntarget = [0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0]",
+                "type = \"distance\"\nframe = \"tool\"\nobstacle = \"wall\"\nlower = [0.01]",
+            )
+        },
+        &["levels[4].tasks[0].obstacle", "no obstacle named 'wall'"],
+    );
+    fails(
+        "bad_pseudoinverse",
+        |s| {
+            s.edit(
+                "type = \"wrench\"",
+                "type = \"wrench\"\npseudoinverse = \"khatib\"",
+            )
+        },
+        &["levels[2].tasks[0]", "unknown variant `khatib`"],
+    );
+}

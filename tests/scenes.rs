@@ -72,7 +72,7 @@ fn every_scene_loads() {
             n += 1;
         }
     }
-    assert_eq!(n, 9);
+    assert_eq!(n, 10);
 }
 
 #[test]

@@ -166,18 +166,31 @@ impl SolverConfig {
 }
 
 impl SpgConfig {
-    /// The paper's settings for a model: ΔT = 2 ms, ρ = 0.01, the given K and D on every joint,
-    /// the model's position and velocity limits, `a_M` = 10 rad/s², a tank of 2 J per joint
-    /// (ceiling 5 J, no shuffle), the default solver settings.
+    /// The paper's sample time ΔT: 2 ms (500 Hz).
+    pub const DEFAULT_DT: f64 = 0.002;
+    /// The paper's regularisation ρ.
+    pub const DEFAULT_RHO: f64 = 0.01;
+    /// The tank's take-off energy `E_r,init` per joint (J).
+    pub const DEFAULT_TANK_INITIAL: f64 = 2.0;
+    /// The tank's ceiling `E_r,max` per joint (J).
+    pub const DEFAULT_TANK_MAX: f64 = 5.0;
+
+    /// The paper's settings for a model: [`SpgConfig::DEFAULT_DT`], [`SpgConfig::DEFAULT_RHO`],
+    /// the given K and D on every joint, the model's position and velocity limits,
+    /// `a_M` = 10 rad/s², the default tank (no shuffle) and the default solver settings.
     pub fn paper(model: &RobotModel, stiffness: f64, damping: f64) -> SpgConfig {
         let n = model.dof();
         SpgConfig {
-            dt: 0.002,
-            rho: 0.01,
+            dt: SpgConfig::DEFAULT_DT,
+            rho: SpgConfig::DEFAULT_RHO,
             stiffness: vec![stiffness; n],
             damping: vec![damping; n],
             limits: JointLimitConfig::from_model(model, 10.0),
-            tank: TankConfig::uniform(n, 2.0, 5.0),
+            tank: TankConfig::uniform(
+                n,
+                SpgConfig::DEFAULT_TANK_INITIAL,
+                SpgConfig::DEFAULT_TANK_MAX,
+            ),
             solver: SolverConfig::default(),
         }
     }

@@ -43,5 +43,5 @@ pub use report::{
 };
 pub use spg::SetPointGenerator;
 pub use subspace::Subspace;
-pub use task::{Bound, Bounds, FunctionSpec, Gain, Level, Stack, Task, TaskSpec};
+pub use task::{Bound, Bounds, FunctionSpec, Gain, Level, Stack, Task, TaskKind, TaskSpec};
 pub use trajectory::Trajectory;

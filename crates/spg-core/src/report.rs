@@ -89,8 +89,8 @@ impl LevelReport {
 pub struct TaskReport {
     /// The task's name.
     pub name: String,
-    /// Its type (`joint_position`, `cartesian_pose`, `joint_torque`, `wrench`).
-    pub kind: &'static str,
+    /// Its type.
+    pub kind: crate::task::TaskKind,
     /// Its priority level (0 = highest).
     pub level: usize,
     /// `σ` at this step, before the increment.

@@ -116,3 +116,20 @@ pub fn potential_energy(model: &RobotModel, data: &RobotData) -> Result<f64, Mod
     }
     Ok(v)
 }
+
+/// The IFC damping for a damping ratio: `D_i = 2 ζ sqrt(K_i M_ii)`, with the mass matrix of the
+/// stretched arm (q = 0) — each joint as a mass-spring-damper of its own diagonal inertia.
+pub fn damping_for_ratio(
+    model: &RobotModel,
+    stiffness: &[f64],
+    zeta: f64,
+) -> Result<Vec<f64>, ModelError> {
+    let n = model.dof();
+    let mut data = RobotData::new(model);
+    crate::forward_kinematics(model, &mut data, &vec![0.0; n])?;
+    let mut m = DMatrix::zeros(n, n);
+    mass_matrix(model, &mut data, &mut m)?;
+    Ok((0..n)
+        .map(|i| 2.0 * zeta * (stiffness[i] * m[(i, i)]).sqrt())
+        .collect())
+}

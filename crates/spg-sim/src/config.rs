@@ -2,7 +2,7 @@
 
 use std::path::PathBuf;
 
-use spg_robot::{RobotData, RobotModel, forward_kinematics, mass_matrix};
+use spg_robot::{RobotModel, damping_for_ratio};
 
 use crate::environment::Obstacle;
 use crate::error::SimError;
@@ -118,20 +118,4 @@ impl SimConfig {
         }
         Ok(())
     }
-}
-
-/// `D_i = 2 ζ sqrt(K_i M_ii)` with the mass matrix of the stretched arm (q = 0).
-pub fn damping_for_ratio(
-    model: &RobotModel,
-    stiffness: &[f64],
-    zeta: f64,
-) -> Result<Vec<f64>, SimError> {
-    let n = model.dof();
-    let mut data = RobotData::new(model);
-    forward_kinematics(model, &mut data, &vec![0.0; n])?;
-    let mut m = nalgebra::DMatrix::zeros(n, n);
-    mass_matrix(model, &mut data, &mut m)?;
-    Ok((0..n)
-        .map(|i| 2.0 * zeta * (stiffness[i] * m[(i, i)]).sqrt())
-        .collect())
 }

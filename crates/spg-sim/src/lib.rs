@@ -14,7 +14,7 @@ mod error;
 mod readout;
 mod sim;
 
-pub use config::{SimConfig, damping_for_ratio};
+pub use config::SimConfig;
 pub use environment::{Obstacle, Shape};
 pub use error::SimError;
 pub use readout::{ContactReading, Readout};

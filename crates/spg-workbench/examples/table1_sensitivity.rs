@@ -7,12 +7,14 @@
 //!    shuffle power;
 //! 3. what the tank does to two full circles (55 s) with no shuffle, 0.05 W and the scenes' 0.15 W:
 //!    when a tank first drops below 1 % of its initial energy, how long the tanks limit the
-//!    motion, and the position task's in-plane error at the end.
+//!    motion, and the position task's in-plane error at the end;
+//! 4. the wrench task's own estimate against the true contact force over the sliding phase, with
+//!    the Moore–Penrose (table1_c) and the dynamically consistent (table1_c_dynamic) inverse.
 //!
 //! Run: `cargo run --release -p spg-workbench --example table1_sensitivity`.
 
 use anyhow::Result;
-use spg_sim::damping_for_ratio;
+use spg_robot::damping_for_ratio;
 use spg_workbench::runner::{self, Observer, Sample};
 use spg_workbench::scene::Scene;
 
@@ -119,6 +121,29 @@ impl Observer for TankUse {
     }
 }
 
+/// The wrench task's estimate minus the true contact force, in the task frame, after 2.5 s.
+struct EstimateError {
+    task: usize,
+    frame: nalgebra::Rotation3<f64>,
+    sq: [f64; 3],
+    n: usize,
+}
+
+impl Observer for EstimateError {
+    fn observe(&mut self, s: &Sample<'_>) {
+        if s.t < SLIDING_FROM {
+            return;
+        }
+        let contact = nalgebra::Vector3::new(s.contact[0], s.contact[1], s.contact[2]);
+        let in_task = self.frame.inverse() * contact;
+        let sigma = &s.report.tasks[self.task].sigma;
+        for i in 0..3 {
+            self.sq[i] += (sigma[i] - in_task[i]).powi(2);
+        }
+        self.n += 1;
+    }
+}
+
 fn scene(name: &str) -> Result<Scene> {
     let path = format!("{}/../../scenes/{name}.toml", env!("CARGO_MANIFEST_DIR"));
     Ok(Scene::load(path)?)
@@ -213,6 +238,42 @@ fn main() -> Result<()> {
                 1e3 * usage.late_error
             );
         }
+    }
+    println!();
+    println!(
+        "the wrench task's h_s against the true contact force, task frame, RMS after {SLIDING_FROM} s (N):"
+    );
+    println!("| scene | inverse | x (normal) | y | z |");
+    println!("|---|---|---|---|---|");
+    for name in ["table1_c", "table1_c_dynamic"] {
+        let scene = scene(name)?;
+        let (task, spec) = scene
+            .stack
+            .levels
+            .iter()
+            .flat_map(|l| &l.tasks)
+            .enumerate()
+            .find_map(|(k, t)| match &t.function {
+                spg_core::FunctionSpec::Wrench(w) => Some((k, w.clone())),
+                _ => None,
+            })
+            .expect("a wrench task");
+        let mut e = EstimateError {
+            task,
+            frame: spec.rows().task_frame(),
+            sq: [0.0; 3],
+            n: 0,
+        };
+        runner::run(&scene, None, &mut [&mut e], |_, _| {})?;
+        let rms: Vec<String> =
+            e.sq.iter()
+                .map(|sq| format!("{:.3}", (sq / e.n as f64).sqrt()))
+                .collect();
+        println!(
+            "| {name} | {:?} | {} |",
+            spec.pseudoinverse,
+            rms.join(" | ")
+        );
     }
     Ok(())
 }

@@ -6,6 +6,8 @@ use std::path::Path;
 use anyhow::{Context, Result, anyhow};
 use plotters::prelude::*;
 
+use spg_core::TaskKind;
+
 use crate::runner::{Observer, Sample};
 
 /// The font the plots are labelled with, shipped in `assets/fonts` (DejaVu Sans, free licence).
@@ -50,7 +52,7 @@ impl Observer for PlotObserver {
             && let Some(task) = r
                 .tasks
                 .iter()
-                .find(|t| t.kind == "joint_torque" && t.sigma.len() == r.tau_s.len())
+                .find(|t| t.kind == TaskKind::JointTorque && t.sigma.len() == r.tau_s.len())
         {
             self.tau_bounds = task
                 .lower
@@ -59,7 +61,7 @@ impl Observer for PlotObserver {
                 .map(|(l, u)| (*l, *u))
                 .collect();
         }
-        if let Some(task) = r.tasks.iter().find(|t| t.kind == "wrench") {
+        if let Some(task) = r.tasks.iter().find(|t| t.kind == TaskKind::Wrench) {
             self.wrench_name.get_or_insert_with(|| task.name.clone());
             self.wrench.push(
                 (0..task.sigma.len())

@@ -9,7 +9,7 @@ use nalgebra::{Isometry3, Vector3};
 use rerun::components::FillMode;
 use rerun::{Arrows3D, Boxes3D, Color, Cylinders3D, Ellipsoids3D, LineStrips3D, TextLog};
 use spg_core::task::spec::Axis;
-use spg_core::{FunctionSpec, StepOutcome};
+use spg_core::{FunctionSpec, StepOutcome, TaskKind};
 use spg_record::{RecordError, Recorder};
 use spg_robot::urdf_rs;
 use spg_sim::Shape;
@@ -192,11 +192,13 @@ impl RunRecorder {
             for i in 0..task.sigma.len() {
                 // A full joint-torque task's rows are τ_s itself: only its bounds are new.
                 let row = match task.kind {
-                    "joint_torque" if task.sigma.len() == n => format!("plots/tau_s/j{}", i + 1),
-                    "wrench" => format!("plots/h_s/{}/{i}", task.name),
+                    TaskKind::JointTorque if task.sigma.len() == n => {
+                        format!("plots/tau_s/j{}", i + 1)
+                    }
+                    TaskKind::Wrench => format!("plots/h_s/{}/{i}", task.name),
                     _ => format!("plots/task/{}/{i}", task.name),
                 };
-                if !(task.kind == "joint_torque" && task.sigma.len() == n) {
+                if !(task.kind == TaskKind::JointTorque && task.sigma.len() == n) {
                     rec.scalar(&format!("{row}/value"), t, task.sigma[i]);
                 }
                 // Bounds change slowly: at the pose rate.

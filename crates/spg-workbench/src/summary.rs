@@ -156,7 +156,7 @@ impl Observer for SummaryObserver {
                 .iter()
                 .map(|t| TaskSummary {
                     name: t.name.clone(),
-                    kind: t.kind.to_string(),
+                    kind: t.kind.name().to_string(),
                     level: t.level,
                     rms_error: vec![0.0; t.sigma.len()],
                     max_error: vec![0.0; t.sigma.len()],

@@ -29,7 +29,7 @@ use crate::subspace::Subspace;
 use crate::trajectory::Trajectory;
 
 use spec::BoundSides;
-pub use spec::{Bound, Bounds, FunctionSpec, Gain, Level, Stack, TaskSpec};
+pub use spec::{Bound, Bounds, FunctionSpec, Gain, Level, Stack, TaskKind, TaskSpec};
 
 /// What building a task function may read: the model and the environment.
 pub(crate) struct BuildContext<'a> {
@@ -166,6 +166,7 @@ impl Bounds {
 /// used as it is. The step's [`crate::TaskReport::crossed`] says which rows were reconciled.
 pub struct Task {
     name: String,
+    kind: TaskKind,
     function: Box<dyn TaskFunction>,
     subspace: Subspace,
     bounds: Bounds,
@@ -219,6 +220,7 @@ impl Task {
         let n = cx.model.dof();
         let mut task = Task {
             name: spec.name.clone(),
+            kind: spec.function.kind(),
             function,
             subspace,
             // Replaced below, once the task can evaluate its own initial value.
@@ -272,9 +274,9 @@ impl Task {
         &self.name
     }
 
-    /// The function's type name.
-    pub fn kind(&self) -> &'static str {
-        self.function.kind()
+    /// The task's type.
+    pub fn kind(&self) -> TaskKind {
+        self.kind
     }
 
     /// Dimension `m` of the task (columns of `S`).

@@ -274,15 +274,47 @@ impl PartialEq for CustomFunction {
 }
 
 impl FunctionSpec {
-    /// The task type's name, as in a scene file.
-    pub fn kind(&self) -> &'static str {
+    /// The task type.
+    pub fn kind(&self) -> TaskKind {
         match self {
-            FunctionSpec::JointPosition(_) => "joint_position",
-            FunctionSpec::CartesianPose(_) => "cartesian_pose",
-            FunctionSpec::JointTorque(_) => "joint_torque",
-            FunctionSpec::Wrench(_) => "wrench",
-            FunctionSpec::Distance(_) => "distance",
-            FunctionSpec::Custom(_) => "custom",
+            FunctionSpec::JointPosition(_) => TaskKind::JointPosition,
+            FunctionSpec::CartesianPose(_) => TaskKind::CartesianPose,
+            FunctionSpec::JointTorque(_) => TaskKind::JointTorque,
+            FunctionSpec::Wrench(_) => TaskKind::Wrench,
+            FunctionSpec::Distance(_) => TaskKind::Distance,
+            FunctionSpec::Custom(_) => TaskKind::Custom,
+        }
+    }
+}
+
+/// The type of a task, for reports and observers.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
+pub enum TaskKind {
+    /// [`FunctionSpec::JointPosition`].
+    #[default]
+    JointPosition,
+    /// [`FunctionSpec::CartesianPose`].
+    CartesianPose,
+    /// [`FunctionSpec::JointTorque`].
+    JointTorque,
+    /// [`FunctionSpec::Wrench`].
+    Wrench,
+    /// [`FunctionSpec::Distance`].
+    Distance,
+    /// [`FunctionSpec::Custom`].
+    Custom,
+}
+
+impl TaskKind {
+    /// The name in scene files and reports (`joint_position`, …).
+    pub fn name(self) -> &'static str {
+        match self {
+            TaskKind::JointPosition => "joint_position",
+            TaskKind::CartesianPose => "cartesian_pose",
+            TaskKind::JointTorque => "joint_torque",
+            TaskKind::Wrench => "wrench",
+            TaskKind::Distance => "distance",
+            TaskKind::Custom => "custom",
         }
     }
 }

@@ -7,8 +7,9 @@ use spg_core::{
     Environment, JointLimitConfig, Obstacle as SpgObstacle, SolverConfig, SpgConfig, Stack,
     TankConfig,
 };
+use spg_robot::damping_for_ratio;
 use spg_robot::{Geometry, RobotModel};
-use spg_sim::{Obstacle, Shape, SimConfig, damping_for_ratio};
+use spg_sim::{Obstacle, Shape, SimConfig};
 
 use super::format::{PerJoint, SceneFile, ShapeKind};
 use super::{Scene, SceneError};

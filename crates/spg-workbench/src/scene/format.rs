@@ -193,11 +193,11 @@ impl From<SolverName> for spg_core::SolverKind {
 }
 
 fn default_spg_dt() -> f64 {
-    0.002
+    spg_core::SpgConfig::DEFAULT_DT
 }
 
 fn default_rho() -> f64 {
-    0.01
+    spg_core::SpgConfig::DEFAULT_RHO
 }
 
 /// `[spg.tank]`.
@@ -234,11 +234,11 @@ fn yes() -> bool {
 }
 
 fn default_tank_initial() -> PerJoint {
-    PerJoint::All(2.0)
+    PerJoint::All(spg_core::SpgConfig::DEFAULT_TANK_INITIAL)
 }
 
 fn default_tank_max() -> PerJoint {
-    PerJoint::All(5.0)
+    PerJoint::All(spg_core::SpgConfig::DEFAULT_TANK_MAX)
 }
 
 fn zero() -> PerJoint {
