@@ -1,6 +1,8 @@
-//! The robot model of spg-workbench: a serial kinematic chain read from a URDF, with forward
-//! kinematics, geometric Jacobians, the damped pseudoinverse of `Jᵀ` used for the static wrench
-//! `h_s = J⁺ᵀ τ` (paper eq. 4), the joint-space mass matrix `M(q)` and the gravity torque `g(q)`.
+//! The robot model of spg-workbench: a serial kinematic chain read from a URDF (with its links'
+//! collision primitives), with forward kinematics, geometric Jacobians, the damped pseudoinverse
+//! of `Jᵀ` used for the static wrench `h_s = J⁺ᵀ τ` (paper eq. 4) and its dynamically consistent
+//! counterpart, the joint-space mass matrix `M(q)`, the gravity torque `g(q)` and the damping for
+//! a damping ratio.
 //!
 //! The model ([`RobotModel`]) is constant after loading; every per-step result is written into a
 //! [`RobotData`] (or a caller-owned matrix), so that a control loop allocates nothing after start-up.

@@ -1,6 +1,6 @@
 //! From the raw scene format to the SPG's and the simulator's configurations.
 
-use std::path::Path;
+use std::path::{Path, PathBuf};
 
 use nalgebra::{Isometry3, Translation3, UnitQuaternion, Vector3};
 use spg_core::{
@@ -47,10 +47,42 @@ fn positive(path: &Path, key: &str, v: f64) -> Result<f64, SceneError> {
     }
 }
 
+/// The damping ratio a scene gets when it gives neither `damping` nor `damping_ratio`.
+const DEFAULT_DAMPING_RATIO: f64 = 0.7;
+
+/// Checks a parsed scene file section by section and builds what the runner couples.
 pub(super) fn scene(path: &Path, file: SceneFile) -> Result<Scene, SceneError> {
-    let dir = path.parent().unwrap_or(Path::new("."));
+    let (model, urdf) = robot_model(path, &file)?;
+    let (stiffness, damping) = ifc_gains(path, &file, &model)?;
+    let spg = spg_config(path, &file, &model, &stiffness, &damping)?;
+    let obstacles = obstacles(path, &file)?;
+    let sim = sim_config(path, &file, urdf, &model, &spg, obstacles)?;
+    positive(path, "run.duration", file.run.duration)?;
+    events(path, &file, &sim.obstacles)?;
+    let name = path
+        .file_stem()
+        .map(|s| s.to_string_lossy().into_owned())
+        .unwrap_or_else(|| "scene".into());
+    let stack = Stack {
+        levels: file.levels.clone(),
+    };
+    let environment = environment(&sim.obstacles);
+    Ok(Scene {
+        path: path.to_path_buf(),
+        name,
+        file,
+        model,
+        spg,
+        sim,
+        stack,
+        environment,
+    })
+}
+
+/// `[robot]`: the chain from the URDF (relative to the scene file) and a checked `q0`.
+fn robot_model(path: &Path, file: &SceneFile) -> Result<(RobotModel, PathBuf), SceneError> {
     let robot = &file.robot;
-    let urdf = dir.join(&robot.urdf);
+    let urdf = path.parent().unwrap_or(Path::new(".")).join(&robot.urdf);
     let model = RobotModel::from_urdf_file(&urdf, &robot.base, &robot.tip)
         .map_err(|e| SceneError::new(path, "robot.urdf", e.to_string()))?;
     let n = model.dof();
@@ -68,6 +100,17 @@ pub(super) fn scene(path: &Path, file: SceneFile) -> Result<Scene, SceneError> {
             "is not finite",
         ));
     }
+    Ok((model, urdf))
+}
+
+/// `[robot]`: the IFC's K and D (D given, or from a damping ratio).
+fn ifc_gains(
+    path: &Path,
+    file: &SceneFile,
+    model: &RobotModel,
+) -> Result<(Vec<f64>, Vec<f64>), SceneError> {
+    let robot = &file.robot;
+    let n = model.dof();
     let stiffness = per_joint(path, "robot.stiffness", &robot.stiffness, n)?;
     for (i, k) in stiffness.iter().enumerate() {
         positive(path, &format!("robot.stiffness[{i}]"), *k)?;
@@ -82,12 +125,29 @@ pub(super) fn scene(path: &Path, file: SceneFile) -> Result<Scene, SceneError> {
         }
         (Some(d), None) => per_joint(path, "robot.damping", d, n)?,
         (None, ratio) => {
-            let zeta = positive(path, "robot.damping_ratio", ratio.unwrap_or(0.7))?;
-            damping_for_ratio(&model, &stiffness, zeta)
+            let zeta = positive(
+                path,
+                "robot.damping_ratio",
+                ratio.unwrap_or(DEFAULT_DAMPING_RATIO),
+            )?;
+            damping_for_ratio(model, &stiffness, zeta)
                 .map_err(|e| SceneError::new(path, "robot.damping_ratio", e.to_string()))?
         }
     };
-    let mut limits = JointLimitConfig::from_model(&model, 0.0);
+    Ok((stiffness, damping))
+}
+
+/// `[spg]` with the robot's gains and limits.
+fn spg_config(
+    path: &Path,
+    file: &SceneFile,
+    model: &RobotModel,
+    stiffness: &[f64],
+    damping: &[f64],
+) -> Result<SpgConfig, SceneError> {
+    let robot = &file.robot;
+    let n = model.dof();
+    let mut limits = JointLimitConfig::from_model(model, 0.0);
     limits.acceleration = per_joint(
         path,
         "robot.acceleration_limit",
@@ -104,11 +164,11 @@ pub(super) fn scene(path: &Path, file: SceneFile) -> Result<Scene, SceneError> {
         limits.velocity = per_joint(path, "robot.limits.velocity", v, n)?;
     }
     let tank = &file.spg.tank;
-    let spg = SpgConfig {
+    Ok(SpgConfig {
         dt: positive(path, "spg.dt", file.spg.dt)?,
         rho: positive(path, "spg.rho", file.spg.rho)?,
-        stiffness: stiffness.clone(),
-        damping: damping.clone(),
+        stiffness: stiffness.to_vec(),
+        damping: damping.to_vec(),
         limits,
         tank: TankConfig {
             enabled: tank.enabled,
@@ -117,9 +177,11 @@ pub(super) fn scene(path: &Path, file: SceneFile) -> Result<Scene, SceneError> {
             shuffle_power: per_joint(path, "spg.tank.shuffle_power", &tank.shuffle_power, n)?,
         },
         solver: SolverConfig::with_kind(file.spg.solver.map(Into::into).unwrap_or_default()),
-    };
+    })
+}
 
-    let run = &file.run;
+/// `[[obstacles]]`.
+fn obstacles(path: &Path, file: &SceneFile) -> Result<Vec<Obstacle>, SceneError> {
     let mut obstacles = Vec::new();
     for (i, o) in file.obstacles.iter().enumerate() {
         let key = format!("obstacles[{i}]");
@@ -155,30 +217,42 @@ pub(super) fn scene(path: &Path, file: SceneFile) -> Result<Scene, SceneError> {
             friction: o.friction,
             restitution: o.restitution,
         };
+        // The obstacle names its fields under the prefix it is given: the scene key.
         obstacle.validate(&key).map_err(|e| match e {
-            spg_sim::SimError::Config { field, reason } => SceneError::new(
-                path,
-                field.replace(&format!("{key} ('{}')", o.name), &key),
-                reason,
-            ),
+            spg_sim::SimError::Config { field, reason } => SceneError::new(path, field, reason),
             other => SceneError::new(path, key.clone(), other.to_string()),
         })?;
         obstacles.push(obstacle);
     }
+    Ok(obstacles)
+}
+
+/// `[run]` and the robot as the simulator needs them.
+fn sim_config(
+    path: &Path,
+    file: &SceneFile,
+    urdf: PathBuf,
+    model: &RobotModel,
+    spg: &SpgConfig,
+    obstacles: Vec<Obstacle>,
+) -> Result<SimConfig, SceneError> {
+    let robot = &file.robot;
+    let run = &file.run;
     let sim = SimConfig {
-        urdf: urdf.clone(),
+        urdf,
         base_link: robot.base.clone(),
         tip_link: robot.tip.clone(),
-        stiffness,
-        damping,
+        stiffness: spg.stiffness.clone(),
+        damping: spg.damping.clone(),
         q0: robot.q0.clone(),
         dt: positive(path, "run.physics_dt", run.physics_dt)?,
         substeps: run.substeps,
         setpoint_period: spg.dt,
         obstacles,
     };
-    sim.validate(n).map_err(|e| match e {
+    sim.validate(model.dof()).map_err(|e| match e {
         spg_sim::SimError::Config { field, reason } => {
+            // The simulator's field names and the scene keys they come from.
             let key = match field.as_str() {
                 "setpoint_period" => "spg.dt".to_string(),
                 "substeps" => "run.substeps".to_string(),
@@ -189,7 +263,11 @@ pub(super) fn scene(path: &Path, file: SceneFile) -> Result<Scene, SceneError> {
         }
         other => SceneError::new(path, "robot", other.to_string()),
     })?;
-    positive(path, "run.duration", run.duration)?;
+    Ok(sim)
+}
+
+/// `[[events]]`: times, obstacles that exist, one change each.
+fn events(path: &Path, file: &SceneFile, obstacles: &[Obstacle]) -> Result<(), SceneError> {
     for (i, e) in file.events.iter().enumerate() {
         let key = format!("events[{i}]");
         if !(e.t.is_finite() && e.t >= 0.0) {
@@ -199,7 +277,7 @@ pub(super) fn scene(path: &Path, file: SceneFile) -> Result<Scene, SceneError> {
                 format!("must be a time ≥ 0, got {}", e.t),
             ));
         }
-        if !sim.obstacles.iter().any(|o| o.name == e.obstacle) {
+        if !obstacles.iter().any(|o| o.name == e.obstacle) {
             return Err(SceneError::new(
                 path,
                 format!("{key}.obstacle"),
@@ -221,24 +299,7 @@ pub(super) fn scene(path: &Path, file: SceneFile) -> Result<Scene, SceneError> {
             ));
         }
     }
-    let name = path
-        .file_stem()
-        .map(|s| s.to_string_lossy().into_owned())
-        .unwrap_or_else(|| "scene".into());
-    let stack = Stack {
-        levels: file.levels.clone(),
-    };
-    let environment = environment(&sim.obstacles);
-    Ok(Scene {
-        path: path.to_path_buf(),
-        name,
-        file,
-        model,
-        spg,
-        sim,
-        stack,
-        environment,
-    })
+    Ok(())
 }
 
 /// The obstacles as the SPG knows them: shape and pose, nothing of the physics.
