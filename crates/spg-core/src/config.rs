@@ -205,7 +205,7 @@ impl SpgConfig {
             ));
         }
         self.solver.validate()?;
-        let vectors: [(&str, &Vec<f64>, Check); 9] = [
+        let vectors: [(&'static str, &Vec<f64>, Check); 9] = [
             ("stiffness", &self.stiffness, Check::Positive),
             ("damping", &self.damping, Check::NonNegative),
             ("limits.lower", &self.limits.lower, Check::Any),
@@ -243,8 +243,9 @@ impl SpgConfig {
                     Check::Any => !x.is_nan(),
                 };
                 if !ok {
-                    return Err(SpgError::config(
-                        format!("{name}[{i}]"),
+                    return Err(SpgError::config_at(
+                        name,
+                        i,
                         format!("{} value, got {x}", check.describe()),
                     ));
                 }
@@ -253,14 +254,16 @@ impl SpgConfig {
         for i in 0..n {
             let (lo, hi) = (self.limits.lower[i], self.limits.upper[i]);
             if lo >= hi {
-                return Err(SpgError::config(
-                    format!("limits.lower[{i}]"),
+                return Err(SpgError::config_at(
+                    "limits.lower",
+                    i,
                     format!("must be below limits.upper[{i}] ({lo} >= {hi})"),
                 ));
             }
             if self.tank.initial[i] > self.tank.max[i] {
-                return Err(SpgError::config(
-                    format!("tank.initial[{i}]"),
+                return Err(SpgError::config_at(
+                    "tank.initial",
+                    i,
                     format!(
                         "{} exceeds the ceiling tank.max[{i}] = {}",
                         self.tank.initial[i], self.tank.max[i]
@@ -291,7 +294,7 @@ impl Check {
     }
 }
 
-fn positive(field: &str, v: f64) -> Result<(), SpgError> {
+fn positive(field: &'static str, v: f64) -> Result<(), SpgError> {
     if v.is_finite() && v > 0.0 {
         Ok(())
     } else {

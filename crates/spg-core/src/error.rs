@@ -7,10 +7,13 @@
 #[derive(Debug, thiserror::Error)]
 pub enum SpgError {
     /// A configuration value is out of range.
-    #[error("{field}: {reason}")]
+    #[error("{field}{}: {reason}", index.map_or(String::new(), |i| format!("[{i}]")))]
     Config {
-        /// The offending field, e.g. `stiffness[3]` or `dt`.
-        field: String,
+        /// The offending field of [`crate::SpgConfig`] (`dt`, `stiffness`, `limits.lower`,
+        /// `tank.initial`, …), or `q_v0` (the start) or `stack`.
+        field: &'static str,
+        /// The joint, for per-joint fields.
+        index: Option<usize>,
         /// What is wrong.
         reason: String,
     },
@@ -31,9 +34,22 @@ pub enum SpgError {
 }
 
 impl SpgError {
-    pub(crate) fn config(field: impl Into<String>, reason: impl Into<String>) -> SpgError {
+    pub(crate) fn config(field: &'static str, reason: impl Into<String>) -> SpgError {
         SpgError::Config {
-            field: field.into(),
+            field,
+            index: None,
+            reason: reason.into(),
+        }
+    }
+
+    pub(crate) fn config_at(
+        field: &'static str,
+        index: usize,
+        reason: impl Into<String>,
+    ) -> SpgError {
+        SpgError::Config {
+            field,
+            index: Some(index),
             reason: reason.into(),
         }
     }

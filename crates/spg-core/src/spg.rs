@@ -428,8 +428,9 @@ fn check_start(model: &RobotModel, config: &SpgConfig, q_v0: &[f64]) -> Result<(
     model.check_joint_vector("initial set-point q_v0", q_v0)?;
     for (i, &q) in q_v0.iter().enumerate() {
         if q < config.limits.lower[i] || q > config.limits.upper[i] {
-            return Err(SpgError::config(
-                format!("q_v0[{i}]"),
+            return Err(SpgError::config_at(
+                "q_v0",
+                i,
                 format!(
                     "{q} is outside the joint limits [{}, {}]",
                     config.limits.lower[i], config.limits.upper[i]
@@ -470,8 +471,8 @@ fn build_levels(
     for (k, level) in stack.levels.iter().enumerate() {
         if level.tasks.is_empty() {
             return Err(SpgError::config(
-                format!("stack level {k} ('{}')", level.name),
-                "has no tasks",
+                "stack",
+                format!("level {k} ('{}') has no tasks", level.name),
             ));
         }
         let offset = kinds.len();

@@ -249,7 +249,7 @@ fn inconsistent_specifications_are_errors_naming_the_task() {
         ),
         (
             vec![Level::new("empty", vec![])],
-            "stack level 0 ('empty'): has no tasks",
+            "stack: level 0 ('empty') has no tasks",
         ),
         (vec![], "stack: has no levels"),
     ];

@@ -92,18 +92,26 @@ impl Scene {
                 }
                 SceneError::new(&self.path, key, format!("task '{task}': {reason}"))
             }
-            SpgError::Config { field, reason } => {
-                let key = match field.split(['.', '[']).next().unwrap_or("") {
+            SpgError::Config {
+                field,
+                index,
+                reason,
+            } => {
+                // The SPG's configuration fields and the scene keys they come from.
+                let key = match field {
                     "dt" | "rho" => format!("spg.{field}"),
-                    "tank" => format!("spg.{field}"),
-                    "stiffness" | "damping" => format!("robot.{field}"),
-                    "limits" if field.starts_with("limits.acceleration") => {
-                        field.replace("limits.acceleration", "robot.acceleration_limit")
-                    }
-                    "limits" => format!("robot.{field}"),
-                    "q_v0" => field.replace("q_v0", "robot.q0"),
+                    "stiffness" | "damping" | "limits.lower" | "limits.upper"
+                    | "limits.velocity" => format!("robot.{field}"),
+                    "limits.acceleration" => "robot.acceleration_limit".to_string(),
+                    "q_v0" => "robot.q0".to_string(),
                     "stack" => "levels".to_string(),
-                    _ => field.clone(),
+                    f if f.starts_with("tank.") => format!("spg.{f}"),
+                    f if f.starts_with("solver.") => format!("spg.{f}"),
+                    f => f.to_string(),
+                };
+                let key = match index {
+                    Some(i) => format!("{key}[{i}]"),
+                    None => key,
                 };
                 SceneError::new(&self.path, key, reason)
             }
