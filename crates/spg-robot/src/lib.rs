@@ -33,4 +33,5 @@ pub use pinv::{PinvDamping, PinvInfo, dynamically_consistent_pinv, jacobian_tran
 pub type Jacobian = nalgebra::Matrix6xX<f64>;
 
 /// The URDF crate this model reads, re-exported so that users share one `urdf_rs::Robot`.
+pub use urdf::read_urdf;
 pub use urdf_rs;

@@ -12,6 +12,20 @@ use crate::model::{
     RobotModel,
 };
 
+/// Reads and parses a URDF file; errors name the file.
+pub fn read_urdf(path: impl AsRef<Path>) -> Result<Robot, ModelError> {
+    let path = path.as_ref();
+    // urdf-rs reports a missing file with a bare io message; name the file ourselves.
+    let text = std::fs::read_to_string(path).map_err(|e| ModelError::Urdf {
+        path: path.to_path_buf(),
+        message: e.to_string(),
+    })?;
+    urdf_rs::read_from_string(&text).map_err(|e| ModelError::Urdf {
+        path: path.to_path_buf(),
+        message: e.to_string(),
+    })
+}
+
 impl RobotModel {
     /// Reads a URDF file and builds the chain from `base` to `tip`.
     pub fn from_urdf_file(
@@ -19,17 +33,7 @@ impl RobotModel {
         base: &str,
         tip: &str,
     ) -> Result<RobotModel, ModelError> {
-        let path = path.as_ref();
-        // urdf-rs reports a missing file with a bare io message; name the file ourselves.
-        let text = std::fs::read_to_string(path).map_err(|e| ModelError::Urdf {
-            path: path.to_path_buf(),
-            message: e.to_string(),
-        })?;
-        let robot = urdf_rs::read_from_string(&text).map_err(|e| ModelError::Urdf {
-            path: path.to_path_buf(),
-            message: e.to_string(),
-        })?;
-        RobotModel::from_urdf(&robot, base, tip)
+        RobotModel::from_urdf(&read_urdf(path)?, base, tip)
     }
 
     /// Parses URDF text and builds the chain from `base` to `tip`.

@@ -74,6 +74,16 @@ impl Simulation {
                 path: config.urdf.clone(),
                 message: e.to_string(),
             })?;
+        Simulation::from_robot(config, &robot)
+    }
+
+    /// As [`Simulation::new`], from a URDF the caller has already parsed (`config.urdf` only
+    /// names it in messages).
+    pub fn from_robot(
+        config: SimConfig,
+        robot: &rapier3d_urdf::urdf_rs::Robot,
+    ) -> Result<Simulation, SimError> {
+        let robot = robot.clone();
         let model = RobotModel::from_urdf(&robot, &config.base_link, &config.tip_link)?;
         let n = model.dof();
         config.validate(n)?;

@@ -54,8 +54,7 @@ impl RunRecorder {
     /// Opens `path` and logs the static parts: robot geometry, obstacles.
     pub fn create(path: &Path, scene: &Scene) -> Result<RunRecorder, RecordError> {
         let mut recorder = Recorder::create(path, "spg-workbench", &scene.name)?;
-        let robot = urdf_rs::read_file(&scene.sim.urdf)
-            .map_err(|e| RecordError::Data(format!("{}: {e}", scene.sim.urdf.display())))?;
+        let robot = &scene.urdf;
         let model = &scene.model;
         let mut links = Vec::new();
         for link in &robot.links {

@@ -75,7 +75,7 @@ pub fn run(
     mut progress: impl FnMut(usize, usize),
 ) -> Result<RunStats, SceneError> {
     let mut spg: SetPointGenerator = scene.spg_generator()?;
-    let mut sim = Simulation::new(scene.sim.clone())
+    let mut sim = Simulation::from_robot(scene.sim.clone(), &scene.urdf)
         .map_err(|e| SceneError::new(&scene.path, "robot", e.to_string()))?;
     let model = &scene.model;
     let duration = duration.unwrap_or(scene.file.run.duration);

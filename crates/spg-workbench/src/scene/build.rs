@@ -8,7 +8,7 @@ use spg_core::{
     TankConfig,
 };
 use spg_robot::damping_for_ratio;
-use spg_robot::{Geometry, RobotModel};
+use spg_robot::{Geometry, RobotModel, read_urdf, urdf_rs};
 use spg_sim::{Obstacle, Shape, SimConfig};
 
 use super::format::{PerJoint, SceneFile, ShapeKind};
@@ -52,7 +52,7 @@ const DEFAULT_DAMPING_RATIO: f64 = 0.7;
 
 /// Checks a parsed scene file section by section and builds what the runner couples.
 pub(super) fn scene(path: &Path, file: SceneFile) -> Result<Scene, SceneError> {
-    let (model, urdf) = robot_model(path, &file)?;
+    let (model, urdf, parsed) = robot_model(path, &file)?;
     let (stiffness, damping) = ifc_gains(path, &file, &model)?;
     let spg = spg_config(path, &file, &model, &stiffness, &damping)?;
     let obstacles = obstacles(path, &file)?;
@@ -76,15 +76,20 @@ pub(super) fn scene(path: &Path, file: SceneFile) -> Result<Scene, SceneError> {
         sim,
         stack,
         environment,
+        urdf: parsed,
     })
 }
 
 /// `[robot]`: the chain from the URDF (relative to the scene file) and a checked `q0`.
-fn robot_model(path: &Path, file: &SceneFile) -> Result<(RobotModel, PathBuf), SceneError> {
+fn robot_model(
+    path: &Path,
+    file: &SceneFile,
+) -> Result<(RobotModel, PathBuf, urdf_rs::Robot), SceneError> {
     let robot = &file.robot;
     let urdf = path.parent().unwrap_or(Path::new(".")).join(&robot.urdf);
-    let model = RobotModel::from_urdf_file(&urdf, &robot.base, &robot.tip)
-        .map_err(|e| SceneError::new(path, "robot.urdf", e.to_string()))?;
+    let urdf_err = |e: spg_robot::ModelError| SceneError::new(path, "robot.urdf", e.to_string());
+    let parsed = read_urdf(&urdf).map_err(urdf_err)?;
+    let model = RobotModel::from_urdf(&parsed, &robot.base, &robot.tip).map_err(urdf_err)?;
     let n = model.dof();
     if robot.q0.len() != n {
         return Err(SceneError::new(
@@ -100,7 +105,7 @@ fn robot_model(path: &Path, file: &SceneFile) -> Result<(RobotModel, PathBuf), S
             "is not finite",
         ));
     }
-    Ok((model, urdf))
+    Ok((model, urdf, parsed))
 }
 
 /// `[robot]`: the IFC's K and D (D given, or from a damping ratio).

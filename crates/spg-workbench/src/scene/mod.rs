@@ -34,6 +34,8 @@ pub struct Scene {
     pub stack: Stack,
     /// The obstacles as the SPG knows them (shape and pose), for its distance tasks.
     pub environment: Environment,
+    /// The URDF, parsed once: the model, the simulator and the recorder's visuals come from it.
+    pub urdf: spg_robot::urdf_rs::Robot,
 }
 
 impl Scene {
