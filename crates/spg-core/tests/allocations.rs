@@ -10,7 +10,13 @@ use std::alloc::{GlobalAlloc, Layout, System};
 use std::sync::atomic::{AtomicUsize, Ordering};
 
 use common::*;
-use spg_core::{Bounds, Level, SetPointGenerator, Stack, StepOutcome};
+use nalgebra::Isometry3;
+use spg_core::task::{distance, wrench};
+use spg_core::{
+    Bounds, Environment, FunctionSpec, Level, Obstacle, SetPointGenerator, Stack, StepOutcome,
+    TaskSpec,
+};
+use spg_robot::Geometry;
 
 struct Counting;
 static ALLOCATIONS: AtomicUsize = AtomicUsize::new(0);
@@ -71,11 +77,63 @@ fn a_step_allocates_nothing() {
             )],
         ),
     ];
+    let mut levels = levels;
+    // The dynamically consistent wrench estimate and a distance task (separated and overlapping
+    // obstacles) allocate nothing either.
+    let dynamic = wrench::Spec {
+        axes: axes(&[3, 4]),
+        pseudoinverse: wrench::Pseudoinverse::DynamicallyConsistent,
+        ..wrench::Spec::default()
+    };
+    let clearance = |name: &str, obstacle: &str| {
+        TaskSpec::new(
+            name,
+            FunctionSpec::Distance(distance::Spec {
+                frame: Some("tool".into()),
+                obstacle: obstacle.into(),
+                ..distance::Spec::default()
+            }),
+            Bounds::Lower(constant(&[0.01])),
+        )
+    };
+    levels.push(Level::new(
+        "more",
+        vec![
+            TaskSpec::new(
+                "dynamic",
+                FunctionSpec::Wrench(dynamic),
+                Bounds::Equal(constant(&[0.0; 2])),
+            ),
+            clearance("apart", "far"),
+            clearance("overlapping", "near"),
+        ],
+    ));
+    let ball = |name: &str, z: f64| Obstacle {
+        name: name.into(),
+        geometry: Geometry::Sphere { radius: 0.1 },
+        pose: Isometry3::translation(0.5, 0.0, z),
+    };
+    let mut data = spg_robot::RobotData::new(&model);
+    spg_robot::forward_kinematics(&model, &mut data, &q0).unwrap();
+    let tool = data
+        .frame_pose(model.frame_id("tool").unwrap())
+        .translation
+        .vector;
+    let mut near = ball("near", 0.0);
+    near.pose = Isometry3::translation(tool.x, tool.y, tool.z);
+    let environment = Environment {
+        obstacles: vec![ball("far", -0.5), near],
+    };
     let config = loose_config(&model);
-    let mut spg = SetPointGenerator::new(model, config, Stack { levels }, &q0).unwrap();
+    let mut spg =
+        SetPointGenerator::with_environment(model, config, Stack { levels }, &environment, &q0)
+            .unwrap();
     for k in 0..10 {
         spg.step(k as f64 * 0.002, &q0, Some(&[0.0; 7]));
     }
+    let tasks = &spg.report().tasks;
+    assert!(tasks[4].sigma[0] > 0.0, "apart: {:?}", tasks[4].sigma);
+    assert!(tasks[5].sigma[0] < 0.0, "overlapping: {:?}", tasks[5].sigma);
     let steps = 100;
     let before = ALLOCATIONS.load(Ordering::SeqCst);
     for k in 10..10 + steps {
