@@ -22,6 +22,8 @@ struct Invariants {
     /// (t, virtual in-plane error, physical in-plane error, normal force) per step.
     trace: Vec<(f64, f64, f64, f64)>,
     circle: Option<(f64, f64, f64, f64, f64)>,
+    /// The lowest base y the physical tip reached.
+    min_tip_y: f64,
 }
 
 impl Invariants {
@@ -29,6 +31,7 @@ impl Invariants {
         Invariants {
             all_finite: true,
             min_tank: f64::INFINITY,
+            min_tip_y: f64::INFINITY,
             lower: scene.model.lower_limits(),
             upper: scene.model.upper_limits(),
             ..Invariants::default()
@@ -46,6 +49,7 @@ impl Observer for Invariants {
             && finite(&r.tank_energy)
             && finite(s.h_s.as_slice());
         self.min_tank = r.tank_energy.iter().copied().fold(self.min_tank, f64::min);
+        self.min_tip_y = self.min_tip_y.min(s.tip_physical.translation.y);
         self.max_tau_s = r.tau_s.iter().fold(self.max_tau_s, |m, t| m.max(t.abs()));
         for (i, q) in s.readout.q.iter().enumerate() {
             self.limit_violation = self
@@ -315,6 +319,33 @@ fn the_tank_keeps_an_aggressive_stack_passive_and_without_it_the_bound_breaks() 
                 .any(|&i| stats_off.energy[i] > 5.0 * bound(&scene_off, i, stats_off.duration)),
         "without the tank the IFC pours in energy: {:?}",
         stats_off.energy
+    );
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
+#[test]
+fn a_capsule_obstacle_blocks_the_tool_like_the_box() {
+    let dir = temp_dir("capsule");
+    // The box in the circle's way replaced by a capsule (r 3 cm) lying along x on the table.
+    let text = scene_text("table1_a.toml").edit(
+        "shape = \"box\"\nsize = [0.3, 0.06, 0.08]\nposition = [0.46, -0.16, 0.2568]",
+        "shape = \"capsule\"\nradius = 0.03\nlength = 0.24\nposition = [0.46, -0.16, 0.2468]\nrpy_deg = [0.0, 90.0, 0.0]",
+    );
+    let text = with_duration(&text, 17.0);
+    let (scene, inv, stats) = run(&dir, "capsule", &text);
+    check("capsule", &scene, &inv, &stats, 5e-3);
+    // The tip sphere (r 0.015, centre 1.5 cm below the capsule's axis) stops where it touches
+    // the capsule's round side: its centre sqrt(0.045² − 0.015²) from the axis.
+    let stop = -0.16 + (0.045f64.powi(2) - 0.015f64.powi(2)).sqrt();
+    assert!(
+        inv.min_tip_y >= stop - 2e-3,
+        "the tip passed the capsule: {} vs {stop}",
+        inv.min_tip_y
+    );
+    assert!(
+        inv.min_tip_y < stop + 5e-3,
+        "and reached it: {} vs {stop}",
+        inv.min_tip_y
     );
     std::fs::remove_dir_all(&dir).unwrap();
 }

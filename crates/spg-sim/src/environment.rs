@@ -4,27 +4,10 @@ use nalgebra::{UnitQuaternion, Vector3};
 
 use crate::error::SimError;
 
-/// The shape of an obstacle, centred on its pose.
-#[derive(Clone, Copy, Debug, PartialEq)]
-pub enum Shape {
-    /// A box with these full side lengths along the pose's x, y, z (m).
-    Box {
-        /// Side lengths (m).
-        size: Vector3<f64>,
-    },
-    /// A cylinder along the pose's z axis.
-    Cylinder {
-        /// Radius (m).
-        radius: f64,
-        /// Full length (m).
-        length: f64,
-    },
-    /// A sphere.
-    Sphere {
-        /// Radius (m).
-        radius: f64,
-    },
-}
+/// The shape of an obstacle, centred on its pose: the robot model's primitive geometry (cylinders
+/// and capsules along the pose's z axis), one type for the robot's links, the SPG's obstacles and
+/// the simulator's.
+pub use spg_robot::Geometry as Shape;
 
 /// A static body of the environment.
 #[derive(Clone, Debug, PartialEq)]
@@ -84,6 +67,10 @@ impl Obstacle {
                 positive("length", length)?;
             }
             Shape::Sphere { radius } => positive("radius", radius)?,
+            Shape::Capsule { radius, length } => {
+                positive("radius", radius)?;
+                positive("length", length)?;
+            }
         }
         if !self.position.iter().all(|v| v.is_finite())
             || !self.rotation.coords.iter().all(|v| v.is_finite())

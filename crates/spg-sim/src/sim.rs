@@ -462,6 +462,9 @@ fn insert_obstacle(world: &mut PhysicsWorld, o: &Obstacle) -> ColliderHandle {
         )
         .rotation(Vector::new(std::f32::consts::FRAC_PI_2, 0.0, 0.0)),
         Shape::Sphere { radius } => ColliderBuilder::ball(radius as f32),
+        Shape::Capsule { radius, length } => {
+            ColliderBuilder::capsule_z(length as f32 / 2.0, radius as f32)
+        }
     };
     let collider = builder
         .friction(o.friction as f32)

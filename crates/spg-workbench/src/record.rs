@@ -7,7 +7,9 @@ use std::path::Path;
 
 use nalgebra::{Isometry3, Vector3};
 use rerun::components::FillMode;
-use rerun::{Arrows3D, Boxes3D, Color, Cylinders3D, Ellipsoids3D, LineStrips3D, TextLog};
+use rerun::{
+    Arrows3D, Boxes3D, Capsules3D, Color, Cylinders3D, Ellipsoids3D, LineStrips3D, TextLog,
+};
 use spg_core::task::spec::Axis;
 use spg_core::{FunctionSpec, StepOutcome, TaskKind};
 use spg_record::{RecordError, Recorder};
@@ -163,6 +165,17 @@ impl RunRecorder {
                         .with_colors([color(OBSTACLE)])
                         .with_fill_mode(FillMode::Solid),
                 )?,
+                Shape::Capsule { radius, length } => {
+                    // A rerun capsule starts at its translation and runs along its +z.
+                    let start = o.position + o.rotation * Vector3::new(0.0, 0.0, -length / 2.0);
+                    recorder.log_static(
+                        &entity,
+                        &Capsules3D::from_lengths_and_radii([length as f32], [radius as f32])
+                            .with_translations([[start.x as f32, start.y as f32, start.z as f32]])
+                            .with_quaternions([q])
+                            .with_colors([color(OBSTACLE)]),
+                    )?
+                }
             }
         }
         let desired = DesiredPath::of(scene);

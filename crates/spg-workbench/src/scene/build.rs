@@ -8,7 +8,7 @@ use spg_core::{
     TankConfig,
 };
 use spg_robot::damping_for_ratio;
-use spg_robot::{Geometry, RobotModel, read_urdf, urdf_rs};
+use spg_robot::{RobotModel, read_urdf, urdf_rs};
 use spg_sim::{Obstacle, Shape, SimConfig};
 
 use super::format::{PerJoint, SceneFile, ShapeKind};
@@ -212,6 +212,10 @@ fn obstacles(path: &Path, file: &SceneFile) -> Result<Vec<Obstacle>, SceneError>
             ShapeKind::Sphere => Shape::Sphere {
                 radius: need(o.radius, "radius")?,
             },
+            ShapeKind::Capsule => Shape::Capsule {
+                radius: need(o.radius, "radius")?,
+                length: need(o.length, "length")?,
+            },
         };
         let r = o.rpy_deg.map(f64::to_radians);
         let obstacle = Obstacle {
@@ -314,11 +318,7 @@ fn environment(obstacles: &[Obstacle]) -> Environment {
             .iter()
             .map(|o| SpgObstacle {
                 name: o.name.clone(),
-                geometry: match o.shape {
-                    Shape::Box { size } => Geometry::Box { size },
-                    Shape::Cylinder { radius, length } => Geometry::Cylinder { radius, length },
-                    Shape::Sphere { radius } => Geometry::Sphere { radius },
-                },
+                geometry: o.shape,
                 pose: Isometry3::from_parts(Translation3::from(o.position), o.rotation),
             })
             .collect(),

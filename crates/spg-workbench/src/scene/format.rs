@@ -108,13 +108,13 @@ pub struct LimitOverrides {
 pub struct ObstacleSpec {
     /// Name used in readouts (`table`, `obstacle`, …).
     pub name: String,
-    /// `box`, `cylinder` or `sphere`.
+    /// `box`, `cylinder`, `sphere` or `capsule`.
     pub shape: ShapeKind,
     /// Box side lengths (m).
     pub size: Option<[f64; 3]>,
-    /// Cylinder or sphere radius (m).
+    /// Cylinder, sphere or capsule radius (m).
     pub radius: Option<f64>,
-    /// Cylinder length along its z axis (m).
+    /// Cylinder or capsule length along its z axis (m; a capsule's cylindrical part).
     pub length: Option<f64>,
     /// Centre (m, world = robot base frame).
     pub position: [f64; 3],
@@ -143,6 +143,8 @@ pub enum ShapeKind {
     Cylinder,
     /// A sphere (`radius`).
     Sphere,
+    /// A capsule along its z axis (`radius`, `length` of the cylindrical part).
+    Capsule,
 }
 
 /// `[spg]`.
