@@ -43,18 +43,7 @@ fn a_step_allocates_nothing() {
     let model = lbr4();
     let q0 = [0.2, 0.6, -0.1, -1.3, 0.1, 0.9, 0.0];
     let levels = vec![
-        Level::new(
-            "torque",
-            vec![torque_task(
-                "torque",
-                7,
-                Bounds::Range {
-                    lower: constant(&[-50.0; 7]),
-                    upper: constant(&[50.0; 7]),
-                },
-                10.0,
-            )],
-        ),
+        torque_limits(50.0, 10.0),
         Level::new(
             "wrench",
             vec![wrench_task(

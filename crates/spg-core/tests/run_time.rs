@@ -3,7 +3,9 @@
 
 mod common;
 
-use common::{Rng, axes, constant, joint_task, lbr4, loose_config, torque_task};
+use common::{
+    Rng, axes, constant, joint_task, lbr4, limited_config, loose_config, torque_limits, torque_task,
+};
 use nalgebra::{Rotation3, UnitQuaternion, Vector3};
 use spg_core::tank::{min_dissipated, spring_energy_change};
 use spg_core::task::cartesian_pose::{self, OrientationSpec};
@@ -84,24 +86,10 @@ fn a_lower_bound_ramping_onto_the_upper_one_costs_no_fallback() {
     let n = 7;
     let top = [0.3; 7];
     let from = [-0.5, -0.5, -0.5, -2.5, -0.5, -0.5, -0.5];
-    let config = SpgConfig {
-        limits: JointLimitConfig::from_model(&model, 20.0),
-        ..loose_config(&model)
-    };
+    let config = limited_config(&model);
     let stack = Stack {
         levels: vec![
-            Level::new(
-                "torque",
-                vec![torque_task(
-                    "torque",
-                    n,
-                    Bounds::Range {
-                        lower: constant(&[-50.0; 7]),
-                        upper: constant(&[50.0; 7]),
-                    },
-                    20.0,
-                )],
-            ),
+            torque_limits(50.0, 20.0),
             Level::new(
                 "posture",
                 vec![joint_task(
@@ -157,10 +145,7 @@ fn a_lower_bound_ramping_onto_the_upper_one_costs_no_fallback() {
 fn a_torque_lower_bound_ramping_onto_the_upper_one_at_the_first_level_costs_no_fallback() {
     let model = lbr4();
     let n = 7;
-    let config = SpgConfig {
-        limits: JointLimitConfig::from_model(&model, 20.0),
-        ..loose_config(&model)
-    };
+    let config = limited_config(&model);
     let stack = Stack {
         levels: vec![
             Level::new(

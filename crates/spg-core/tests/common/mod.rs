@@ -62,6 +62,23 @@ pub fn loose_config(model: &RobotModel) -> SpgConfig {
     }
 }
 
+/// [`loose_config`] with the model's position and velocity limits and `a_M` = 20 rad/s².
+pub fn limited_config(model: &RobotModel) -> SpgConfig {
+    SpgConfig {
+        limits: JointLimitConfig::from_model(model, 20.0),
+        ..loose_config(model)
+    }
+}
+
+/// A level `torque` holding every joint torque of a 7-joint arm within ±`limit`.
+pub fn torque_limits(limit: f64, gain: f64) -> spg_core::Level {
+    let bounds = Bounds::Range {
+        lower: constant(&[-limit; 7]),
+        upper: constant(&[limit; 7]),
+    };
+    spg_core::Level::new("torque", vec![torque_task("torque", 7, bounds, gain)])
+}
+
 pub fn constant(v: &[f64]) -> Trajectory {
     Trajectory::Constant(v.to_vec())
 }
