@@ -85,7 +85,7 @@ impl LevelReport {
 }
 
 /// One task's value and bounds (in its subspace coordinates).
-#[derive(Clone, Debug, Default)]
+#[derive(Clone, Debug)]
 pub struct TaskReport {
     /// The task's name.
     pub name: String,
@@ -93,6 +93,10 @@ pub struct TaskReport {
     pub kind: crate::task::TaskKind,
     /// Its priority level (0 = highest).
     pub level: usize,
+    /// Its subspace `S` (constant; the rows below are `Sᵀσ` etc.).
+    pub subspace: crate::Subspace,
+    /// The robot frame (URDF link) of a Cartesian or distance task.
+    pub frame: Option<String>,
     /// `σ` at this step, before the increment.
     pub sigma: Vec<f64>,
     /// `σ_m` (−∞ where unbounded).

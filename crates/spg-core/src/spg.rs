@@ -97,7 +97,7 @@ impl SetPointGenerator {
                 acceleration: config.limits.acceleration[i],
             })
             .collect();
-        let report = empty_report(&levels, &config, q_v0);
+        let report = empty_report(&model, &levels, &config, q_v0);
         Ok(SetPointGenerator {
             tank: Tank::new(&config.tank.initial, &config.tank.max),
             physical_data: virtual_data.clone(),
@@ -505,7 +505,12 @@ fn build_levels(
 }
 
 /// The report's buffers, sized for the levels and tasks.
-fn empty_report(levels: &[LevelState], config: &SpgConfig, q_v0: &[f64]) -> StepReport {
+fn empty_report(
+    model: &RobotModel,
+    levels: &[LevelState],
+    config: &SpgConfig,
+    q_v0: &[f64],
+) -> StepReport {
     let n = q_v0.len();
     StepReport {
         t: 0.0,
@@ -526,6 +531,8 @@ fn empty_report(levels: &[LevelState], config: &SpgConfig, q_v0: &[f64]) -> Step
                     name: t.name().to_string(),
                     kind: t.kind(),
                     level: k,
+                    subspace: t.subspace().clone(),
+                    frame: t.frame().map(|f| model.frame(f).name.clone()),
                     sigma: vec![0.0; t.dim()],
                     lower: vec![0.0; t.dim()],
                     upper: vec![0.0; t.dim()],

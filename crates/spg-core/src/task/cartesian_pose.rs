@@ -132,6 +132,10 @@ impl TaskFunction for CartesianPose {
         "cartesian_pose"
     }
 
+    fn frame(&self) -> Option<FrameId> {
+        Some(self.frame)
+    }
+
     fn dim(&self) -> usize {
         6
     }

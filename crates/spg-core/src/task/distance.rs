@@ -166,6 +166,10 @@ impl TaskFunction for Distance {
         "distance"
     }
 
+    fn frame(&self) -> Option<FrameId> {
+        Some(self.frame)
+    }
+
     fn dim(&self) -> usize {
         1
     }

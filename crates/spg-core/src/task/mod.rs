@@ -103,6 +103,10 @@ pub trait TaskFunction: Send {
     fn dim(&self) -> usize;
     /// Writes `σ`, `A`, `γ` into `out`.
     fn evaluate(&mut self, ctx: &TaskContext<'_>, out: &mut TaskValue);
+    /// The robot frame a Cartesian or distance task refers to (`None` for joint tasks).
+    fn frame(&self) -> Option<spg_robot::FrameId> {
+        None
+    }
 }
 
 /// Which sides of a task row bound it.
@@ -287,6 +291,11 @@ impl Task {
     /// The subspace `S`.
     pub fn subspace(&self) -> &Subspace {
         &self.subspace
+    }
+
+    /// The robot frame the task refers to, if it is a Cartesian or distance task.
+    pub fn frame(&self) -> Option<spg_robot::FrameId> {
+        self.function.frame()
     }
 
     /// The resolved bounds (`"initial"` replaced by the value at the start).

@@ -131,6 +131,10 @@ impl TaskFunction for Wrench {
         "wrench"
     }
 
+    fn frame(&self) -> Option<FrameId> {
+        Some(self.frame)
+    }
+
     fn dim(&self) -> usize {
         6
     }
