@@ -3,6 +3,9 @@
 mod common;
 
 use common::*;
+use spg_workbench::record::RunRecorder;
+use spg_workbench::runner::{self, Observer, Sample};
+use spg_workbench::scene::Scene;
 
 #[test]
 fn a_run_writes_the_documented_entities_reproducibly() {
@@ -68,9 +71,9 @@ fn a_run_writes_the_documented_entities_reproducibly() {
     for e in [
         "/world/obstacles/table",
         "/world/obstacles/obstacle",
-        "/world/path/virtual",
-        "/world/path/physical",
-        "/world/path/desired",
+        "/world/path/virtual/0",
+        "/world/path/physical/0",
+        "/world/path/desired/0",
     ] {
         assert!(contents[e].has_static, "{e}");
     }
@@ -118,5 +121,64 @@ fn a_run_writes_the_documented_entities_reproducibly() {
         assert!(summary.get(key).is_some(), "summary.json has {key}");
     }
     assert_eq!(summary["output_bytes"].as_u64().unwrap(), a.len() as u64);
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
+/// Feeds a run to a recorder and keeps the most it ever buffered; at `copy_at` (s) copies the
+/// file as it is then.
+struct Watched {
+    inner: RunRecorder,
+    peak: usize,
+    copy_at: f64,
+    copy: Option<(std::path::PathBuf, std::path::PathBuf)>,
+}
+
+impl Observer for Watched {
+    fn observe(&mut self, s: &Sample<'_>) {
+        self.inner.observe(s);
+        self.peak = self.peak.max(self.inner.buffered());
+        if s.t >= self.copy_at
+            && let Some((from, to)) = self.copy.take()
+        {
+            std::fs::copy(from, to).unwrap();
+        }
+    }
+}
+
+#[test]
+fn the_recorder_streams_with_memory_bounded_independently_of_the_duration() {
+    let dir = temp_dir("streaming");
+    let path = write_scene(&dir, "stream.toml", &scene_text("table1_c.toml"));
+    let scene = Scene::load(&path).unwrap();
+    let mut peaks = Vec::new();
+    for seconds in [10.0, 100.0] {
+        let rrd = dir.join(format!("stream_{seconds}.rrd"));
+        let partial = dir.join(format!("partial_{seconds}.rrd"));
+        let mut w = Watched {
+            inner: RunRecorder::create(&rrd, &scene).unwrap(),
+            peak: 0,
+            copy_at: 12.0,
+            copy: Some((rrd.clone(), partial.clone())),
+        };
+        runner::run(&scene, Some(seconds), &mut [&mut w], |_, _| {}).unwrap();
+        peaks.push(w.peak);
+        w.inner.finish(&rrd).unwrap();
+        let whole = spg_record::read_contents(&rrd).unwrap();
+        assert_eq!(whole["/plots/tank/j1"].rows, (seconds * 500.0) as usize);
+        if seconds > 12.0 {
+            // Mid-run the file already held what was flushed at 5 s and 10 s (each after the
+            // step at that time: 0 … 10 s inclusive) and read as a recording.
+            let contents = spg_record::read_contents(&partial).unwrap();
+            assert_eq!(contents["/plots/tank/j1"].rows, 5001);
+            assert!(contents.contains_key("/world/path/virtual/1"));
+            assert!(!contents.contains_key("/world/path/virtual/2"));
+        }
+    }
+    let (short, long) = (peaks[0] as f64, peaks[1] as f64);
+    assert!(short > 0.0);
+    assert!(
+        (long - short).abs() <= 0.1 * short,
+        "a 10× longer run buffered {long} samples at most, the short one {short}"
+    );
     std::fs::remove_dir_all(&dir).unwrap();
 }

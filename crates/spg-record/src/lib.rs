@@ -3,9 +3,12 @@
 //!
 //! The file is encoded here, message by message, on the calling thread: the store info and
 //! every chunk carry ids counted up from the recording's start instead of drawn from the clock,
-//! and there is no wall-clock timeline, so the same run writes a byte-identical file. Long series
-//! (scalars, transforms) are buffered and written as whole columns at [`Recorder::finish`]. The
-//! optional rrd footer (a random-access index whose byte order is not reproducible) is left out.
+//! and there is no wall-clock timeline, so the same run writes a byte-identical file. Series
+//! (scalars, transforms, arrows) are buffered and written as columns whenever the caller calls
+//! [`Recorder::flush`] (the workbench does every 5 simulated seconds) and at [`Recorder::finish`]:
+//! memory stays bounded however long a run is, and the file is a valid recording after every
+//! flush. The optional rrd footer (a random-access index whose byte order is not reproducible)
+//! is left out.
 //!
 //! It depends on rerun only — not on the SPG, the simulator or the workbench, which hand it
 //! plain numbers.
@@ -227,9 +230,21 @@ impl<W: Write> Recorder<W> {
         self.send(chunk)
     }
 
-    /// Writes the buffered columns and the footer; returns the writer. The file is complete
-    /// when this returns.
-    pub fn finish(mut self) -> Result<W, RecordError> {
+    /// Samples buffered and not yet written (all series).
+    pub fn buffered_rows(&self) -> usize {
+        self.scalars.values().map(|(t, _)| t.len()).sum::<usize>()
+            + self
+                .transforms
+                .values()
+                .map(|c| c.times.len())
+                .sum::<usize>()
+            + self.arrows.values().map(|c| c.times.len()).sum::<usize>()
+    }
+
+    /// Writes every buffered series as a column chunk and empties the buffers (series in
+    /// entity order, so the file is the same for the same calls). The file read up to here is
+    /// a complete recording.
+    pub fn flush(&mut self) -> Result<(), RecordError> {
         for (entity, (times, values)) in std::mem::take(&mut self.scalars) {
             let columns = Scalars::update_fields()
                 .with_scalars(values)
@@ -257,6 +272,16 @@ impl<W: Write> Recorder<W> {
                 .map_err(data_err)?;
             self.send_column(&entity, &c.times, columns)?;
         }
+        self.encoder.flush_blocking().map_err(|e| RecordError::Io {
+            path: self.path.clone(),
+            message: e.to_string(),
+        })
+    }
+
+    /// Writes the buffered columns and closes the stream; returns the writer. The file is
+    /// complete when this returns.
+    pub fn finish(mut self) -> Result<W, RecordError> {
+        self.flush()?;
         self.encoder.finish().map_err(data_err)?;
         let mut w = self.encoder.into_inner().map_err(data_err)?;
         w.flush().map_err(data_err)?;

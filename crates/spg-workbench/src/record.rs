@@ -39,9 +39,22 @@ pub struct RunRecorder {
     links: Vec<(usize, String)>,
     /// The position task's path, if the stack has one.
     desired: Option<DesiredPath>,
+    /// The paths' points since the last flush (the segment's first point is the previous
+    /// segment's last, so the segments join).
     paths: [Vec<[f32; 3]>; 3],
+    /// Segments written so far.
+    segments: usize,
+    /// Simulated time of the next flush (s).
+    next_flush: f64,
     error: Option<RecordError>,
 }
+
+/// Buffered series are written every this many simulated seconds (shorter chunks compress
+/// worse: 1 s made table1_c's 30 s recording 26 MB instead of 22 MB).
+pub const FLUSH_EVERY: f64 = 5.0;
+
+const PATH_NAMES: [&str; 3] = ["virtual", "physical", "desired"];
+const PATH_COLORS: [[u8; 4]; 3] = [VIRTUAL, PHYSICAL, [40, 200, 40, 255]];
 
 fn quat(iso: &Isometry3<f64>) -> [f64; 4] {
     let q = iso.rotation;
@@ -184,8 +197,35 @@ impl RunRecorder {
             links,
             desired,
             paths: [Vec::new(), Vec::new(), Vec::new()],
+            segments: 0,
+            next_flush: FLUSH_EVERY,
             error: None,
         })
+    }
+
+    /// Samples the recorder holds in memory (series rows and path points not yet written): what
+    /// bounds its memory, independently of the run's length.
+    pub fn buffered(&self) -> usize {
+        self.recorder.buffered_rows() + self.paths.iter().map(Vec::len).sum::<usize>()
+    }
+
+    /// Writes the buffered series and the paths' latest segments
+    /// (`world/path/<name>/<k>`); the file is a complete recording afterwards.
+    fn flush(&mut self) -> Result<(), RecordError> {
+        let k = self.segments;
+        for (i, points) in self.paths.iter_mut().enumerate() {
+            if points.len() > 1 {
+                self.recorder.log_static(
+                    &format!("world/path/{}/{k}", PATH_NAMES[i]),
+                    &LineStrips3D::new([points.clone()]).with_colors([color(PATH_COLORS[i])]),
+                )?;
+                let last = *points.last().expect("more than one point");
+                points.clear();
+                points.push(last);
+            }
+        }
+        self.segments += 1;
+        self.recorder.flush()
     }
 
     fn log_step(&mut self, s: &Sample<'_>) -> Result<(), RecordError> {
@@ -293,25 +333,12 @@ impl RunRecorder {
         Ok(())
     }
 
-    /// Logs the paths and closes the file; returns its size in bytes.
+    /// Writes what is buffered and closes the file; returns its size in bytes.
     pub fn finish(mut self, path: &Path) -> Result<u64, RecordError> {
         if let Some(e) = self.error.take() {
             return Err(e);
         }
-        let names = ["virtual", "physical", "desired"];
-        let colors = [VIRTUAL, PHYSICAL, [40, 200, 40, 255]];
-        for ((name, rgba), points) in names
-            .iter()
-            .zip(colors)
-            .zip(std::mem::take(&mut self.paths))
-        {
-            if points.len() > 1 {
-                self.recorder.log_static(
-                    &format!("world/path/{name}"),
-                    &LineStrips3D::new([points]).with_colors([color(rgba)]),
-                )?;
-            }
-        }
+        self.flush()?;
         self.recorder.log_static(
             "world/wrench/h_s",
             &Arrows3D::update_fields().with_colors([Color::from_rgb(220, 40, 40)]),
@@ -389,9 +416,15 @@ impl DesiredPath {
 
 impl Observer for RunRecorder {
     fn observe(&mut self, sample: &Sample<'_>) {
-        if self.error.is_none()
-            && let Err(e) = self.log_step(sample)
-        {
+        if self.error.is_some() {
+            return;
+        }
+        let mut result = self.log_step(sample);
+        if result.is_ok() && sample.t + 1e-9 >= self.next_flush {
+            self.next_flush += FLUSH_EVERY;
+            result = self.flush();
+        }
+        if let Err(e) = result {
             self.error = Some(e);
         }
     }
