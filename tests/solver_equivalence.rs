@@ -26,7 +26,15 @@ fn run(name: &str, kind: SolverKind) -> Summary {
     scene.spg.solver.kind = kind;
     scene.spg.solver.clarabel_tolerance = 1e-10;
     scene.spg.solver.clarabel_refinement = true;
-    run_scene(&scene, None, Vec::new(), true).unwrap().0
+    run_scene(
+        &scene,
+        None,
+        Vec::new(),
+        true,
+        &std::sync::atomic::AtomicBool::new(false),
+    )
+    .unwrap()
+    .0
 }
 
 fn compare(name: &str) {

@@ -1,6 +1,7 @@
 //! The closed loop of Fig. 2: the SPG reads the simulated robot's joint state every ΔT and
 //! commands a new set-point, which the IFC holds while the physics steps.
 
+use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::Instant;
 
 use nalgebra::{Isometry3, Vector3, Vector6};
@@ -65,6 +66,9 @@ pub struct RunStats {
     pub energy: Vec<f64>,
     /// Deepest contact penetration seen in any physics step (m).
     pub max_penetration: f64,
+    /// Whether the run was stopped before its end ([`run_until`]); `steps` and `duration` are
+    /// then what it reached.
+    pub interrupted: bool,
 }
 
 /// Runs a scene for its duration (or `duration` if given), calling every observer each SPG step.
@@ -72,7 +76,25 @@ pub fn run(
     scene: &Scene,
     duration: Option<f64>,
     observers: &mut [&mut dyn Observer],
+    progress: impl FnMut(usize, usize),
+) -> Result<RunStats, SceneError> {
+    run_until(
+        scene,
+        duration,
+        observers,
+        progress,
+        &AtomicBool::new(false),
+    )
+}
+
+/// As [`run`], stopping before the next SPG step once `stop` is set (an interrupt): the
+/// observers have then seen every step up to the time reached.
+pub fn run_until(
+    scene: &Scene,
+    duration: Option<f64>,
+    observers: &mut [&mut dyn Observer],
     mut progress: impl FnMut(usize, usize),
+    stop: &AtomicBool,
 ) -> Result<RunStats, SceneError> {
     let mut spg: SetPointGenerator = scene.spg_generator()?;
     let mut sim = Simulation::from_robot(scene.sim.clone(), &scene.urdf)
@@ -91,12 +113,19 @@ pub fn run(
         first_problem: None,
         energy: Vec::new(),
         max_penetration: 0.0,
+        interrupted: false,
     };
     let mut events: Vec<_> = scene.file.events.iter().collect();
     events.sort_by(|a, b| a.t.total_cmp(&b.t));
     let mut next_event = 0;
     let start = Instant::now();
     for step in 0..steps {
+        if stop.load(Ordering::SeqCst) {
+            stats.interrupted = true;
+            stats.steps = step;
+            stats.duration = step as f64 * dt;
+            break;
+        }
         let t = step as f64 * dt;
         while next_event < events.len() && events[next_event].t <= t + 1e-12 {
             let e = events[next_event];

@@ -30,8 +30,10 @@ pub struct TaskSummary {
 pub struct Summary {
     /// Scene name.
     pub scene: String,
-    /// Simulated time (s).
+    /// Simulated time reached (s).
     pub duration: f64,
+    /// Whether the run was interrupted before the end of its duration.
+    pub interrupted: bool,
     /// SPG steps.
     pub steps: usize,
     /// Per task.
@@ -243,6 +245,7 @@ impl SummaryObserver {
         Summary {
             scene: scene.to_string(),
             duration: stats.duration,
+            interrupted: stats.interrupted,
             steps: stats.steps,
             tasks: self
                 .tasks

@@ -2,7 +2,8 @@
 //! recording) into the output folder.
 
 use std::io::Write as _;
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
+use std::sync::atomic::{AtomicBool, Ordering};
 
 use anyhow::{Context, Result};
 use spg_core::SolverKind;
@@ -81,12 +82,13 @@ impl Observer for CsvTrace {
     }
 }
 
-/// Runs one scene with the summary (and optional CSV) observers.
+/// Runs one scene with the summary (and optional CSV) observers, until its end or `stop`.
 pub fn run_scene(
     scene: &Scene,
     duration: Option<f64>,
     extra: Vec<&mut dyn Observer>,
     quiet: bool,
+    stop: &AtomicBool,
 ) -> Result<(Summary, crate::runner::RunStats)> {
     let mut summary = SummaryObserver::new(scene.spg.dt, &scene.spg.tank.initial);
     let bar = if quiet {
@@ -106,14 +108,20 @@ pub fn run_scene(
     let stats = {
         let mut observers: Vec<&mut dyn Observer> = vec![&mut summary];
         observers.extend(extra.into_iter().map(|o| o as &mut dyn Observer));
-        runner::run(scene, duration, &mut observers, |done, total| {
-            if done == 1 {
-                bar.set_length(total as u64);
-            }
-            if done % 50 == 0 || done == total {
-                bar.set_position(done as u64);
-            }
-        })?
+        runner::run_until(
+            scene,
+            duration,
+            &mut observers,
+            |done, total| {
+                if done == 1 {
+                    bar.set_length(total as u64);
+                }
+                if done % 50 == 0 || done == total {
+                    bar.set_position(done as u64);
+                }
+            },
+            stop,
+        )?
     };
     bar.finish_and_clear();
     Ok((
@@ -222,6 +230,76 @@ pub fn format_summary(s: &Summary) -> String {
     out
 }
 
+/// The outputs of one run, written under temporary names in the output folder and renamed
+/// into place only when the run has finished them: a failing or interrupted run never touches
+/// the previous complete outputs. Dropped without [`Staged::commit`], it removes its files.
+struct Staged {
+    dir: PathBuf,
+    scene: String,
+    /// Extensions (`rrd`, `summary.json`, …) of the files written so far.
+    written: Vec<&'static str>,
+}
+
+impl Staged {
+    fn new(dir: &Path, scene: &str) -> Staged {
+        Staged {
+            dir: dir.to_path_buf(),
+            scene: scene.to_string(),
+            written: Vec::new(),
+        }
+    }
+
+    /// The temporary path of the output with extension `ext`, now counted as written.
+    fn temp(&mut self, ext: &'static str) -> PathBuf {
+        self.written.push(ext);
+        self.temp_path(ext)
+    }
+
+    fn temp_path(&self, ext: &str) -> PathBuf {
+        // The extension stays last: writers (the PNG encoder) choose the format by it.
+        self.dir.join(format!(".{}.partial.{ext}", self.scene))
+    }
+
+    /// Renames every written output into place.
+    fn commit(mut self, interrupted: bool) -> Result<Vec<PathBuf>> {
+        let mut done = Vec::new();
+        for ext in std::mem::take(&mut self.written) {
+            let from = self.temp_path(ext);
+            let to = final_path(&self.dir, &self.scene, ext, interrupted);
+            std::fs::rename(&from, &to)
+                .with_context(|| format!("{}: cannot move into place", to.display()))?;
+            done.push(to);
+        }
+        Ok(done)
+    }
+}
+
+impl Drop for Staged {
+    fn drop(&mut self) {
+        for ext in &self.written {
+            let _ = std::fs::remove_file(self.temp_path(ext));
+        }
+    }
+}
+
+/// Set by the first SIGINT / SIGTERM: runs stop at their next SPG step and write what they
+/// reached. A second signal exits at once.
+static STOP: AtomicBool = AtomicBool::new(false);
+
+/// The exit code of an interrupted `spg run` (128 + SIGINT).
+pub const INTERRUPTED_EXIT_CODE: i32 = 130;
+
+fn install_interrupt_handler() {
+    // Installing twice (a second `run` in one process) is refused by ctrlc: the first handler
+    // stays, which is what is wanted.
+    let _ = ctrlc::set_handler(|| {
+        if STOP.swap(true, Ordering::SeqCst) {
+            std::process::exit(INTERRUPTED_EXIT_CODE);
+        }
+        eprintln!("interrupted: finishing the outputs of what was reached (again to quit at once)");
+    });
+}
+
 /// Runs `spg run`.
 pub fn run(args: &RunArgs) -> Result<()> {
     // Check every scene before running any: a bad one stops everything, nothing is written.
@@ -236,65 +314,100 @@ pub fn run(args: &RunArgs) -> Result<()> {
             "--duration: must be positive, got {d}"
         );
     }
+    install_interrupt_handler();
     for scene in &scenes {
+        if STOP.load(Ordering::SeqCst) {
+            break;
+        }
         let out = args.out.clone().unwrap_or_else(|| scene.output_dir());
         std::fs::create_dir_all(&out)
             .with_context(|| format!("{}: cannot create the output folder", out.display()))?;
-        let mut csv = args.csv.then(CsvTrace::default);
-        let rrd = out.join(format!("{}.rrd", scene.name));
-        let mut recorder = match args.no_record {
-            true => None,
-            false => Some(RunRecorder::create(&rrd, scene)?),
-        };
-        let mut extra: Vec<&mut dyn Observer> = Vec::new();
-        if let Some(c) = csv.as_mut() {
-            extra.push(c);
-        }
-        if let Some(r) = recorder.as_mut() {
-            extra.push(r);
-        }
-        let mut plot = args.plot.then(|| crate::plot::PlotObserver::new(scene));
-        if let Some(p) = plot.as_mut() {
-            extra.push(p);
-        }
-        let (mut summary, _) = run_scene(scene, args.duration, extra, args.quiet)?;
-        if let Some(r) = recorder {
-            let start = std::time::Instant::now();
-            summary.output_bytes = r.finish(&rrd)?;
-            spg_record::write_blueprint(&rrd.with_extension("rbl"), "spg-workbench", &scene.name)?;
-            // Writing the recording's columns is part of the run's cost.
-            summary.wall_seconds += start.elapsed().as_secs_f64();
-            summary.real_time_factor = summary.duration / summary.wall_seconds.max(1e-9);
-        }
-        if let Some(p) = &plot {
-            let png = out.join(format!("{}.png", scene.name));
-            p.write(&png, &format!("{}: {}", scene.name, scene.file.description))?;
-            println!("  wrote {}", png.display());
-        }
-        let json = out.join(format!("{}.summary.json", scene.name));
-        std::fs::write(&json, serde_json::to_string_pretty(&summary)?)
-            .with_context(|| format!("{}: cannot write", json.display()))?;
-        if let Some(csv) = csv {
-            let path = out.join(format!("{}.csv", scene.name));
-            let mut f = std::fs::File::create(&path)
-                .with_context(|| format!("{}: cannot write", path.display()))?;
-            writeln!(f, "{}", CsvTrace::header(scene.model.dof()))?;
-            for row in &csv.rows {
-                writeln!(f, "{row}")?;
-            }
-        }
-        print!("{}", format_summary(&summary));
-        if !args.no_record {
-            let rbl = rrd.with_extension("rbl");
-            println!(
-                "  wrote {} and its viewer layout {} (open both: rerun {} {})",
-                rrd.display(),
-                rbl.display(),
-                rrd.display(),
-                rbl.display()
-            );
-        }
-        println!("  wrote {}", json.display());
+        run_one(args, scene, &out)?;
+    }
+    if STOP.load(Ordering::SeqCst) {
+        std::process::exit(INTERRUPTED_EXIT_CODE);
     }
     Ok(())
+}
+
+/// One scene: run, then write every output under a temporary name and move them into place.
+fn run_one(args: &RunArgs, scene: &Scene, out: &Path) -> Result<()> {
+    let mut staged = Staged::new(out, &scene.name);
+    let mut csv = args.csv.then(CsvTrace::default);
+    let rrd = staged.temp("rrd");
+    let mut recorder = match args.no_record {
+        true => None,
+        false => Some(RunRecorder::create(&rrd, scene)?),
+    };
+    if recorder.is_none() {
+        staged.written.pop();
+    }
+    let mut extra: Vec<&mut dyn Observer> = Vec::new();
+    if let Some(c) = csv.as_mut() {
+        extra.push(c);
+    }
+    if let Some(r) = recorder.as_mut() {
+        extra.push(r);
+    }
+    let mut plot = args.plot.then(|| crate::plot::PlotObserver::new(scene));
+    if let Some(p) = plot.as_mut() {
+        extra.push(p);
+    }
+    let (mut summary, stats) = run_scene(scene, args.duration, extra, args.quiet, &STOP)?;
+    if let Some(r) = recorder {
+        let start = std::time::Instant::now();
+        summary.output_bytes = r.finish(&rrd)?;
+        let rbl = staged.temp("rbl");
+        spg_record::write_blueprint(&rbl, "spg-workbench", &scene.name)?;
+        // Writing the recording's columns is part of the run's cost.
+        summary.wall_seconds += start.elapsed().as_secs_f64();
+        summary.real_time_factor = summary.duration / summary.wall_seconds.max(1e-9);
+    }
+    if let Some(p) = &plot {
+        let png = staged.temp("png");
+        p.write(&png, &format!("{}: {}", scene.name, scene.file.description))?;
+    }
+    if let Some(csv) = csv {
+        let path = staged.temp("csv");
+        let mut f = std::io::BufWriter::new(
+            std::fs::File::create(&path)
+                .with_context(|| format!("{}: cannot write", path.display()))?,
+        );
+        writeln!(f, "{}", CsvTrace::header(scene.model.dof()))?;
+        for row in &csv.rows {
+            writeln!(f, "{row}")?;
+        }
+        f.flush()?;
+    }
+    let json = staged.temp("summary.json");
+    std::fs::write(&json, serde_json::to_string_pretty(&summary)?)
+        .with_context(|| format!("{}: cannot write", json.display()))?;
+    print!("{}", format_summary(&summary));
+    let written = staged.commit(stats.interrupted)?;
+    if stats.interrupted {
+        println!(
+            "  interrupted at t = {:.3} s: outputs written as <scene>.interrupted.*",
+            summary.duration
+        );
+    }
+    for path in &written {
+        println!("  wrote {}", path.display());
+    }
+    if !args.no_record {
+        let rrd = final_path(out, &scene.name, "rrd", stats.interrupted);
+        let rbl = final_path(out, &scene.name, "rbl", stats.interrupted);
+        println!(
+            "  open the recording with its viewer layout: rerun {} {}",
+            rrd.display(),
+            rbl.display()
+        );
+    }
+    Ok(())
+}
+
+/// Where a run's output with extension `ext` ends up: `<scene>.<ext>`, or
+/// `<scene>.interrupted.<ext>` for an interrupted run (the previous complete outputs stay).
+fn final_path(dir: &Path, scene: &str, ext: &str, interrupted: bool) -> PathBuf {
+    let infix = if interrupted { ".interrupted" } else { "" };
+    dir.join(format!("{scene}{infix}.{ext}"))
 }

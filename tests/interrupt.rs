@@ -1,0 +1,127 @@
+//! `spg run` interrupted: SIGINT stops the loop at the next SPG step, the run writes what it
+//! reached as `<scene>.interrupted.*` and exits with 130; the previous complete outputs are left
+//! as they were; a second SIGINT exits at once.
+
+mod common;
+
+use std::path::Path;
+use std::process::{Child, Command, Stdio};
+use std::time::{Duration, Instant};
+
+use common::*;
+
+fn start(scene: &str, out: &Path) -> Child {
+    Command::new(env!("CARGO_BIN_EXE_spg"))
+        .args(["run", scene, "--out", out.to_str().unwrap(), "--quiet"])
+        .current_dir(root())
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .expect("spg starts")
+}
+
+fn signal(child: &Child) {
+    let ok = Command::new("kill")
+        .args(["-INT", &child.id().to_string()])
+        .status()
+        .unwrap()
+        .success();
+    assert!(ok, "kill -INT");
+}
+
+/// Waits until the run has created its staged recording (it is in its loop from then on).
+fn wait_for_start(out: &Path, name: &str) {
+    let partial = out.join(format!(".{name}.partial.rrd"));
+    let deadline = Instant::now() + Duration::from_secs(60);
+    while !partial.exists() {
+        assert!(Instant::now() < deadline, "the run never started");
+        std::thread::sleep(Duration::from_millis(20));
+    }
+}
+
+fn wait(mut child: Child, within: Duration) -> std::process::Output {
+    let deadline = Instant::now() + within;
+    while child.try_wait().unwrap().is_none() {
+        assert!(Instant::now() < deadline, "spg did not exit in time");
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    child.wait_with_output().unwrap()
+}
+
+#[test]
+fn an_interrupted_run_keeps_the_previous_outputs_and_writes_what_it_reached() {
+    let dir = temp_dir("interrupt");
+    let out = dir.join("out");
+    let name = "long";
+    let scene = write_scene(&dir, "long.toml", &scene_text("table1_c.toml"));
+    // A complete (short) run first: the outputs a user already has.
+    let o = spg(&[
+        "run",
+        &scene,
+        "--out",
+        out.to_str().unwrap(),
+        "--quiet",
+        "--duration",
+        "0.5",
+    ]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let previous: Vec<(String, Vec<u8>)> = ["rrd", "rbl", "summary.json"]
+        .iter()
+        .map(|ext| {
+            let p = out.join(format!("{name}.{ext}"));
+            (p.display().to_string(), std::fs::read(&p).unwrap())
+        })
+        .collect();
+
+    // The full 55 s run, interrupted about a second into its loop.
+    let child = start(&scene, &out);
+    wait_for_start(&out, name);
+    std::thread::sleep(Duration::from_millis(1000));
+    signal(&child);
+    let o = wait(child, Duration::from_secs(120));
+    assert_eq!(
+        o.status.code(),
+        Some(130),
+        "{}",
+        String::from_utf8_lossy(&o.stderr)
+    );
+    for (path, bytes) in &previous {
+        assert!(
+            std::fs::read(path).unwrap() == *bytes,
+            "{path} was changed by the interrupted run"
+        );
+    }
+    let summary: serde_json::Value = serde_json::from_slice(
+        &std::fs::read(out.join(format!("{name}.interrupted.summary.json"))).unwrap(),
+    )
+    .unwrap();
+    assert_eq!(summary["interrupted"], true);
+    let reached = summary["duration"].as_f64().unwrap();
+    let steps = summary["steps"].as_u64().unwrap() as usize;
+    assert!(reached > 0.0 && reached < 55.0, "reached {reached} s");
+    let contents = spg_record::read_contents(&out.join(format!("{name}.interrupted.rrd"))).unwrap();
+    assert_eq!(
+        contents["/plots/tank/j1"].rows, steps,
+        "the partial recording holds every step up to the time reached"
+    );
+    assert!(out.join(format!("{name}.interrupted.rbl")).exists());
+    let leftovers: Vec<_> = std::fs::read_dir(&out)
+        .unwrap()
+        .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+        .filter(|n| n.contains(".partial."))
+        .collect();
+    assert!(leftovers.is_empty(), "{leftovers:?}");
+
+    // Two interrupts: out at once.
+    let child = start(&scene, &out);
+    wait_for_start(&out, name);
+    signal(&child);
+    std::thread::sleep(Duration::from_millis(50));
+    signal(&child);
+    let o = wait(child, Duration::from_secs(30));
+    assert_eq!(o.status.code(), Some(130));
+    for (path, bytes) in &previous {
+        assert!(std::fs::read(path).unwrap() == *bytes, "{path} changed");
+    }
+    std::fs::remove_dir_all(&dir).unwrap();
+}
