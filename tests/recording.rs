@@ -68,9 +68,12 @@ fn a_run_writes_the_documented_entities_reproducibly() {
         assert!(contents[&format!("/world/robot/{robot}/link_4/cylinders")].has_static);
         assert!(contents[&format!("/world/robot/{robot}/tool/spheres")].has_static);
     }
+    for o in ["table", "obstacle"] {
+        // Its pose at t = 0 (no events in this scene) and its shape in its own frame.
+        assert_eq!(rows(&format!("/world/obstacles/{o}")), 1, "{o}");
+        assert_eq!(rows(&format!("/world/obstacles/{o}/shape")), 1, "{o}");
+    }
     for e in [
-        "/world/obstacles/table",
-        "/world/obstacles/obstacle",
         "/world/path/virtual/0",
         "/world/path/physical/0",
         "/world/path/desired/0",
@@ -180,5 +183,25 @@ fn the_recorder_streams_with_memory_bounded_independently_of_the_duration() {
         (long - short).abs() <= 0.1 * short,
         "a 10× longer run buffered {long} samples at most, the short one {short}"
     );
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
+#[test]
+fn moved_and_removed_obstacles_are_recorded_at_their_event_times() {
+    let dir = temp_dir("events");
+    let text = with_duration(&scene_text("table1_c.toml"), 1.0).edit(
+        "[run]",
+        "[[events]]\nt = 0.5\nobstacle = \"table\"\nposition = [0.5, -0.1, 0.1718]\n\n\
+         [[events]]\nt = 0.7\nobstacle = \"obstacle\"\nremove = true\n\n[run]",
+    );
+    let scene = write_scene(&dir, "events.toml", &text);
+    let out = dir.join("out");
+    let o = spg(&["run", &scene, "--out", out.to_str().unwrap(), "--quiet"]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let contents = spg_record::read_contents(&out.join("events.rrd")).unwrap();
+    // The table: its pose at t = 0 and its new pose at 0.5 s; the obstacle: its pose, then a
+    // recursive clear at 0.7 s (the 3D view no longer shows it).
+    assert_eq!(contents["/world/obstacles/table"].rows, 2);
+    assert_eq!(contents["/world/obstacles/obstacle"].rows, 2);
     std::fs::remove_dir_all(&dir).unwrap();
 }

@@ -9,6 +9,7 @@ use nalgebra::{Isometry3, Vector3};
 use rerun::components::FillMode;
 use rerun::{
     Arrows3D, Boxes3D, Capsules3D, Color, Cylinders3D, Ellipsoids3D, LineStrips3D, TextLog,
+    Transform3D,
 };
 use spg_core::task::spec::Axis;
 use spg_core::{FunctionSpec, StepOutcome, TaskKind};
@@ -18,6 +19,71 @@ use spg_sim::Shape;
 
 use crate::runner::{Observer, Sample};
 use crate::scene::Scene;
+
+/// An obstacle: its pose on `world/obstacles/<name>` at t = 0 and at every `[[events]]` entry
+/// that moves it, its shape (in its own frame) on `…/shape`, and a recursive clear at an event
+/// that removes it — so the 3D view shows the environment as the physics had it at any time.
+fn log_obstacle(
+    recorder: &mut Recorder,
+    o: &spg_sim::Obstacle,
+    events: &[crate::scene::format::EventSpec],
+) -> Result<(), RecordError> {
+    let entity = format!("world/obstacles/{}", o.name);
+    let q = rerun::Quaternion::from_xyzw([
+        o.rotation.i as f32,
+        o.rotation.j as f32,
+        o.rotation.k as f32,
+        o.rotation.w as f32,
+    ]);
+    let pose = |p: &Vector3<f64>| {
+        Transform3D::from_translation_rotation([p.x as f32, p.y as f32, p.z as f32], q)
+    };
+    recorder.log_at(&entity, 0.0, &pose(&o.position))?;
+    let shape = format!("{entity}/shape");
+    let solid = color(OBSTACLE);
+    match o.shape {
+        Shape::Box { size } => recorder.log_at(
+            &shape,
+            0.0,
+            &Boxes3D::from_half_sizes([[
+                size.x as f32 / 2.0,
+                size.y as f32 / 2.0,
+                size.z as f32 / 2.0,
+            ]])
+            .with_colors([solid])
+            .with_fill_mode(FillMode::Solid),
+        )?,
+        Shape::Cylinder { radius, length } => recorder.log_at(
+            &shape,
+            0.0,
+            &Cylinders3D::from_lengths_and_radii([length as f32], [radius as f32])
+                .with_colors([solid])
+                .with_fill_mode(FillMode::Solid),
+        )?,
+        Shape::Sphere { radius } => recorder.log_at(
+            &shape,
+            0.0,
+            &Ellipsoids3D::from_centers_and_radii([[0.0, 0.0, 0.0]], [radius as f32])
+                .with_colors([solid])
+                .with_fill_mode(FillMode::Solid),
+        )?,
+        // A rerun capsule starts at its translation and runs along its +z.
+        Shape::Capsule { radius, length } => recorder.log_at(
+            &shape,
+            0.0,
+            &Capsules3D::from_lengths_and_radii([length as f32], [radius as f32])
+                .with_translations([[0.0, 0.0, -(length as f32) / 2.0]])
+                .with_colors([solid]),
+        )?,
+    }
+    for e in events.iter().filter(|e| e.obstacle == o.name) {
+        match e.position {
+            Some(p) => recorder.log_at(&entity, e.t, &pose(&Vector3::from(p)))?,
+            None => recorder.log_at(&entity, e.t, &rerun::Clear::recursive())?,
+        }
+    }
+    Ok(())
+}
 
 /// Poses are logged every this many SPG steps.
 pub const POSE_EVERY: usize = 5;
@@ -141,55 +207,7 @@ impl RunRecorder {
             links.push((frame.index(), link.name.clone()));
         }
         for o in &scene.sim.obstacles {
-            let entity = format!("world/obstacles/{}", o.name);
-            let c = p3(&o.position);
-            let q = rerun::Quaternion::from_xyzw([
-                o.rotation.i as f32,
-                o.rotation.j as f32,
-                o.rotation.k as f32,
-                o.rotation.w as f32,
-            ]);
-            match o.shape {
-                Shape::Box { size } => recorder.log_static(
-                    &entity,
-                    &Boxes3D::from_centers_and_half_sizes(
-                        [c],
-                        [[
-                            size.x as f32 / 2.0,
-                            size.y as f32 / 2.0,
-                            size.z as f32 / 2.0,
-                        ]],
-                    )
-                    .with_quaternions([q])
-                    .with_colors([color(OBSTACLE)])
-                    .with_fill_mode(FillMode::Solid),
-                )?,
-                Shape::Cylinder { radius, length } => recorder.log_static(
-                    &entity,
-                    &Cylinders3D::from_lengths_and_radii([length as f32], [radius as f32])
-                        .with_centers([c])
-                        .with_quaternions([q])
-                        .with_colors([color(OBSTACLE)])
-                        .with_fill_mode(FillMode::Solid),
-                )?,
-                Shape::Sphere { radius } => recorder.log_static(
-                    &entity,
-                    &Ellipsoids3D::from_centers_and_radii([c], [radius as f32])
-                        .with_colors([color(OBSTACLE)])
-                        .with_fill_mode(FillMode::Solid),
-                )?,
-                Shape::Capsule { radius, length } => {
-                    // A rerun capsule starts at its translation and runs along its +z.
-                    let start = o.position + o.rotation * Vector3::new(0.0, 0.0, -length / 2.0);
-                    recorder.log_static(
-                        &entity,
-                        &Capsules3D::from_lengths_and_radii([length as f32], [radius as f32])
-                            .with_translations([[start.x as f32, start.y as f32, start.z as f32]])
-                            .with_quaternions([q])
-                            .with_colors([color(OBSTACLE)]),
-                    )?
-                }
-            }
+            log_obstacle(&mut recorder, o, &scene.file.events)?;
         }
         let desired = DesiredPath::of(scene);
         Ok(RunRecorder {
