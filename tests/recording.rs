@@ -205,3 +205,48 @@ fn moved_and_removed_obstacles_are_recorded_at_their_event_times() {
     assert_eq!(contents["/world/obstacles/obstacle"].rows, 2);
     std::fs::remove_dir_all(&dir).unwrap();
 }
+
+#[test]
+fn scenes_run_in_parallel_write_what_they_write_one_by_one() {
+    let dir = temp_dir("jobs");
+    let scenes: Vec<String> = ["table1_a.toml", "table1_c.toml", "press_release.toml"]
+        .iter()
+        .map(|name| write_scene(&dir, name, &with_duration(&scene_text(name), 1.0)))
+        .collect();
+    let mut outputs = Vec::new();
+    for jobs in ["1", "3"] {
+        let out = dir.join(format!("jobs_{jobs}"));
+        let mut args = vec![
+            "run",
+            "--out",
+            out.to_str().unwrap(),
+            "--quiet",
+            "--jobs",
+            jobs,
+        ];
+        args.extend(scenes.iter().map(String::as_str));
+        let o = spg(&args);
+        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+        // Each scene's report is printed whole.
+        let stdout = String::from_utf8_lossy(&o.stdout);
+        assert_eq!(stdout.matches("scene ").count(), 3, "{stdout}");
+        outputs.push(out);
+    }
+    for name in ["table1_a", "table1_c", "press_release"] {
+        let one = std::fs::read(outputs[0].join(format!("{name}.rrd"))).unwrap();
+        let par = std::fs::read(outputs[1].join(format!("{name}.rrd"))).unwrap();
+        assert!(one == par, "{name}: the parallel recording differs");
+    }
+    // Two scenes that would write the same files are refused before anything runs.
+    let o = spg(&[
+        "run",
+        "--quiet",
+        "--out",
+        dir.to_str().unwrap(),
+        &scenes[0],
+        &scenes[0],
+    ]);
+    assert!(!o.status.success());
+    assert!(String::from_utf8_lossy(&o.stderr).contains("would write the same outputs"));
+    std::fs::remove_dir_all(&dir).unwrap();
+}

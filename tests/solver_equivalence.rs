@@ -30,7 +30,7 @@ fn run(name: &str, kind: SolverKind) -> Summary {
         &scene,
         None,
         Vec::new(),
-        true,
+        indicatif::ProgressBar::hidden(),
         &std::sync::atomic::AtomicBool::new(false),
     )
     .unwrap()

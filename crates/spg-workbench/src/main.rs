@@ -52,6 +52,7 @@ fn run(cli: Cli) -> Result<()> {
             csv: false,
             quiet: false,
             plot: false,
+            jobs: None,
         }),
     }
 }

@@ -37,6 +37,9 @@ pub struct RunArgs {
     /// Also write a Fig. 5-like PNG (`<scene>.png`): torques, wrench and position panels.
     #[arg(long)]
     pub plot: bool,
+    /// Scenes run at once (default: the number of cores); outputs are the same as one by one.
+    #[arg(long)]
+    pub jobs: Option<usize>,
 }
 
 /// The main signals, one row per SPG step.
@@ -82,29 +85,33 @@ impl Observer for CsvTrace {
     }
 }
 
-/// Runs one scene with the summary (and optional CSV) observers, until its end or `stop`.
+/// A scene's progress bar (hidden when `quiet`).
+pub fn progress_bar(scene: &Scene, quiet: bool) -> indicatif::ProgressBar {
+    if quiet {
+        return indicatif::ProgressBar::hidden();
+    }
+    let bar = indicatif::ProgressBar::new(0);
+    bar.set_style(
+        indicatif::ProgressStyle::with_template(
+            "{prefix:>12} [{bar:40}] {percent:>3}% {elapsed}/{duration}",
+        )
+        .expect("valid template")
+        .progress_chars("=> "),
+    );
+    bar.set_prefix(scene.name.clone());
+    bar
+}
+
+/// Runs one scene with the summary (and optional CSV) observers, until its end or `stop`,
+/// showing its progress on `bar`.
 pub fn run_scene(
     scene: &Scene,
     duration: Option<f64>,
     extra: Vec<&mut dyn Observer>,
-    quiet: bool,
+    bar: indicatif::ProgressBar,
     stop: &AtomicBool,
 ) -> Result<(Summary, crate::runner::RunStats)> {
     let mut summary = SummaryObserver::new(scene.spg.dt, &scene.spg.tank.initial);
-    let bar = if quiet {
-        indicatif::ProgressBar::hidden()
-    } else {
-        let bar = indicatif::ProgressBar::new(0);
-        bar.set_style(
-            indicatif::ProgressStyle::with_template(
-                "{prefix:>12} [{bar:40}] {percent:>3}% {elapsed}/{duration}",
-            )
-            .expect("valid template")
-            .progress_chars("=> "),
-        );
-        bar.set_prefix(scene.name.clone());
-        bar
-    };
     let stats = {
         let mut observers: Vec<&mut dyn Observer> = vec![&mut summary];
         observers.extend(extra.into_iter().map(|o| o as &mut dyn Observer));
@@ -315,14 +322,57 @@ pub fn run(args: &RunArgs) -> Result<()> {
         );
     }
     install_interrupt_handler();
-    for scene in &scenes {
-        if STOP.load(Ordering::SeqCst) {
-            break;
+    let outs: Vec<PathBuf> = scenes
+        .iter()
+        .map(|scene| args.out.clone().unwrap_or_else(|| scene.output_dir()))
+        .collect();
+    for (k, (scene, out)) in scenes.iter().zip(&outs).enumerate() {
+        if let Some(j) = (0..k).find(|&j| scenes[j].name == scene.name && outs[j] == *out) {
+            anyhow::bail!(
+                "{} and {} would write the same outputs in {}",
+                args.scenes[j].display(),
+                args.scenes[k].display(),
+                out.display()
+            );
         }
-        let out = args.out.clone().unwrap_or_else(|| scene.output_dir());
-        std::fs::create_dir_all(&out)
+        std::fs::create_dir_all(out)
             .with_context(|| format!("{}: cannot create the output folder", out.display()))?;
-        run_one(args, scene, &out)?;
+    }
+    let jobs = args
+        .jobs
+        .unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get()))
+        .clamp(1, scenes.len().max(1));
+    let bars = indicatif::MultiProgress::new();
+    let next = std::sync::atomic::AtomicUsize::new(0);
+    let failures = std::sync::Mutex::new(Vec::new());
+    // Workers take the next scene until none is left (or an interrupt came); each scene's
+    // report is printed whole when it is done.
+    std::thread::scope(|threads| {
+        for _ in 0..jobs {
+            threads.spawn(|| {
+                loop {
+                    let k = next.fetch_add(1, Ordering::SeqCst);
+                    if k >= scenes.len() || STOP.load(Ordering::SeqCst) {
+                        break;
+                    }
+                    let bar = bars.add(progress_bar(&scenes[k], args.quiet));
+                    match run_one(args, &scenes[k], &outs[k], bar) {
+                        Ok(report) => {
+                            let _ = bars.suspend(|| {
+                                let mut stdout = std::io::stdout().lock();
+                                stdout.write_all(report.as_bytes())
+                            });
+                        }
+                        Err(e) => failures.lock().expect("no panics").push((k, e)),
+                    }
+                }
+            });
+        }
+    });
+    let mut failures = failures.into_inner().expect("no panics");
+    failures.sort_by_key(|(k, _)| *k);
+    if let Some((_, e)) = failures.into_iter().next() {
+        return Err(e);
     }
     if STOP.load(Ordering::SeqCst) {
         std::process::exit(INTERRUPTED_EXIT_CODE);
@@ -331,7 +381,13 @@ pub fn run(args: &RunArgs) -> Result<()> {
 }
 
 /// One scene: run, then write every output under a temporary name and move them into place.
-fn run_one(args: &RunArgs, scene: &Scene, out: &Path) -> Result<()> {
+/// Returns the report to print.
+fn run_one(
+    args: &RunArgs,
+    scene: &Scene,
+    out: &Path,
+    bar: indicatif::ProgressBar,
+) -> Result<String> {
     let mut staged = Staged::new(out, &scene.name);
     let mut csv = args.csv.then(CsvTrace::default);
     let rrd = staged.temp("rrd");
@@ -353,7 +409,7 @@ fn run_one(args: &RunArgs, scene: &Scene, out: &Path) -> Result<()> {
     if let Some(p) = plot.as_mut() {
         extra.push(p);
     }
-    let (mut summary, stats) = run_scene(scene, args.duration, extra, args.quiet, &STOP)?;
+    let (mut summary, stats) = run_scene(scene, args.duration, extra, bar, &STOP)?;
     if let Some(r) = recorder {
         let start = std::time::Instant::now();
         summary.output_bytes = r.finish(&rrd)?;
@@ -382,27 +438,27 @@ fn run_one(args: &RunArgs, scene: &Scene, out: &Path) -> Result<()> {
     let json = staged.temp("summary.json");
     std::fs::write(&json, serde_json::to_string_pretty(&summary)?)
         .with_context(|| format!("{}: cannot write", json.display()))?;
-    print!("{}", format_summary(&summary));
     let written = staged.commit(stats.interrupted)?;
+    let mut report = format_summary(&summary);
     if stats.interrupted {
-        println!(
-            "  interrupted at t = {:.3} s: outputs written as <scene>.interrupted.*",
+        report += &format!(
+            "  interrupted at t = {:.3} s: outputs written as <scene>.interrupted.*\n",
             summary.duration
         );
     }
     for path in &written {
-        println!("  wrote {}", path.display());
+        report += &format!("  wrote {}\n", path.display());
     }
     if !args.no_record {
         let rrd = final_path(out, &scene.name, "rrd", stats.interrupted);
         let rbl = final_path(out, &scene.name, "rbl", stats.interrupted);
-        println!(
-            "  open the recording with its viewer layout: rerun {} {}",
+        report += &format!(
+            "  open the recording with its viewer layout: rerun {} {}\n",
             rrd.display(),
             rbl.display()
         );
     }
-    Ok(())
+    Ok(report)
 }
 
 /// Where a run's output with extension `ext` ends up: `<scene>.<ext>`, or
