@@ -20,13 +20,14 @@ fn start(scene: &str, out: &Path) -> Child {
         .expect("spg starts")
 }
 
-fn signal(child: &Child) {
-    let ok = Command::new("kill")
-        .args(["-INT", &child.id().to_string()])
+/// SIGINT to the child, through the shell's own `kill` (no procps needed). False when the
+/// child is gone already.
+fn signal(child: &Child) -> bool {
+    Command::new("sh")
+        .args(["-c", &format!("kill -INT {} 2>/dev/null", child.id())])
         .status()
         .unwrap()
-        .success();
-    assert!(ok, "kill -INT");
+        .success()
 }
 
 /// Waits until the run has created its staged recording (it is in its loop from then on).
@@ -77,7 +78,7 @@ fn an_interrupted_run_keeps_the_previous_outputs_and_writes_what_it_reached() {
     let child = start(&scene, &out);
     wait_for_start(&out, name);
     std::thread::sleep(Duration::from_millis(1000));
-    signal(&child);
+    assert!(signal(&child), "the run was still going");
     let o = wait(child, Duration::from_secs(120));
     assert_eq!(
         o.status.code(),
@@ -112,11 +113,12 @@ fn an_interrupted_run_keeps_the_previous_outputs_and_writes_what_it_reached() {
         .collect();
     assert!(leftovers.is_empty(), "{leftovers:?}");
 
-    // Two interrupts: out at once.
+    // Two interrupts: out at once (should the first have finished the outputs already, the
+    // second finds nobody; the exit code is 130 either way).
     let child = start(&scene, &out);
     wait_for_start(&out, name);
-    signal(&child);
-    std::thread::sleep(Duration::from_millis(50));
+    assert!(signal(&child));
+    std::thread::sleep(Duration::from_millis(20));
     signal(&child);
     let o = wait(child, Duration::from_secs(30));
     assert_eq!(o.status.code(), Some(130));
