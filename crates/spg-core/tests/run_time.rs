@@ -535,9 +535,9 @@ fn random_stacks_never_panic_stay_in_their_bounds_and_keep_the_tank_ledger() {
                 ledger.periods = 1.0;
             }
             // The robot: follows its set-point with a lag and some noise, inside its limits.
-            for i in 0..n {
+            for (i, q_i) in q.iter_mut().enumerate() {
                 let target = spg.q_v()[i] + rng.range(-2e-3, 2e-3);
-                q[i] = (q[i] + 0.3 * (target - q[i]))
+                *q_i = (*q_i + 0.3 * (target - *q_i))
                     .clamp(limits.lower[i] + 1e-3, limits.upper[i] - 1e-3);
             }
         }
