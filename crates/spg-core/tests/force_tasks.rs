@@ -5,22 +5,23 @@ mod common;
 use common::*;
 use nalgebra::Matrix6xX;
 use spg_core::{Bounds, Level, SetPointGenerator, Stack, StepOutcome, TankConfig};
-use spg_robot::{
-    PinvDamping, RobotData, forward_kinematics, frame_jacobian, jacobian_transpose_pinv,
-};
+use spg_robot::{RobotData, forward_kinematics, frame_jacobian};
 
 const Q_WALL: [f64; 7] = [0.2, 0.6, -0.1, -1.3, 0.1, 0.9, 0.0];
 
+/// The wrench the springs balance, from the statics alone: the least-squares `h` of
+/// `Jᵀ h = τ_s`, i.e. the solution of `J Jᵀ h = J τ_s` (by LU, not with the SPG's damped
+/// pseudoinverse; away from singularities the two agree).
 fn static_wrench(q: &[f64], q_v: &[f64]) -> nalgebra::Vector6<f64> {
     let model = lbr4();
     let mut data = RobotData::new(&model);
     forward_kinematics(&model, &mut data, q).unwrap();
     let mut j = Matrix6xX::zeros(7);
     frame_jacobian(&model, &data, model.tip_frame(), &mut j).unwrap();
-    let mut p = Matrix6xX::zeros(7);
-    jacobian_transpose_pinv(&j, PinvDamping::default(), &mut p);
-    let tau: Vec<f64> = (0..7).map(|i| 200.0 * (q_v[i] - q[i])).collect();
-    p * nalgebra::DVector::from_vec(tau)
+    let tau = nalgebra::DVector::from_iterator(7, (0..7).map(|i| 200.0 * (q_v[i] - q[i])));
+    let jjt: nalgebra::Matrix6<f64> = &j * j.transpose();
+    let j_tau: nalgebra::Vector6<f64> = &j * tau;
+    jjt.lu().solve(&j_tau).expect("away from singularities")
 }
 
 #[test]
