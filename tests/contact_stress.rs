@@ -238,6 +238,11 @@ fn a_table_raised_into_the_tip_is_met_with_bounded_force() {
         .map(|r| r.3)
         .collect();
     assert!(
+        settled.len() >= 700,
+        "{} samples after 4.5 s",
+        settled.len()
+    );
+    assert!(
         settled.iter().all(|f| (f - 10.0).abs() < 1.0),
         "back to 10 N: {:?}",
         settled.first()

@@ -92,16 +92,21 @@ fn posture_change_follows_the_waypoints_and_returns() {
 #[test]
 fn press_release_steps_the_force() {
     let (_, trace) = run("press_release");
+    // Every window holds the samples it should (500 per second), so `all` cannot pass empty.
     let window = |a: f64, b: f64| {
-        trace
+        let forces: Vec<f64> = trace
             .rows
             .iter()
-            .filter(move |r| r.t >= a && r.t <= b)
+            .filter(|r| r.t >= a && r.t <= b)
             .map(|r| r.normal_force)
+            .collect();
+        assert!(forces.len() as f64 >= (b - a) * 500.0, "window {a}–{b} s");
+        forces
     };
-    assert!(window(1.5, 3.0).all(|f| (f - 5.0).abs() < 0.5), "5 N");
-    assert!(window(4.0, 6.0).all(|f| (f - 15.0).abs() < 1.0), "15 N");
-    assert!(window(7.0, 9.0).all(|f| f.abs() < 0.5), "released");
+    let within = |forces: Vec<f64>, f: f64, tol: f64| forces.iter().all(|x| (x - f).abs() < tol);
+    assert!(within(window(1.5, 3.0), 5.0, 0.5), "5 N");
+    assert!(within(window(4.0, 6.0), 15.0, 1.0), "15 N");
+    assert!(within(window(7.0, 9.0), 0.0, 0.5), "released");
 }
 
 #[test]
