@@ -102,6 +102,8 @@ struct Checks {
     estimate_sq: f64,
     /// max |h_s| along the task y, z (base y, x) after SETTLED.
     max_tangential: (f64, f64),
+    /// The same for the true contact force the tool exerts.
+    max_true_tangential: (f64, f64),
     min_physical_y: f64,
     min_virtual_y: f64,
     /// In-plane error of the virtual tip from the circle: RMS while the desired point is clear
@@ -114,6 +116,10 @@ struct Checks {
     stall: f64,
     last_tip: Option<Vector3<f64>>,
     dt: f64,
+    /// Sliding before the obstacle (2.5 s – 9.5 s, tip faster than 5 mm/s): the true tangential
+    /// contact force over the normal one (μ), and the cosine between it and the tip's motion.
+    friction_ratio: Vec<f64>,
+    friction_alignment: Vec<f64>,
     /// Whether the virtual tip was inside the obstacle and the tank was empty during the
     /// longest stall.
     stall_inside_obstacle: bool,
@@ -135,6 +141,14 @@ impl Observer for Checks {
         // Stalls: the physical tip's speed over one SPG step.
         if let Some(last) = self.last_tip {
             let speed = (tip - last).norm() / self.dt;
+            let normal = -s.contact[2];
+            if (2.5..=9.5).contains(&s.t) && speed > 5e-3 && normal > 1.0 {
+                let tangential = nalgebra::Vector2::new(s.contact[0], s.contact[1]);
+                let motion = (tip - last).xy();
+                self.friction_ratio.push(tangential.norm() / normal);
+                self.friction_alignment
+                    .push(tangential.dot(&motion) / (tangential.norm() * motion.norm()));
+            }
             if s.t > 3.0 && speed < 1e-4 {
                 self.stalled += 1;
                 self.stall += self.dt;
@@ -159,6 +173,8 @@ impl Observer for Checks {
         self.estimate_sq += (-s.contact[2] - -s.h_s[2]).powi(2);
         self.max_tangential.0 = self.max_tangential.0.max(s.h_s[1].abs());
         self.max_tangential.1 = self.max_tangential.1.max(s.h_s[0].abs());
+        self.max_true_tangential.0 = self.max_true_tangential.0.max(s.contact[1].abs());
+        self.max_true_tangential.1 = self.max_true_tangential.1.max(s.contact[0].abs());
         let desired = self.circle.at(s.t);
         // The desired point is clear of the obstacle (task y = base y).
         if desired.x > self.face + TOOL_RADIUS {
@@ -210,6 +226,7 @@ fn run(name: &str) -> (Checks, runner::RunStats) {
         settled: 0,
         estimate_sq: 0.0,
         max_tangential: (0.0, 0.0),
+        max_true_tangential: (0.0, 0.0),
         min_physical_y: f64::INFINITY,
         min_virtual_y: f64::INFINITY,
         free_sq: 0.0,
@@ -221,6 +238,8 @@ fn run(name: &str) -> (Checks, runner::RunStats) {
         dt: scene.spg.dt,
         stall_inside_obstacle: false,
         stall_tank_empty: false,
+        friction_ratio: Vec::new(),
+        friction_alignment: Vec::new(),
     };
     let stats = runner::run(&scene, None, &mut [&mut checks], |_, _| {}).unwrap();
     eprintln!(
@@ -286,6 +305,22 @@ fn specification_a_the_obstacle_blocks_the_tip_and_forces_grow() {
         c.max_tangential
     );
     assert_eq!(c.stalled, 0, "a never stalls");
+    // Before the obstacle the tool slides: the true tangential force it exerts on the table is
+    // μ F_n (μ = 0.3, the table's friction) along its motion.
+    let n = c.friction_ratio.len();
+    assert!(n > 1000, "{n} sliding samples");
+    let (lo, hi) = c
+        .friction_ratio
+        .iter()
+        .fold((f64::INFINITY, 0.0_f64), |(lo, hi), r| {
+            (lo.min(*r), hi.max(*r))
+        });
+    eprintln!("a: tangential / normal force while sliding {lo:.3} … {hi:.3}");
+    assert!(lo >= 0.27 && hi <= 0.33, "μ within 10 %: {lo} … {hi}");
+    // (The contact point slides with the tool's small rotation too, so the force is within a few
+    // tens of degrees of the tip's motion, not exactly along it: measured cos ≥ 0.93.)
+    let worst = c.friction_alignment.iter().copied().fold(1.0, f64::min);
+    assert!(worst > 0.9, "along the motion: cos ≥ {worst}");
 }
 
 #[test]
@@ -334,6 +369,17 @@ fn specification_c_caps_the_tangential_forces_at_10_n() {
         c.max_tangential.0 <= 10.5 && c.max_tangential.1 <= 10.5,
         "|h_s,y|, |h_s,z| reached {:?}",
         c.max_tangential
+    );
+    // The true tangential force: the limit plus what the static estimate misses while the tool
+    // runs onto the obstacle (the damper torque D q̇ is not in h_s): a stated 4 N.
+    eprintln!(
+        "c: true tangential force at most {:?} N",
+        c.max_true_tangential
+    );
+    assert!(
+        c.max_true_tangential.0 <= 14.0 && c.max_true_tangential.1 <= 14.0,
+        "true |f_y|, |f_x| reached {:?}",
+        c.max_true_tangential
     );
     assert!(c.free_rms() < 1e-3, "in-plane RMS {} m", c.free_rms());
     assert_eq!(c.stalled, 0, "c never stalls");
