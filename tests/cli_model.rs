@@ -99,3 +99,71 @@ fn bad_joint_vectors_and_files_fail_with_a_message() {
         assert!(out.stdout.is_empty());
     }
 }
+
+/// The numbers after `label` on the first line that starts with it (brackets, commas and
+/// parentheses read as separators).
+fn numbers_after(text: &str, label: &str) -> Vec<f64> {
+    let line = text
+        .lines()
+        .map(str::trim_start)
+        .find(|l| l.starts_with(label))
+        .unwrap_or_else(|| panic!("no line `{label}` in:\n{text}"));
+    line[label.len()..]
+        .split(|c: char| c.is_whitespace() || "[](),".contains(c))
+        .filter_map(|w| w.parse::<f64>().ok())
+        .collect()
+}
+
+#[test]
+fn the_text_report_prints_the_numbers_of_the_json_report() {
+    let q = "--q=0.1,0.2,0.3,-0.4,0.5,0.6,0.7";
+    let text = String::from_utf8(spg(&["model", q]).stdout).unwrap();
+    let v: serde_json::Value =
+        serde_json::from_slice(&spg(&["model", q, "--json"]).stdout).unwrap();
+    let json = |key: &str| -> Vec<f64> {
+        v[key]
+            .as_array()
+            .unwrap()
+            .iter()
+            .map(|x| x.as_f64().unwrap())
+            .collect()
+    };
+    let close = |a: &[f64], b: &[f64], digits: i32, what: &str| {
+        assert_eq!(a.len(), b.len(), "{what}: {a:?} vs {b:?}");
+        let tol = 0.5 * 10f64.powi(-digits) + 1e-12;
+        for (x, y) in a.iter().zip(b) {
+            assert!((x - y).abs() <= tol, "{what}: text {a:?}, JSON {b:?}");
+        }
+    };
+    close(
+        &numbers_after(&text, "tip position"),
+        &json("tip_position"),
+        6,
+        "tip position",
+    );
+    close(
+        &numbers_after(&text, "tip quaternion"),
+        &json("tip_quaternion_xyzw"),
+        6,
+        "tip quaternion",
+    );
+    for (r, label) in ["vx", "vy", "vz", "wx", "wy", "wz"].iter().enumerate() {
+        let row: Vec<f64> = v["jacobian"][r]
+            .as_array()
+            .unwrap()
+            .iter()
+            .map(|x| x.as_f64().unwrap())
+            .collect();
+        close(&numbers_after(&text, &format!("{label} ")), &row, 4, label);
+    }
+    // The joint table: the q column is the given joint vector.
+    let q_text: Vec<f64> = (1..=7)
+        .map(|i| *numbers_after(&text, &format!("a{i} ")).last().unwrap())
+        .collect();
+    close(
+        &q_text,
+        &[0.1, 0.2, 0.3, -0.4, 0.5, 0.6, 0.7],
+        4,
+        "q column",
+    );
+}
