@@ -24,6 +24,8 @@ struct Invariants {
     circle: Option<(f64, f64, f64, f64, f64)>,
     /// The lowest base y the physical tip reached.
     min_tip_y: f64,
+    /// Steps on which a robot link touched the obstacle (index 1; the table is 0).
+    obstacle_contact_steps: usize,
 }
 
 impl Invariants {
@@ -50,6 +52,8 @@ impl Observer for Invariants {
             && finite(s.h_s.as_slice());
         self.min_tank = r.tank_energy.iter().copied().fold(self.min_tank, f64::min);
         self.min_tip_y = self.min_tip_y.min(s.tip_physical.translation.y);
+        self.obstacle_contact_steps +=
+            usize::from(s.readout.contacts.iter().any(|c| c.obstacle == 1));
         self.max_tau_s = r.tau_s.iter().fold(self.max_tau_s, |m, t| m.max(t.abs()));
         for (i, q) in s.readout.q.iter().enumerate() {
             self.limit_violation = self
@@ -186,6 +190,56 @@ proptest! {
         check("random case", &scene, &inv, &stats, 5e-3);
         // Torque limits (±50 Nm, the top level) hold within 2 %.
         prop_assert!(inv.max_tau_s <= 51.0, "|τ_s| reached {}", inv.max_tau_s);
+        std::fs::remove_dir_all(&dir).unwrap();
+    }
+}
+
+/// The circle of Table I a (centre (0.4648, −0.08), radius 0.08, from the tip at t0 = 2 s towards
+/// −y) at arc length `s` from its start: base x, y.
+fn on_arc(s: f64) -> (f64, f64) {
+    let theta = s / 0.08;
+    (0.464810 - 0.08 * theta.sin(), -0.08 + 0.08 * theta.cos())
+}
+
+proptest! {
+    #![proptest_config(Config {
+        cases: 8,
+        rng_seed: RngSeed::Fixed(20261214),
+        failure_persistence: None,
+        ..Config::default()
+    })]
+    /// Obstacles placed on the arc that the first second of circling covers, with the scene's
+    /// own robot (K = 200, μ = 0.3, 10 N): every one is touched, and the invariants hold. (The
+    /// broad random cases above also vary the robot; there a soft arm on a frictionless table
+    /// can slide off the path before it reaches anything.)
+    #[test]
+    fn obstacles_on_the_path_are_touched(
+        size in (0.02..0.06f64, 0.02..0.06f64, 0.02..0.08f64),
+        along in 0.35..0.85f64,
+        speed in 0.05..0.3f64,
+    ) {
+        let (sx, sy, sz) = size;
+        let arc = (speed * 1.0).min(2.0 * std::f64::consts::PI * 0.08 * 0.9);
+        let (x, y) = on_arc(along * arc);
+        // Clear of the tool at the start.
+        let start_gap = ((x - 0.464810).powi(2) + y.powi(2)).sqrt();
+        prop_assume!(start_gap > 0.015 + 0.5 * sx.hypot(sy) + 0.005);
+        let dir = temp_dir("on_path");
+        let text = variant(
+            ([sx, sy, sz], [x, y, 0.2168 + sz / 2.0]),
+            speed,
+            0.3,
+            200.0,
+            10.0,
+            4.0,
+        );
+        let (scene, inv, stats) = run(&dir, "case", &text);
+        check("obstacle on the path", &scene, &inv, &stats, 5e-3);
+        prop_assert!(
+            inv.obstacle_contact_steps > 0,
+            "the obstacle at ({x:.3}, {y:.3}) was never touched"
+        );
+        prop_assert_eq!(stats.fallbacks, 0);
         std::fs::remove_dir_all(&dir).unwrap();
     }
 }
