@@ -32,10 +32,12 @@ fn recordings_read_back_and_are_byte_identical() {
     assert!(contents["/world/box"].has_static);
     assert_eq!(contents["/events"].rows, 1);
     let same = std::fs::read(&a).unwrap() == std::fs::read(&b).unwrap();
-    if !same {
-        std::fs::copy(&a, "/tmp/a.rrd").unwrap();
-        std::fs::copy(&b, "/tmp/b.rrd").unwrap();
-    }
-    assert!(same, "byte-identical");
+    // On failure both files stay for a look (the folder is removed only after success).
+    assert!(
+        same,
+        "not byte-identical: {} and {}",
+        a.display(),
+        b.display()
+    );
     std::fs::remove_dir_all(&dir).unwrap();
 }
