@@ -3,10 +3,7 @@
 
 use std::time::Instant;
 
-use nalgebra::Matrix6xX;
-use spg_robot::{
-    PinvDamping, RobotData, RobotModel, forward_kinematics, frame_jacobian, jacobian_transpose_pinv,
-};
+use spg_robot::{PinvDamping, RobotData, RobotModel, forward_kinematics};
 
 use crate::config::SpgConfig;
 use crate::environment::Environment;
@@ -15,7 +12,8 @@ use crate::limits::{self, Interval, JointLimit};
 use crate::qp::{LevelProblem, LevelQp, Rows};
 use crate::report::{JointBoundReport, LevelReport, StepOutcome, StepReport, TaskReport};
 use crate::tank::{self, Tank};
-use crate::task::{BuildContext, Stack, Task, TaskContext};
+use crate::task::wrench::Wrench;
+use crate::task::{BuildContext, Stack, Task, TaskContext, TaskFunction, TaskValue};
 
 /// One level at run time: its tasks, where their rows sit in the stacked rows, its QP.
 struct LevelState {
@@ -35,10 +33,11 @@ struct Measured {
     qdot: Vec<f64>,
 }
 
-/// The static wrench at the tip, `h_s = J(q)⁺ᵀ τ_s`, for observers.
+/// The static wrench at the tip, `h_s = J(q)⁺ᵀ τ_s`, for observers: the wrench task's own
+/// function, evaluated with the step's context.
 struct TipWrench {
-    jacobian: Matrix6xX<f64>,
-    pinv: Matrix6xX<f64>,
+    function: Wrench,
+    value: TaskValue,
 }
 
 /// The hierarchical set-point generator for one robot.
@@ -103,8 +102,12 @@ impl SetPointGenerator {
             physical_data: virtual_data.clone(),
             virtual_data,
             tip: TipWrench {
-                jacobian: Matrix6xX::zeros(n),
-                pinv: Matrix6xX::zeros(n),
+                function: Wrench::new(
+                    &model,
+                    &model.frame(model.tip_frame()).name,
+                    PinvDamping::default(),
+                )?,
+                value: TaskValue::zeros(6, n),
             },
             model,
             config,
@@ -272,6 +275,11 @@ impl SetPointGenerator {
             }
         }
         rows.slack.fill(0.0);
+        // The tip wrench observers read, at the same state as the tasks.
+        self.tip.function.evaluate(&ctx, &mut self.tip.value);
+        self.report
+            .tip_wrench
+            .copy_from_slice(self.tip.value.sigma.as_slice());
     }
 
     /// Stage 3: the bounds on `q̇_v` per joint — the tank's interval (credited with the damper's
@@ -351,29 +359,7 @@ impl SetPointGenerator {
             .copy_from_slice(q);
         m.periods = 1;
         self.report.outcome = outcome;
-        self.tip_wrench();
         self.fill_report();
-    }
-
-    /// `h_s = J(q)⁺ᵀ τ_s` at the tip, base axes, for observers.
-    fn tip_wrench(&mut self) {
-        let tip = self.model.tip_frame();
-        frame_jacobian(
-            &self.model,
-            &self.physical_data,
-            tip,
-            &mut self.tip.jacobian,
-        )
-        .expect("sized for the model");
-        jacobian_transpose_pinv(
-            &self.tip.jacobian,
-            PinvDamping::default(),
-            &mut self.tip.pinv,
-        );
-        let tau = &self.report.tau_s;
-        for (r, h) in self.report.tip_wrench.iter_mut().enumerate() {
-            *h = (0..tau.len()).map(|j| self.tip.pinv[(r, j)] * tau[j]).sum();
-        }
     }
 
     /// Holds the set-point. The tank is left alone and `q_prev` kept: the next usable step

@@ -86,7 +86,7 @@ pub struct TaskValue {
 }
 
 impl TaskValue {
-    fn zeros(dim: usize, n: usize) -> TaskValue {
+    pub(crate) fn zeros(dim: usize, n: usize) -> TaskValue {
         TaskValue {
             sigma: DVector::zeros(dim),
             jacobian: DMatrix::zeros(dim, n),
