@@ -17,6 +17,7 @@ use anyhow::Result;
 use spg_robot::damping_for_ratio;
 use spg_workbench::runner::{self, Observer, Sample};
 use spg_workbench::scene::Scene;
+use spg_workbench::summary::on_tank_bound;
 
 /// Sliding starts after the first touch has settled.
 const SLIDING_FROM: f64 = 2.5;
@@ -103,10 +104,11 @@ impl Observer for TankUse {
         {
             self.low = Some((s.t, j));
         }
-        let on_tank = r.joint_bounds.iter().zip(&r.qdot_v).any(|(b, v)| {
-            (b.lower_source == spg_core::BoundSource::Tank && (v - b.lower).abs() < 1e-12)
-                || (b.upper_source == spg_core::BoundSource::Tank && (v - b.upper).abs() < 1e-12)
-        });
+        let on_tank = r
+            .joint_bounds
+            .iter()
+            .zip(&r.qdot_v)
+            .any(|(b, v)| on_tank_bound(*v, b));
         self.limited += usize::from(on_tank);
         if s.t >= 45.0 {
             let task = &r.tasks[self.position];

@@ -142,8 +142,8 @@ impl SummaryObserver {
     }
 }
 
-/// Whether `v` sits on a side of `bound` that the tank set.
-fn on_tank_bound(v: f64, bound: &spg_core::JointBoundReport) -> bool {
+/// Whether `v` sits on a side of `bound` that the tank set (relative tolerance 1e-9).
+pub fn on_tank_bound(v: f64, bound: &spg_core::JointBoundReport) -> bool {
     let on = |b: f64| (v - b).abs() <= 1e-9 * (1.0 + b.abs());
     (bound.lower_source == BoundSource::Tank && on(bound.lower))
         || (bound.upper_source == BoundSource::Tank && on(bound.upper))

@@ -390,19 +390,18 @@ fn run_one(
 ) -> Result<String> {
     let mut staged = Staged::new(out, &scene.name);
     let mut csv = args.csv.then(CsvTrace::default);
-    let rrd = staged.temp("rrd");
     let mut recorder = match args.no_record {
         true => None,
-        false => Some(RunRecorder::create(&rrd, scene)?),
+        false => {
+            let rrd = staged.temp("rrd");
+            Some((RunRecorder::create(&rrd, scene)?, rrd))
+        }
     };
-    if recorder.is_none() {
-        staged.written.pop();
-    }
     let mut extra: Vec<&mut dyn Observer> = Vec::new();
     if let Some(c) = csv.as_mut() {
         extra.push(c);
     }
-    if let Some(r) = recorder.as_mut() {
+    if let Some((r, _)) = recorder.as_mut() {
         extra.push(r);
     }
     let mut plot = args.plot.then(|| crate::plot::PlotObserver::new(scene));
@@ -410,7 +409,7 @@ fn run_one(
         extra.push(p);
     }
     let (mut summary, stats) = run_scene(scene, args.duration, extra, bar, &STOP)?;
-    if let Some(r) = recorder {
+    if let Some((r, rrd)) = recorder {
         let start = std::time::Instant::now();
         summary.output_bytes = r.finish(&rrd)?;
         let rbl = staged.temp("rbl");
