@@ -28,7 +28,6 @@ use crate::error::SpgError;
 use crate::subspace::Subspace;
 use crate::trajectory::Trajectory;
 
-use spec::BoundSides;
 pub use spec::{Bound, Bounds, FunctionSpec, Gain, Level, Stack, TaskKind, TaskSpec};
 
 /// What building a task function may read: the model and the environment.
@@ -133,7 +132,7 @@ impl RowKind {
     }
 }
 
-impl Bounds {
+impl<T> Bounds<T> {
     fn kind(&self) -> RowKind {
         match self {
             Bounds::Equal(_) => RowKind::Equality,
@@ -142,7 +141,9 @@ impl Bounds {
             Bounds::Upper(_) => RowKind::UpperOnly,
         }
     }
+}
 
+impl Bounds {
     fn trajectories(&self) -> Vec<&Trajectory> {
         match self {
             Bounds::Equal(a) | Bounds::Lower(a) | Bounds::Upper(a) => vec![a],
@@ -242,7 +243,7 @@ impl Task {
         };
         let sides = spec.sides()?;
         let mut initial = None;
-        let mut resolve = |b: &Bound| -> Trajectory {
+        let resolve = |b: &Bound| -> Trajectory {
             match b {
                 Bound::Given(t) => t.clone(),
                 Bound::Initial => {
@@ -250,15 +251,7 @@ impl Task {
                 }
             }
         };
-        let bounds = match sides {
-            BoundSides::Equal(d) => Bounds::Equal(resolve(d)),
-            BoundSides::Range(l, u) => Bounds::Range {
-                lower: resolve(l),
-                upper: resolve(u),
-            },
-            BoundSides::Lower(l) => Bounds::Lower(resolve(l)),
-            BoundSides::Upper(u) => Bounds::Upper(resolve(u)),
-        };
+        let bounds = sides.map(resolve);
         check_bounds(name, &bounds, m)?;
         task.bounds = bounds;
         Ok(task)

@@ -78,12 +78,11 @@ fn yes() -> bool {
 impl TaskSpec {
     /// A task of `function` with `bounds`, gain 1 and feed-forward.
     pub fn new(name: impl Into<String>, function: FunctionSpec, bounds: Bounds) -> TaskSpec {
-        let given = |t: Trajectory| Some(Bound::Given(t));
-        let (target, lower, upper) = match bounds {
-            Bounds::Equal(d) => (given(d), None, None),
-            Bounds::Range { lower, upper } => (None, given(lower), given(upper)),
-            Bounds::Lower(l) => (None, given(l), None),
-            Bounds::Upper(u) => (None, None, given(u)),
+        let (target, lower, upper) = match bounds.map(|t| Some(Bound::Given(t))) {
+            Bounds::Equal(d) => (d, None, None),
+            Bounds::Range { lower, upper } => (None, lower, upper),
+            Bounds::Lower(l) => (None, l, None),
+            Bounds::Upper(u) => (None, None, u),
         };
         TaskSpec {
             name: name.into(),
@@ -111,14 +110,14 @@ impl TaskSpec {
         self
     }
 
-    /// The bounds' sides, `initial` still unresolved: `(σ_m, σ_M)`, equal for an equality.
-    pub(crate) fn sides(&self) -> Result<BoundSides<'_>, SpgError> {
+    /// The bounds as specified, `initial` still unresolved.
+    pub(crate) fn sides(&self) -> Result<Bounds<&Bound>, SpgError> {
         let field = |f: &'static str, reason: &str| SpgError::task_field(&self.name, f, reason);
         match (&self.target, &self.lower, &self.upper) {
-            (Some(d), None, None) => Ok(BoundSides::Equal(d)),
-            (None, Some(l), Some(u)) => Ok(BoundSides::Range(l, u)),
-            (None, Some(l), None) => Ok(BoundSides::Lower(l)),
-            (None, None, Some(u)) => Ok(BoundSides::Upper(u)),
+            (Some(d), None, None) => Ok(Bounds::Equal(d)),
+            (None, Some(l), Some(u)) => Ok(Bounds::Range { lower: l, upper: u }),
+            (None, Some(l), None) => Ok(Bounds::Lower(l)),
+            (None, None, Some(u)) => Ok(Bounds::Upper(u)),
             (None, None, None) => Err(field(
                 "target",
                 "a task needs `target`, or `lower` and/or `upper`",
@@ -131,30 +130,38 @@ impl TaskSpec {
     }
 }
 
-/// The sides of a task's bounds as specified.
-pub(crate) enum BoundSides<'a> {
-    Equal(&'a Bound),
-    Range(&'a Bound, &'a Bound),
-    Lower(&'a Bound),
-    Upper(&'a Bound),
-}
-
-/// A task's bounds with every side a function of time (the form the SPG evaluates).
+/// A task's bounds: which sides it has, each a `T` — by default a function of time (the form
+/// the SPG evaluates; while it builds a task, the sides as specified, `initial` unresolved).
 #[derive(Clone, Debug, PartialEq)]
-pub enum Bounds {
+pub enum Bounds<T = Trajectory> {
     /// Equality `σ = σ_d(t)` (`σ_m = σ_M`).
-    Equal(Trajectory),
+    Equal(T),
     /// `σ_m(t) ≤ σ ≤ σ_M(t)`.
     Range {
         /// `σ_m`.
-        lower: Trajectory,
+        lower: T,
         /// `σ_M`.
-        upper: Trajectory,
+        upper: T,
     },
     /// `σ_m(t) ≤ σ` only.
-    Lower(Trajectory),
+    Lower(T),
     /// `σ ≤ σ_M(t)` only.
-    Upper(Trajectory),
+    Upper(T),
+}
+
+impl<T> Bounds<T> {
+    /// The same sides, each mapped by `f`.
+    pub fn map<U>(self, mut f: impl FnMut(T) -> U) -> Bounds<U> {
+        match self {
+            Bounds::Equal(d) => Bounds::Equal(f(d)),
+            Bounds::Range { lower, upper } => Bounds::Range {
+                lower: f(lower),
+                upper: f(upper),
+            },
+            Bounds::Lower(l) => Bounds::Lower(f(l)),
+            Bounds::Upper(u) => Bounds::Upper(f(u)),
+        }
+    }
 }
 
 /// One side of a task's bounds.
