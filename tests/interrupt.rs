@@ -100,9 +100,10 @@ fn an_interrupted_run_keeps_the_previous_outputs_and_writes_what_it_reached() {
     let reached = summary["duration"].as_f64().unwrap();
     let steps = summary["steps"].as_u64().unwrap() as usize;
     assert!(reached > 0.0 && reached < 55.0, "reached {reached} s");
-    let contents = spg_record::read_contents(&out.join(format!("{name}.interrupted.rrd"))).unwrap();
+    let series = spg_record::read_series(&out.join(format!("{name}.interrupted.rrd"))).unwrap();
     assert_eq!(
-        contents["/plots/tank/j1"].rows, steps,
+        series["/plots/tank"].rows.len(),
+        steps,
         "the partial recording holds every step up to the time reached"
     );
     assert!(out.join(format!("{name}.interrupted.rbl")).exists());

@@ -36,35 +36,46 @@ fn a_run_writes_the_documented_entities_reproducibly() {
 
     let contents = spg_record::read_contents(&rrd).unwrap();
     let rows = |e: &str| contents.get(e).map_or(0, |c| c.rows);
-    // 1 s at ΔT = 2 ms: 500 SPG steps; poses, paths and arrows every 5th step.
-    for j in 1..=7 {
-        assert_eq!(rows(&format!("/plots/tau_s/j{j}")), 500);
-        assert_eq!(rows(&format!("/plots/tank/j{j}")), 500);
-        assert_eq!(rows(&format!("/plots/tau_s/j{j}/upper")), 100);
-    }
-    for level in 1..=5 {
-        assert_eq!(rows(&format!("/plots/slack/{level}")), 500);
-    }
-    for axis in ["x", "y", "z"] {
-        for which in ["virtual", "physical", "desired"] {
-            assert_eq!(
-                rows(&format!("/plots/position/{axis}/{which}")),
-                500,
-                "{axis} {which}"
-            );
-        }
-        assert_eq!(rows(&format!("/plots/contact_force/{axis}")), 500);
-    }
-    for row in 0..3 {
-        assert_eq!(rows(&format!("/plots/h_s/wrench/{row}/value")), 500);
-    }
-    assert_eq!(rows("/plots/qp_iterations"), 500);
+    let series = spg_record::read_series(&rrd).unwrap();
+    // 1 s at ΔT = 2 ms: 500 SPG steps, one row each, as many values per row as lines; poses,
+    // paths, arrows and bounds every 5th step.
+    let width = |e: &str, n: usize, w: usize| {
+        let s = series.get(e).unwrap_or_else(|| panic!("no series {e}"));
+        assert_eq!(s.rows.len(), n, "{e}: rows");
+        assert!(
+            s.rows.iter().all(|r| r.len() == w),
+            "{e}: {w} values per row"
+        );
+    };
+    width("/plots/tau_s", 500, 7);
+    width("/plots/tank", 500, 7);
+    width("/plots/slack", 500, 5);
+    width("/plots/position", 500, 9);
+    width("/plots/contact_force", 500, 3);
+    width("/plots/h_s_base", 500, 3);
+    width("/plots/h_s/wrench", 500, 3);
+    width("/plots/task/orientation", 500, 3);
+    width("/plots/task/posture", 500, 7);
+    width("/plots/qp_iterations", 500, 1);
+    // The position task is in plots/position (base axes), not again under plots/task.
+    assert!(!series.contains_key("/plots/task/position"));
+    // Constant bounds: their two ends (t = 0 and the last pose step) draw the same line.
+    let upper = &series["/plots/tau_s/upper"];
+    assert_eq!(upper.times, [0.0, 0.99]);
+    assert_eq!(upper.rows, [[50.0; 7], [50.0; 7]]);
+    // The wrench task's bounds (rows 1, 2 from -10 to 10 N, row 0 at 10 N).
+    assert_eq!(
+        series["/plots/h_s/wrench/lower"].rows[0],
+        [10.0, -10.0, -10.0]
+    );
     for robot in ["physical", "virtual"] {
         for link in ["link_1", "link_4", "link_7", "tool"] {
             let e = format!("/world/robot/{robot}/{link}");
             // 100 poses plus nothing static on the link itself; its shapes are children.
             assert_eq!(rows(&e), 100, "{e}");
         }
+        // The fixed base: one pose (a pose holds until the next).
+        assert_eq!(rows(&format!("/world/robot/{robot}/base_link")), 1);
         assert!(contents[&format!("/world/robot/{robot}/link_4/cylinders")].has_static);
         assert!(contents[&format!("/world/robot/{robot}/tool/spheres")].has_static);
     }
@@ -158,23 +169,24 @@ fn the_recorder_streams_with_memory_bounded_independently_of_the_duration() {
         let rrd = dir.join(format!("stream_{seconds}.rrd"));
         let partial = dir.join(format!("partial_{seconds}.rrd"));
         let mut w = Watched {
-            inner: RunRecorder::create(&rrd, &scene).unwrap(),
+            inner: RunRecorder::create(Some(&rrd), None, &scene).unwrap(),
             peak: 0,
             copy_at: 12.0,
             copy: Some((rrd.clone(), partial.clone())),
         };
         runner::run(&scene, Some(seconds), &mut [&mut w], |_, _| {}).unwrap();
         peaks.push(w.peak);
-        w.inner.finish(&rrd).unwrap();
-        let whole = spg_record::read_contents(&rrd).unwrap();
-        assert_eq!(whole["/plots/tank/j1"].rows, (seconds * 500.0) as usize);
+        w.inner.finish().unwrap();
+        let whole = spg_record::read_series(&rrd).unwrap();
+        assert_eq!(whole["/plots/tank"].rows.len(), (seconds * 500.0) as usize);
         if seconds > 12.0 {
-            // Mid-run the file already held what was flushed at 5 s and 10 s (each after the
-            // step at that time: 0 … 10 s inclusive) and read as a recording.
+            // Mid-run the file already held what was flushed at 10 s (after the step at that
+            // time: 0 … 10 s inclusive) and read as a recording.
             let contents = spg_record::read_contents(&partial).unwrap();
-            assert_eq!(contents["/plots/tank/j1"].rows, 5001);
-            assert!(contents.contains_key("/world/path/virtual/1"));
-            assert!(!contents.contains_key("/world/path/virtual/2"));
+            let series = spg_record::read_series(&partial).unwrap();
+            assert_eq!(series["/plots/tank"].rows.len(), 5001);
+            assert!(contents.contains_key("/world/path/virtual/0"));
+            assert!(!contents.contains_key("/world/path/virtual/1"));
         }
     }
     let (short, long) = (peaks[0] as f64, peaks[1] as f64);

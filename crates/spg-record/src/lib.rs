@@ -10,8 +10,15 @@
 //! flush. The optional rrd footer (a random-access index whose byte order is not reproducible)
 //! is left out.
 //!
+//! The same messages can also go to a running viewer as they are written ([`LiveStream`], over
+//! gRPC), beside the file or instead of it; the live copy never slows the run down.
+//!
 //! It depends on rerun only — not on the SPG, the simulator or the workbench, which hand it
 //! plain numbers.
+
+mod live;
+
+pub use live::{DEFAULT_URL, LiveReport, LiveStream, viewer_address};
 
 use std::collections::BTreeMap;
 use std::io::Write;
@@ -35,6 +42,14 @@ pub enum RecordError {
         /// Why.
         message: String,
     },
+    /// A live viewer's address that is not one.
+    #[error("{url}: not a viewer address ({reason}); expected rerun+http://HOST:PORT/proxy")]
+    Address {
+        /// The address given.
+        url: String,
+        /// Why it is not one.
+        reason: String,
+    },
     /// rerun refused some data.
     #[error("recording: {0}")]
     Data(String),
@@ -42,6 +57,22 @@ pub enum RecordError {
 
 fn data_err(e: impl std::fmt::Display) -> RecordError {
     RecordError::Data(e.to_string())
+}
+
+/// One scalar series: a row of one or more values (instances) per time.
+#[derive(Default)]
+struct ScalarColumn {
+    times: Vec<f64>,
+    lengths: Vec<usize>,
+    values: Vec<f64>,
+}
+
+/// The last row of a stepwise series ([`Recorder::stepwise`]).
+struct HeldRow {
+    t: f64,
+    values: Vec<f64>,
+    /// Whether rows equal to `values` came after the last one written (the latest at `t`).
+    pending: bool,
 }
 
 #[derive(Default)]
@@ -58,13 +89,19 @@ struct ArrowColumn {
     vectors: Vec<[f32; 3]>,
 }
 
-/// A recording being written.
+/// A recording being written: to a file (or any writer), to a live viewer, or both.
 pub struct Recorder<W: Write = std::io::BufWriter<std::fs::File>> {
-    encoder: re_log_encoding::Encoder<W>,
+    encoder: Option<re_log_encoding::Encoder<W>>,
+    live: Option<LiveStream>,
     store: StoreId,
+    /// The message naming the recording (sent again to a viewer attached later).
+    name: Option<LogMsg>,
     path: String,
     next_id: u128,
-    scalars: BTreeMap<String, (Vec<f64>, Vec<f64>)>,
+    scalars: BTreeMap<String, ScalarColumn>,
+    held: BTreeMap<String, HeldRow>,
+    /// The last pose logged per entity.
+    last_pose: BTreeMap<String, ([f32; 3], [f32; 4])>,
     transforms: BTreeMap<String, TransformColumn>,
     arrows: BTreeMap<String, ArrowColumn>,
 }
@@ -106,29 +143,76 @@ impl<W: Write> Recorder<W> {
         // order varies from run to run; without it the file is the same every time and still
         // reads as a stream.
         encoder.do_not_emit_footer();
-        let store = StoreId::recording(application, recording.to_string());
-        let info = StoreInfo::new(
-            store.clone(),
-            StoreSource::RustSdk {
-                rustc_version: String::new(),
-                llvm_version: String::new(),
-            },
-        );
-        encoder
-            .append(&LogMsg::SetStoreInfo(SetStoreInfo {
-                row_id: re_tuid::Tuid::from_u128(1),
-                info,
-            }))
+        let mut recorder = Recorder::empty(Some(encoder), name, application, recording);
+        recorder.send_msg(store_info(&recorder.store))?;
+        recorder.name_recording(recording)?;
+        Ok(recorder)
+    }
+
+    /// A recording that goes to a live viewer only.
+    pub fn live_only(live: LiveStream, application: &'static str, recording: &str) -> Recorder<W> {
+        let mut recorder = Recorder::empty(None, "live viewer", application, recording);
+        recorder.attach(live);
+        // Without a file nothing can fail here.
+        let _ = recorder.name_recording(recording);
+        recorder
+    }
+
+    /// The recording's name in the viewer's list of sources (a static property, no start time:
+    /// the file stays the same from run to run).
+    fn name_recording(&mut self, recording: &str) -> Result<(), RecordError> {
+        let (chunk_id, row_id) = (ChunkId::from_u128(self.id()), RowId::from_u128(self.id()));
+        let chunk = Chunk::builder_with_id(chunk_id, EntityPath::properties())
+            .with_archetype(
+                row_id,
+                rerun::TimePoint::default(),
+                &rerun::RecordingInfo::new().with_name(recording),
+            )
+            .build()
             .map_err(data_err)?;
-        Ok(Recorder {
+        let msg = LogMsg::ArrowMsg(self.store.clone(), chunk.to_arrow_msg().map_err(data_err)?);
+        self.name = Some(msg.clone());
+        self.send_msg(msg)
+    }
+
+    /// Also streams everything from here on to `live`, starting with the recording's identity
+    /// and name (attach before logging anything else, or the viewer misses what came before).
+    pub fn attach(&mut self, live: LiveStream) {
+        live.send(store_info(&self.store));
+        if let Some(name) = &self.name {
+            live.send(name.clone());
+        }
+        self.live = Some(live);
+    }
+
+    /// Sends viewer-only messages (a blueprint) to the live viewer, if there is one.
+    pub fn send_live(&self, messages: Vec<LogMsg>) {
+        if let Some(live) = &self.live {
+            for msg in messages {
+                live.send(msg);
+            }
+        }
+    }
+
+    fn empty(
+        encoder: Option<re_log_encoding::Encoder<W>>,
+        name: &str,
+        application: &'static str,
+        recording: &str,
+    ) -> Recorder<W> {
+        Recorder {
             encoder,
-            store,
+            live: None,
+            name: None,
+            store: StoreId::recording(application, recording.to_string()),
             path: name.to_string(),
             next_id: 1,
             scalars: BTreeMap::new(),
+            held: BTreeMap::new(),
+            last_pose: BTreeMap::new(),
             transforms: BTreeMap::new(),
             arrows: BTreeMap::new(),
-        })
+        }
     }
 
     fn id(&mut self) -> u128 {
@@ -138,10 +222,19 @@ impl<W: Write> Recorder<W> {
 
     fn send(&mut self, chunk: Chunk) -> Result<(), RecordError> {
         let msg = LogMsg::ArrowMsg(self.store.clone(), chunk.to_arrow_msg().map_err(data_err)?);
-        self.encoder.append(&msg).map_err(|e| RecordError::Io {
-            path: self.path.clone(),
-            message: e.to_string(),
-        })?;
+        self.send_msg(msg)
+    }
+
+    fn send_msg(&mut self, msg: LogMsg) -> Result<(), RecordError> {
+        if let Some(encoder) = &mut self.encoder {
+            encoder.append(&msg).map_err(|e| RecordError::Io {
+                path: self.path.clone(),
+                message: e.to_string(),
+            })?;
+        }
+        if let Some(live) = &self.live {
+            live.send(msg);
+        }
         Ok(())
     }
 
@@ -174,14 +267,62 @@ impl<W: Write> Recorder<W> {
         self.send(chunk)
     }
 
-    /// Adds one sample to a scalar series (written as a column at [`Recorder::finish`]).
+    /// Adds one sample to a scalar series (written as a column at the next [`Recorder::flush`]).
     pub fn scalar(&mut self, entity: &str, t: f64, value: f64) {
-        let (times, values) = self.scalars.entry(entity.to_string()).or_default();
-        times.push(t);
-        values.push(value);
+        self.scalars(entity, t, &[value]);
     }
 
-    /// Adds one pose to an entity's transform column (written at [`Recorder::finish`]).
+    /// Adds one row of several scalars to a series: one plotted line per instance (name them
+    /// with a static [`rerun::SeriesLines`]); keep the number of instances the same all along.
+    /// One row for many values keeps the file small: every row carries its own id and time.
+    pub fn scalars(&mut self, entity: &str, t: f64, values: &[f64]) {
+        let c = match self.scalars.get_mut(entity) {
+            Some(c) => c,
+            None => self.scalars.entry(entity.to_string()).or_default(),
+        };
+        c.times.push(t);
+        c.lengths.push(values.len());
+        c.values.extend_from_slice(values);
+    }
+
+    /// Adds a row to a series that changes in steps (bounds): a row equal to the one before is
+    /// held back and written only before the next change, at a flush, or at the end — the
+    /// plotted line is the same, with two rows for a constant stretch instead of one per sample.
+    pub fn stepwise(&mut self, entity: &str, t: f64, values: &[f64]) {
+        let write_before = match self.held.get_mut(entity) {
+            Some(h) if h.values == values => {
+                h.t = t;
+                h.pending = true;
+                return;
+            }
+            Some(h) => {
+                let before = h.pending.then(|| (h.t, std::mem::take(&mut h.values)));
+                h.t = t;
+                h.values = values.to_vec();
+                h.pending = false;
+                before
+            }
+            None => {
+                self.held.insert(
+                    entity.to_string(),
+                    HeldRow {
+                        t,
+                        values: values.to_vec(),
+                        pending: false,
+                    },
+                );
+                None
+            }
+        };
+        if let Some((t0, v0)) = write_before {
+            self.scalars(entity, t0, &v0);
+        }
+        self.scalars(entity, t, values);
+    }
+
+    /// Adds one pose to an entity's transform column (written at the next flush). A pose equal
+    /// to the entity's previous one is left out: a pose holds until the next, so the recording
+    /// shows the same thing (a fixed base is logged once).
     pub fn transform(
         &mut self,
         entity: &str,
@@ -189,10 +330,20 @@ impl<W: Write> Recorder<W> {
         translation: [f64; 3],
         quaternion_xyzw: [f64; 4],
     ) {
+        let (translation, quaternion) = (
+            translation.map(|v| v as f32),
+            quaternion_xyzw.map(|v| v as f32),
+        );
+        let last = self.last_pose.get(entity);
+        if last == Some(&(translation, quaternion)) {
+            return;
+        }
+        self.last_pose
+            .insert(entity.to_string(), (translation, quaternion));
         let c = self.transforms.entry(entity.to_string()).or_default();
         c.times.push(t);
-        c.translations.push(translation.map(|v| v as f32));
-        c.quaternions.push(quaternion_xyzw.map(|v| v as f32));
+        c.translations.push(translation);
+        c.quaternions.push(quaternion);
     }
 
     /// Adds one arrow (from `origin` along `vector`) to an entity's column (written at
@@ -230,9 +381,9 @@ impl<W: Write> Recorder<W> {
         self.send(chunk)
     }
 
-    /// Samples buffered and not yet written (all series).
+    /// Samples buffered and not yet written (all series; every scalar counts).
     pub fn buffered_rows(&self) -> usize {
-        self.scalars.values().map(|(t, _)| t.len()).sum::<usize>()
+        self.scalars.values().map(|c| c.values.len()).sum::<usize>()
             + self
                 .transforms
                 .values()
@@ -245,12 +396,24 @@ impl<W: Write> Recorder<W> {
     /// entity order, so the file is the same for the same calls). The file read up to here is
     /// a complete recording.
     pub fn flush(&mut self) -> Result<(), RecordError> {
-        for (entity, (times, values)) in std::mem::take(&mut self.scalars) {
+        let pending: Vec<(String, f64, Vec<f64>)> = self
+            .held
+            .iter_mut()
+            .filter(|(_, h)| h.pending)
+            .map(|(entity, h)| {
+                h.pending = false;
+                (entity.clone(), h.t, h.values.clone())
+            })
+            .collect();
+        for (entity, t, values) in pending {
+            self.scalars(&entity, t, &values);
+        }
+        for (entity, c) in std::mem::take(&mut self.scalars) {
             let columns = Scalars::update_fields()
-                .with_scalars(values)
-                .columns_of_unit_batches()
+                .with_scalars(c.values)
+                .columns(c.lengths)
                 .map_err(data_err)?;
-            self.send_column(&entity, &times, columns)?;
+            self.send_column(&entity, &c.times, columns)?;
         }
         for (entity, c) in std::mem::take(&mut self.transforms) {
             let quaternions = c
@@ -272,21 +435,55 @@ impl<W: Write> Recorder<W> {
                 .map_err(data_err)?;
             self.send_column(&entity, &c.times, columns)?;
         }
-        self.encoder.flush_blocking().map_err(|e| RecordError::Io {
-            path: self.path.clone(),
-            message: e.to_string(),
-        })
+        match &mut self.encoder {
+            Some(encoder) => encoder.flush_blocking().map_err(|e| RecordError::Io {
+                path: self.path.clone(),
+                message: e.to_string(),
+            }),
+            None => Ok(()),
+        }
     }
 
-    /// Writes the buffered columns and closes the stream; returns the writer. The file is
-    /// complete when this returns.
-    pub fn finish(mut self) -> Result<W, RecordError> {
+    /// Writes the buffered columns and closes the file, which is complete when this returns.
+    /// The live stream comes back still open: [`LiveStream::finish`] waits for the viewer.
+    pub fn finish(mut self) -> Result<Finished<W>, RecordError> {
         self.flush()?;
-        self.encoder.finish().map_err(data_err)?;
-        let mut w = self.encoder.into_inner().map_err(data_err)?;
-        w.flush().map_err(data_err)?;
-        Ok(w)
+        let writer = match self.encoder.take() {
+            Some(mut encoder) => {
+                encoder.finish().map_err(data_err)?;
+                let mut w = encoder.into_inner().map_err(data_err)?;
+                w.flush().map_err(data_err)?;
+                Some(w)
+            }
+            None => None,
+        };
+        Ok(Finished {
+            writer,
+            live: self.live.take(),
+        })
     }
+}
+
+/// What a finished [`Recorder`] hands back.
+pub struct Finished<W> {
+    /// The file's writer (none for a live-only recording).
+    pub writer: Option<W>,
+    /// The live stream, if there is one, with its last messages still on their way.
+    pub live: Option<LiveStream>,
+}
+
+fn store_info(store: &StoreId) -> LogMsg {
+    let info = StoreInfo::new(
+        store.clone(),
+        StoreSource::RustSdk {
+            rustc_version: String::new(),
+            llvm_version: String::new(),
+        },
+    );
+    LogMsg::SetStoreInfo(SetStoreInfo {
+        row_id: re_tuid::Tuid::from_u128(1),
+        info,
+    })
 }
 
 /// What a recording holds, per entity path: the number of rows (static rows included) and
@@ -301,48 +498,76 @@ pub struct EntityContents {
 
 /// Reads a `.rrd` file back and counts the rows of every entity (for tests and inspection).
 pub fn read_contents(path: &Path) -> Result<BTreeMap<String, EntityContents>, RecordError> {
-    let file = std::fs::File::open(path).map_err(|e| RecordError::Io {
-        path: path.display().to_string(),
-        message: e.to_string(),
-    })?;
-    let decoder = re_log_encoding::DecoderApp::decode_eager(std::io::BufReader::new(file))
-        .map_err(|e| RecordError::Data(format!("{}: {e}", path.display())))?;
     let mut out: BTreeMap<String, EntityContents> = BTreeMap::new();
-    for msg in decoder {
-        let msg = msg.map_err(|e| RecordError::Data(format!("{}: {e}", path.display())))?;
-        if let rerun::log::LogMsg::ArrowMsg(_, arrow) = msg {
-            let chunk =
-                Chunk::from_arrow_msg(&arrow).map_err(|e| RecordError::Data(e.to_string()))?;
-            let entry = out.entry(chunk.entity_path().to_string()).or_default();
-            entry.rows += chunk.num_rows();
-            entry.has_static |= chunk.is_static();
-        }
+    for chunk in read_chunks(path)? {
+        let entry = out.entry(chunk.entity_path().to_string()).or_default();
+        entry.rows += chunk.num_rows();
+        entry.has_static |= chunk.is_static();
     }
     Ok(out)
 }
 
-/// Writes the viewer layout for workbench recordings into its own file (`.rbl`): the 3D view of
-/// `world` beside a column of time series laid out like the paper's Fig. 5 (joint torques,
-/// wrenches, tool positions) with tabs for tank energies, slacks, contact forces and solver
-/// effort. Kept out of the `.rrd` because rerun gives blueprint data random ids; open both with
-/// `rerun <scene>.rrd <scene>.rbl`.
-pub fn write_blueprint(
-    path: &Path,
-    application: &'static str,
-    recording: &str,
-) -> Result<(), RecordError> {
-    use rerun::blueprint::{
-        Blueprint, BlueprintActivation, Horizontal, Spatial3DView, Tabs, TimeSeriesView, Vertical,
-    };
-    let io = |e: &dyn std::fmt::Display| RecordError::Io {
+/// Every chunk of a `.rrd` file, in file order.
+fn read_chunks(path: &Path) -> Result<Vec<Chunk>, RecordError> {
+    let file = std::fs::File::open(path).map_err(|e| RecordError::Io {
         path: path.display().to_string(),
         message: e.to_string(),
-    };
-    let rec = rerun::RecordingStreamBuilder::new(application)
-        .recording_id(recording.to_string())
-        .save(path)
-        .map_err(|e| io(&e))?;
-    rec.set_log_time_enabled(false);
+    })?;
+    let bad = |e: &dyn std::fmt::Display| RecordError::Data(format!("{}: {e}", path.display()));
+    let decoder = re_log_encoding::DecoderApp::decode_eager(std::io::BufReader::new(file))
+        .map_err(|e| bad(&e))?;
+    let mut chunks = Vec::new();
+    for msg in decoder {
+        if let rerun::log::LogMsg::ArrowMsg(_, arrow) = msg.map_err(|e| bad(&e))? {
+            chunks.push(Chunk::from_arrow_msg(&arrow).map_err(|e| bad(&e))?);
+        }
+    }
+    Ok(chunks)
+}
+
+/// A scalar series read back from a recording: one row of values (one per instance) per time.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct Series {
+    /// Times on [`TIMELINE`] (s).
+    pub times: Vec<f64>,
+    /// The values at each time.
+    pub rows: Vec<Vec<f64>>,
+}
+
+/// Reads every scalar series of a `.rrd` file (rows in time order), for tests and inspection.
+pub fn read_series(path: &Path) -> Result<BTreeMap<String, Series>, RecordError> {
+    let component = Scalars::descriptor_scalars().component;
+    let timeline = rerun::TimelineName::from(TIMELINE);
+    let mut out: BTreeMap<String, Series> = BTreeMap::new();
+    for chunk in read_chunks(path)? {
+        if !chunk.components().contains_component(component) {
+            continue;
+        }
+        let Some(times) = chunk.timelines().get(&timeline) else {
+            continue;
+        };
+        let series = out.entry(chunk.entity_path().to_string()).or_default();
+        series
+            .times
+            .extend(times.times_raw().iter().map(|ns| *ns as f64 / 1e9));
+        series
+            .rows
+            .extend(chunk.iter_slices::<f64>(component).map(|r| r.to_vec()));
+    }
+    for series in out.values_mut() {
+        let mut order: Vec<usize> = (0..series.times.len()).collect();
+        order.sort_by(|a, b| series.times[*a].total_cmp(&series.times[*b]));
+        series.times = order.iter().map(|k| series.times[*k]).collect();
+        series.rows = order.iter().map(|k| series.rows[*k].clone()).collect();
+    }
+    Ok(out)
+}
+
+/// The viewer layout for workbench recordings: the 3D view of `world` beside a column of time
+/// series laid out like the paper's Fig. 5 (joint torques, wrenches, tool positions) with tabs
+/// for tank energies, slacks, contact forces and solver effort.
+fn blueprint() -> rerun::blueprint::Blueprint {
+    use rerun::blueprint::{Blueprint, Horizontal, Spatial3DView, Tabs, TimeSeriesView, Vertical};
     let series = |name: &str, contents: &str| {
         TimeSeriesView::new(name)
             .with_origin("/plots")
@@ -367,14 +592,52 @@ pub fn write_blueprint(
     ])
     .with_column_shares([1.0, 1.0]);
     Blueprint::new(layout)
-        .send(
-            &rec,
-            BlueprintActivation {
-                make_active: true,
-                make_default: true,
-            },
-        )
-        .map_err(data_err)?;
+}
+
+const ACTIVATE: rerun::blueprint::BlueprintActivation = rerun::blueprint::BlueprintActivation {
+    make_active: true,
+    make_default: true,
+};
+
+/// Writes the viewer layout ([`blueprint`]) into its own file (`.rbl`). Kept out of the `.rrd`
+/// because rerun gives blueprint data random ids; open both with `rerun <scene>.rrd <scene>.rbl`.
+pub fn write_blueprint(
+    path: &Path,
+    application: &'static str,
+    recording: &str,
+) -> Result<(), RecordError> {
+    let io = |e: &dyn std::fmt::Display| RecordError::Io {
+        path: path.display().to_string(),
+        message: e.to_string(),
+    };
+    let rec = rerun::RecordingStreamBuilder::new(application)
+        .recording_id(recording.to_string())
+        .save(path)
+        .map_err(|e| io(&e))?;
+    rec.set_log_time_enabled(false);
+    blueprint().send(&rec, ACTIVATE).map_err(data_err)?;
     rec.flush_blocking().map_err(data_err)?;
     Ok(())
+}
+
+/// The viewer layout as messages for a live viewer ([`Recorder::send_live`]): the blueprint
+/// store's messages and the command that activates it.
+pub fn blueprint_messages(
+    application: &'static str,
+    recording: &str,
+) -> Result<Vec<LogMsg>, RecordError> {
+    let (rec, storage) = rerun::RecordingStreamBuilder::new(application)
+        .recording_id(recording.to_string())
+        .memory()
+        .map_err(data_err)?;
+    rec.set_log_time_enabled(false);
+    blueprint().send(&rec, ACTIVATE).map_err(data_err)?;
+    Ok(storage
+        .take()
+        .into_iter()
+        .filter(|m| {
+            matches!(m, LogMsg::BlueprintActivationCommand(_))
+                || m.store_id().kind() == re_log_types::StoreKind::Blueprint
+        })
+        .collect())
 }

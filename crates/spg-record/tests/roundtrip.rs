@@ -41,3 +41,38 @@ fn recordings_read_back_and_are_byte_identical() {
     );
     std::fs::remove_dir_all(&dir).unwrap();
 }
+
+#[test]
+fn stepwise_series_keep_the_ends_of_constant_stretches_and_poses_only_their_changes() {
+    let path = std::env::temp_dir().join(format!("spg-record-stepwise-{}.rrd", std::process::id()));
+    let mut r = Recorder::create(&path, "spg-workbench-test", "stepwise").unwrap();
+    // 1 until t = 3, then a ramp 2, 3, then constant 3 to the end (t = 6).
+    let values = [1.0, 1.0, 1.0, 1.0, 2.0, 3.0, 3.0];
+    for (k, v) in values.iter().enumerate() {
+        r.stepwise("plots/bound", k as f64, &[*v, -*v]);
+        r.transform(
+            "world/fixed",
+            k as f64,
+            [1.0, 2.0, 3.0],
+            [0.0, 0.0, 0.0, 1.0],
+        );
+        r.transform(
+            "world/moving",
+            k as f64,
+            [*v, 0.0, 0.0],
+            [0.0, 0.0, 0.0, 1.0],
+        );
+    }
+    r.finish().unwrap();
+    let series = spg_record::read_series(&path).unwrap();
+    let bound = &series["/plots/bound"];
+    assert_eq!(bound.times, [0.0, 3.0, 4.0, 5.0, 6.0]);
+    let firsts: Vec<f64> = bound.rows.iter().map(|r| r[0]).collect();
+    assert_eq!(firsts, [1.0, 1.0, 2.0, 3.0, 3.0]);
+    assert_eq!(bound.rows[2], [2.0, -2.0]);
+    let contents = read_contents(&path).unwrap();
+    assert_eq!(contents["/world/fixed"].rows, 1);
+    // 1, 2, 3: three distinct poses.
+    assert_eq!(contents["/world/moving"].rows, 3);
+    std::fs::remove_file(&path).unwrap();
+}

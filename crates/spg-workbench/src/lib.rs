@@ -9,6 +9,7 @@ pub mod record;
 pub mod runner;
 pub mod scene;
 pub mod summary;
+pub mod sweep;
 
 /// The scene `cargo run --release` runs when no subcommand is given.
 pub const DEFAULT_SCENE: &str = "scenes/table1_c.toml";

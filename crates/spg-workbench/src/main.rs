@@ -24,6 +24,8 @@ enum Command {
     Check(commands::check::CheckArgs),
     /// Explain one SPG step of a scene's stack at a given state.
     Step(commands::step::StepArgs),
+    /// Parameter studies: run a sweep's points (or one shard), merge, plot, write a Slurm array.
+    Sweep(commands::sweep::SweepArgs),
 }
 
 fn main() -> ExitCode {
@@ -43,6 +45,7 @@ fn run(cli: Cli) -> Result<()> {
         Some(Command::Run(args)) => commands::run::run(&args),
         Some(Command::Check(args)) => commands::check::run(&args),
         Some(Command::Step(args)) => commands::step::run(&args),
+        Some(Command::Sweep(args)) => commands::sweep::run(&args),
         // Without a subcommand: the paper's experiment, specification c, recorded.
         None => commands::run::run(&commands::run::RunArgs {
             scenes: vec![spg_workbench::DEFAULT_SCENE.into()],
@@ -53,6 +56,7 @@ fn run(cli: Cli) -> Result<()> {
             quiet: false,
             plot: false,
             jobs: None,
+            connect: None,
         }),
     }
 }

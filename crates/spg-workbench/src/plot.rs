@@ -142,11 +142,15 @@ fn panel(
     Ok(())
 }
 
+/// Makes the shipped font plotters' `sans-serif` (registering twice is harmless).
+pub fn register_font() {
+    let _ = plotters::style::register_font("sans-serif", FontStyle::Normal, FONT);
+}
+
 impl PlotObserver {
     /// Draws the three panels into `path` (PNG).
     pub fn write(&self, path: &Path, title: &str) -> Result<()> {
-        // Registering twice (several scenes in one run) is harmless.
-        let _ = plotters::style::register_font("sans-serif", FontStyle::Normal, FONT);
+        register_font();
         let t_end = self.t.last().copied().unwrap_or(1.0).max(1e-3);
         let root = BitMapBackend::new(path, (1400, 1200)).into_drawing_area();
         root.fill(&WHITE).map_err(|e| anyhow!("{e}"))?;

@@ -8,8 +8,8 @@ use std::path::Path;
 use nalgebra::{Isometry3, Vector3};
 use rerun::components::FillMode;
 use rerun::{
-    Arrows3D, Boxes3D, Capsules3D, Color, Cylinders3D, Ellipsoids3D, LineStrips3D, TextLog,
-    Transform3D,
+    Arrows3D, Boxes3D, Capsules3D, Color, Cylinders3D, Ellipsoids3D, LineStrips3D, SeriesLines,
+    TextLog, Transform3D,
 };
 use spg_core::task::spec::Axis;
 use spg_core::{FunctionSpec, StepOutcome, TaskKind};
@@ -98,9 +98,17 @@ fn color([r, g, b, a]: [u8; 4]) -> Color {
     Color::from_unmultiplied_rgba(r, g, b, a)
 }
 
-/// Writes a scene's run into a `.rrd` file.
+/// The application id of every workbench recording.
+pub const APPLICATION: &str = "spg-workbench";
+
+/// How long a run waits at its end for a live viewer to take what is still queued.
+pub const LIVE_TIMEOUT: std::time::Duration = std::time::Duration::from_secs(5);
+
+/// Writes a scene's run into a `.rrd` file, to a live viewer, or both.
 pub struct RunRecorder {
     recorder: Recorder,
+    /// The file, if the run writes one.
+    file: Option<std::path::PathBuf>,
     /// `(frame index, entity name)` of every link with geometry.
     links: Vec<(usize, String)>,
     /// The position task's path, if the stack has one.
@@ -112,12 +120,14 @@ pub struct RunRecorder {
     segments: usize,
     /// Simulated time of the next flush (s).
     next_flush: f64,
+    /// Series whose line names are logged.
+    named: std::collections::BTreeSet<String>,
     error: Option<RecordError>,
 }
 
 /// Buffered series are written every this many simulated seconds (shorter chunks compress
-/// worse: 1 s made table1_c's 30 s recording 26 MB instead of 22 MB).
-pub const FLUSH_EVERY: f64 = 5.0;
+/// worse: 5 s instead of 10 s made table1_c's 30 s recording 2.5 % larger, 1 s 20 %).
+pub const FLUSH_EVERY: f64 = 10.0;
 
 const PATH_NAMES: [&str; 3] = ["virtual", "physical", "desired"];
 const PATH_COLORS: [[u8; 4]; 3] = [VIRTUAL, PHYSICAL, [40, 200, 40, 255]];
@@ -132,9 +142,29 @@ fn p3(v: &Vector3<f64>) -> [f32; 3] {
 }
 
 impl RunRecorder {
-    /// Opens `path` and logs the static parts: robot geometry, obstacles.
-    pub fn create(path: &Path, scene: &Scene) -> Result<RunRecorder, RecordError> {
-        let mut recorder = Recorder::create(path, "spg-workbench", &scene.name)?;
+    /// Opens the file at `file` (if any) and the `live` viewer stream (if any), and logs the
+    /// static parts: robot geometry, obstacles (and, live, the viewer layout).
+    pub fn create(
+        file: Option<&Path>,
+        live: Option<spg_record::LiveStream>,
+        scene: &Scene,
+    ) -> Result<RunRecorder, RecordError> {
+        let mut recorder = match (file, live) {
+            (Some(path), live) => {
+                let mut r = Recorder::create(path, APPLICATION, &scene.name)?;
+                if let Some(live) = live {
+                    r.attach(live);
+                }
+                r
+            }
+            (None, Some(live)) => Recorder::live_only(live, APPLICATION, &scene.name),
+            (None, None) => {
+                return Err(RecordError::Data(
+                    "a recording needs a file or a live viewer".into(),
+                ));
+            }
+        };
+        recorder.send_live(spg_record::blueprint_messages(APPLICATION, &scene.name)?);
         let robot = &scene.urdf;
         let model = &scene.model;
         let mut links = Vec::new();
@@ -212,11 +242,13 @@ impl RunRecorder {
         let desired = DesiredPath::of(scene);
         Ok(RunRecorder {
             recorder,
+            file: file.map(Path::to_path_buf),
             links,
             desired,
             paths: [Vec::new(), Vec::new(), Vec::new()],
             segments: 0,
             next_flush: FLUSH_EVERY,
+            named: Default::default(),
             error: None,
         })
     }
@@ -246,61 +278,112 @@ impl RunRecorder {
         self.recorder.flush()
     }
 
+    /// Names the lines of a multi-instance series (once).
+    fn name(&mut self, entity: &str, names: impl FnOnce() -> Vec<String>) {
+        if !self.named.contains(entity) {
+            let lines = SeriesLines::new().with_names(names());
+            if let Err(e) = self.recorder.log_static(entity, &lines) {
+                self.error.get_or_insert(e);
+            }
+            self.named.insert(entity.to_string());
+        }
+    }
+
+    /// Adds a row to a multi-instance series; the first time, names its lines (`names`).
+    fn series(
+        &mut self,
+        entity: &str,
+        t: f64,
+        values: &[f64],
+        names: impl FnOnce() -> Vec<String>,
+    ) {
+        self.name(entity, names);
+        self.recorder.scalars(entity, t, values);
+    }
+
     fn log_step(&mut self, s: &Sample<'_>) -> Result<(), RecordError> {
         let t = s.t;
         let r = s.report;
-        let rec = &mut self.recorder;
-        for (i, e) in r.tank_energy.iter().enumerate() {
-            rec.scalar(&format!("plots/tank/j{}", i + 1), t, *e);
-        }
         let n = r.tau_s.len();
-        for (i, tau) in r.tau_s.iter().enumerate() {
-            rec.scalar(&format!("plots/tau_s/j{}", i + 1), t, *tau);
-        }
+        let joints = || (1..=n).map(|i| format!("j{i}")).collect();
+        self.series("plots/tank", t, &r.tank_energy, joints);
+        self.series("plots/tau_s", t, &r.tau_s, joints);
         let bounds_now = s.step.is_multiple_of(POSE_EVERY);
-        for task in &r.tasks {
-            for i in 0..task.sigma.len() {
-                // A full joint-torque task's rows are τ_s itself: only its bounds are new.
-                let row = match task.kind {
-                    TaskKind::JointTorque if task.sigma.len() == n => {
-                        format!("plots/tau_s/j{}", i + 1)
+        for (k, task) in r.tasks.iter().enumerate() {
+            // The position task is plotted in base axes (`plots/position`), not twice.
+            if self.desired.is_some_and(|d| d.task == k) {
+                continue;
+            }
+            // A full joint-torque task's rows are τ_s itself: only its bounds are new.
+            let full_torque = task.kind == TaskKind::JointTorque && task.sigma.len() == n;
+            let entity = match task.kind {
+                _ if full_torque => "plots/tau_s".to_string(),
+                TaskKind::Wrench => format!("plots/h_s/{}", task.name),
+                _ => format!("plots/task/{}", task.name),
+            };
+            let row_name = |i: usize| match full_torque {
+                true => format!("j{}", i + 1),
+                false => format!("{}[{i}]", task.name),
+            };
+            if !full_torque {
+                self.series(&entity, t, &task.sigma, || {
+                    (0..task.sigma.len()).map(row_name).collect()
+                });
+            }
+            // Bounds change slowly: at the pose rate, the finite rows only, constant stretches
+            // as their two ends.
+            if bounds_now {
+                for (side, bound) in [("lower", &task.lower), ("upper", &task.upper)] {
+                    let rows: Vec<usize> =
+                        (0..bound.len()).filter(|i| bound[*i].is_finite()).collect();
+                    if rows.is_empty() {
+                        continue;
                     }
-                    TaskKind::Wrench => format!("plots/h_s/{}/{i}", task.name),
-                    _ => format!("plots/task/{}/{i}", task.name),
-                };
-                if !(task.kind == TaskKind::JointTorque && task.sigma.len() == n) {
-                    rec.scalar(&format!("{row}/value"), t, task.sigma[i]);
-                }
-                // Bounds change slowly: at the pose rate.
-                if bounds_now && task.lower[i].is_finite() {
-                    rec.scalar(&format!("{row}/lower"), t, task.lower[i]);
-                }
-                if bounds_now && task.upper[i].is_finite() {
-                    rec.scalar(&format!("{row}/upper"), t, task.upper[i]);
+                    let values: Vec<f64> = rows.iter().map(|i| bound[*i]).collect();
+                    let entity = format!("{entity}/{side}");
+                    self.name(&entity, || {
+                        rows.iter()
+                            .map(|i| format!("{} {side}", row_name(*i)))
+                            .collect()
+                    });
+                    self.recorder.stepwise(&entity, t, &values);
                 }
             }
         }
-        for (k, level) in r.levels.iter().enumerate() {
-            rec.scalar(&format!("plots/slack/{}", k + 1), t, level.slack_norm);
-        }
+        let slacks: Vec<f64> = r.levels.iter().map(|l| l.slack_norm).collect();
+        self.series("plots/slack", t, &slacks, || {
+            (1..=slacks.len()).map(|k| format!("level {k}")).collect()
+        });
         // Solver effort as iterations: wall-clock times differ from run to run and would make
         // the file irreproducible (they are in summary.json).
         let iterations: u32 = r.levels.iter().map(|l| l.iterations).sum();
-        rec.scalar("plots/qp_iterations", t, f64::from(iterations));
+        self.recorder
+            .scalar("plots/qp_iterations", t, f64::from(iterations));
         let pv = s.tip_virtual.translation.vector;
         let pp = s.tip_physical.translation.vector;
-        for (i, axis) in ["x", "y", "z"].iter().enumerate() {
-            rec.scalar(&format!("plots/position/{axis}/virtual"), t, pv[i]);
-            rec.scalar(&format!("plots/position/{axis}/physical"), t, pp[i]);
-            rec.scalar(&format!("plots/contact_force/{axis}"), t, s.contact[i]);
-            rec.scalar(&format!("plots/h_s_base/{axis}"), t, s.h_s[i]);
-        }
+        let xyz = || ["x", "y", "z"].map(String::from).to_vec();
         let desired = self.desired.map(|d| d.point(r, &pv));
-        if let Some(d) = desired {
-            for (i, axis) in ["x", "y", "z"].iter().enumerate() {
-                rec.scalar(&format!("plots/position/{axis}/desired"), t, d[i]);
+        // One row for the tool positions: x, y, z of the virtual, physical (and desired) tip.
+        let mut positions = [0.0; 9];
+        positions[..3].copy_from_slice(pv.as_slice());
+        positions[3..6].copy_from_slice(pp.as_slice());
+        let tips = match desired {
+            Some(d) => {
+                positions[6..].copy_from_slice(d.as_slice());
+                &positions[..]
             }
-        }
+            None => &positions[..6],
+        };
+        self.series("plots/position", t, tips, || {
+            ["virtual", "physical", "desired"]
+                .iter()
+                .flat_map(|w| ["x", "y", "z"].map(|a| format!("{a} {w}")))
+                .take(tips.len())
+                .collect()
+        });
+        self.series("plots/contact_force", t, &s.contact.as_slice()[..3], xyz);
+        self.series("plots/h_s_base", t, &s.h_s.as_slice()[..3], xyz);
+        let rec = &mut self.recorder;
         match &r.outcome {
             StepOutcome::Solved => {}
             other => rec.log_at(
@@ -351,8 +434,9 @@ impl RunRecorder {
         Ok(())
     }
 
-    /// Writes what is buffered and closes the file; returns its size in bytes.
-    pub fn finish(mut self, path: &Path) -> Result<u64, RecordError> {
+    /// Writes what is buffered and closes the file; the live stream (if any) comes back with
+    /// its last messages still on their way.
+    pub fn finish(mut self) -> Result<RecordingEnd, RecordError> {
         if let Some(e) = self.error.take() {
             return Err(e);
         }
@@ -365,14 +449,34 @@ impl RunRecorder {
             "world/wrench/contact",
             &Arrows3D::update_fields().with_colors([Color::from_rgb(40, 40, 220)]),
         )?;
-        self.recorder.finish()?;
-        std::fs::metadata(path)
-            .map(|m| m.len())
-            .map_err(|e| RecordError::Io {
-                path: path.display().to_string(),
-                message: e.to_string(),
-            })
+        let finished = self.recorder.finish()?;
+        let bytes = match &self.file {
+            Some(path) => {
+                Some(
+                    std::fs::metadata(path)
+                        .map(|m| m.len())
+                        .map_err(|e| RecordError::Io {
+                            path: path.display().to_string(),
+                            message: e.to_string(),
+                        })?,
+                )
+            }
+            None => None,
+        };
+        Ok(RecordingEnd {
+            bytes,
+            live: finished.live,
+        })
     }
+}
+
+/// What a finished [`RunRecorder`] wrote.
+pub struct RecordingEnd {
+    /// The file's size in bytes, if the run wrote one.
+    pub bytes: Option<u64>,
+    /// The live stream, if the run streams to one: [`spg_record::LiveStream::finish`] waits
+    /// for the viewer.
+    pub live: Option<spg_record::LiveStream>,
 }
 
 /// Where the stack's position task wants the tool: the first Cartesian pose task with an

@@ -26,7 +26,7 @@ pub struct TaskSummary {
 }
 
 /// `summary.json`.
-#[derive(Debug, Clone, Serialize)]
+#[derive(Debug, Clone, Default, Serialize)]
 pub struct Summary {
     /// Scene name.
     pub scene: String,
@@ -91,14 +91,35 @@ pub struct Summary {
     pub wall_seconds: f64,
     /// Size of the recording (bytes), 0 without one.
     pub output_bytes: u64,
+    /// Time the tool was in contact (its contact force above [`CONTACT_FORCE`]) (s).
+    pub contact_seconds: f64,
+    /// RMS over those steps of |h_s − f| (N): the static estimate's force against the true
+    /// contact force, base axes (0 without contact).
+    pub estimate_error_rms: f64,
+}
+
+impl Summary {
+    /// The names of `summary.json`'s top-level fields (what sweeps may collect).
+    pub fn fields() -> Vec<String> {
+        match serde_json::to_value(Summary::default()) {
+            Ok(serde_json::Value::Object(map)) => map.keys().cloned().collect(),
+            _ => Vec::new(),
+        }
+    }
 }
 
 /// A tank below this fraction of its initial energy counts as low in [`Summary::tank_low_seconds`].
 pub const TANK_LOW_FRACTION: f64 = 0.01;
 
+/// The tool counts as in contact above this contact force (N) ([`Summary::contact_seconds`]).
+pub const CONTACT_FORCE: f64 = 0.5;
+
 /// Accumulates a [`Summary`] step by step.
 pub struct SummaryObserver {
     dt: f64,
+    /// Steps in contact, and the sum of squared estimate errors over them.
+    contact_steps: usize,
+    estimate_error: f64,
     tank_low: Vec<f64>,
     tank_limited: Vec<usize>,
     tank_low_steps: Vec<usize>,
@@ -123,6 +144,8 @@ impl SummaryObserver {
         let n = tank_initial.len();
         SummaryObserver {
             dt,
+            contact_steps: 0,
+            estimate_error: 0.0,
             tank_low: tank_initial.iter().map(|e| TANK_LOW_FRACTION * e).collect(),
             tank_limited: vec![0; n],
             tank_low_steps: vec![0; n],
@@ -190,6 +213,11 @@ impl Observer for SummaryObserver {
         }
         for (m, e) in self.tank.iter_mut().zip(&r.tank_energy) {
             *m = m.min(*e);
+        }
+        let force = s.contact.fixed_rows::<3>(0);
+        if force.norm() > CONTACT_FORCE {
+            self.contact_steps += 1;
+            self.estimate_error += (s.h_s.fixed_rows::<3>(0) - force).norm_squared();
         }
         self.qp.push(r.qp_seconds());
         self.step.push(r.seconds);
@@ -285,6 +313,8 @@ impl SummaryObserver {
             real_time_factor: stats.duration / stats.wall_seconds.max(1e-9),
             wall_seconds: stats.wall_seconds,
             output_bytes,
+            contact_seconds: self.contact_steps as f64 * self.dt,
+            estimate_error_rms: (self.estimate_error / self.contact_steps.max(1) as f64).sqrt(),
         }
     }
 }

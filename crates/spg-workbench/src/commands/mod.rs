@@ -4,3 +4,4 @@ pub mod check;
 pub mod model;
 pub mod run;
 pub mod step;
+pub mod sweep;

@@ -40,6 +40,11 @@ pub struct RunArgs {
     /// Scenes run at once (default: the number of cores); outputs are the same as one by one.
     #[arg(long)]
     pub jobs: Option<usize>,
+    /// Also stream the recording to a running rerun viewer (default address: rerun's own,
+    /// `rerun+http://127.0.0.1:9876/proxy`); with `--no-record`, only to the viewer. The run never
+    /// waits for the viewer: what it cannot take in time is dropped and reported.
+    #[arg(long, value_name = "URL", num_args = 0..=1, default_missing_value = spg_record::DEFAULT_URL)]
+    pub connect: Option<String>,
 }
 
 /// The main signals, one row per SPG step.
@@ -289,14 +294,15 @@ impl Drop for Staged {
     }
 }
 
-/// Set by the first SIGINT / SIGTERM: runs stop at their next SPG step and write what they
-/// reached. A second signal exits at once.
-static STOP: AtomicBool = AtomicBool::new(false);
+/// Set by the first SIGINT / SIGTERM (once [`install_interrupt_handler`] ran): runs stop at
+/// their next SPG step and write what they reached. A second signal exits at once.
+pub static STOP: AtomicBool = AtomicBool::new(false);
 
 /// The exit code of an interrupted `spg run` (128 + SIGINT).
 pub const INTERRUPTED_EXIT_CODE: i32 = 130;
 
-fn install_interrupt_handler() {
+/// Installs the SIGINT / SIGTERM handler that sets [`STOP`].
+pub fn install_interrupt_handler() {
     // Installing twice (a second `run` in one process) is refused by ctrlc: the first handler
     // stays, which is what is wanted.
     let _ = ctrlc::set_handler(|| {
@@ -320,6 +326,9 @@ pub fn run(args: &RunArgs) -> Result<()> {
             d.is_finite() && d > 0.0,
             "--duration: must be positive, got {d}"
         );
+    }
+    if let Some(url) = &args.connect {
+        spg_record::viewer_address(url).context("--connect")?;
     }
     install_interrupt_handler();
     let outs: Vec<PathBuf> = scenes
@@ -390,18 +399,20 @@ fn run_one(
 ) -> Result<String> {
     let mut staged = Staged::new(out, &scene.name);
     let mut csv = args.csv.then(CsvTrace::default);
-    let mut recorder = match args.no_record {
-        true => None,
-        false => {
-            let rrd = staged.temp("rrd");
-            Some((RunRecorder::create(&rrd, scene)?, rrd))
-        }
+    let rrd = (!args.no_record).then(|| staged.temp("rrd"));
+    let live = match &args.connect {
+        Some(url) => Some(spg_record::LiveStream::connect(url).context("--connect")?),
+        None => None,
+    };
+    let mut recorder = match (&rrd, live) {
+        (None, None) => None,
+        (rrd, live) => Some(RunRecorder::create(rrd.as_deref(), live, scene)?),
     };
     let mut extra: Vec<&mut dyn Observer> = Vec::new();
     if let Some(c) = csv.as_mut() {
         extra.push(c);
     }
-    if let Some((r, _)) = recorder.as_mut() {
+    if let Some(r) = recorder.as_mut() {
         extra.push(r);
     }
     let mut plot = args.plot.then(|| crate::plot::PlotObserver::new(scene));
@@ -409,14 +420,20 @@ fn run_one(
         extra.push(p);
     }
     let (mut summary, stats) = run_scene(scene, args.duration, extra, bar, &STOP)?;
-    if let Some((r, rrd)) = recorder {
+    let mut live_report = None;
+    if let Some(r) = recorder {
         let start = std::time::Instant::now();
-        summary.output_bytes = r.finish(&rrd)?;
-        let rbl = staged.temp("rbl");
-        spg_record::write_blueprint(&rbl, "spg-workbench", &scene.name)?;
-        // Writing the recording's columns is part of the run's cost.
+        let end = r.finish()?;
+        // Writing the recording's columns is part of the run's cost (waiting for a live
+        // viewer to take the rest is not).
         summary.wall_seconds += start.elapsed().as_secs_f64();
         summary.real_time_factor = summary.duration / summary.wall_seconds.max(1e-9);
+        live_report = end.live.map(|l| l.finish(crate::record::LIVE_TIMEOUT));
+        if let Some(bytes) = end.bytes {
+            summary.output_bytes = bytes;
+            let rbl = staged.temp("rbl");
+            spg_record::write_blueprint(&rbl, crate::record::APPLICATION, &scene.name)?;
+        }
     }
     if let Some(p) = &plot {
         let png = staged.temp("png");
@@ -439,6 +456,9 @@ fn run_one(
         .with_context(|| format!("{}: cannot write", json.display()))?;
     let written = staged.commit(stats.interrupted)?;
     let mut report = format_summary(&summary);
+    if let Some(live) = &live_report {
+        report += &format!("  {live}\n");
+    }
     if stats.interrupted {
         report += &format!(
             "  interrupted at t = {:.3} s: outputs written as <scene>.interrupted.*\n",

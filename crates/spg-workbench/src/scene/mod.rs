@@ -44,7 +44,15 @@ impl Scene {
         let path = path.as_ref();
         let text = std::fs::read_to_string(path)
             .map_err(|e| SceneError::new(path, "", format!("cannot read the scene: {e}")))?;
-        let file = parse(path, &text)?;
+        Scene::from_text(path, &text)
+    }
+
+    /// Parses and checks scene text as if it were the file at `path` (which names the scene,
+    /// anchors its relative paths and is named in errors): a sweep's points are scenes that
+    /// exist only as text.
+    pub fn from_text(path: impl AsRef<Path>, text: &str) -> Result<Scene, SceneError> {
+        let path = path.as_ref();
+        let file = parse(path, text)?;
         let scene = build::scene(path, file)?;
         // Build the SPG once: everything it checks is checked now, not mid-run.
         scene.spg_generator()?;
