@@ -301,6 +301,21 @@ fn a_table_raised_into_the_tip_is_met_with_bounded_force() {
         "back to 10 N: {:?}",
         settled.first()
     );
+    // The jump is taken by the springs, not by a rigid blow: the normal force stays within
+    // 1.5 × the task's 10 N all along (13.4 N measured, just after the jump).
+    let jump: Vec<f64> = inv
+        .trace
+        .iter()
+        .filter(|r| (3.0..3.5).contains(&r.0))
+        .map(|r| r.3)
+        .collect();
+    assert_eq!(jump.len(), 250, "samples from 3.0 to 3.5 s");
+    let peak = inv.trace.iter().map(|r| r.3).fold(0.0, f64::max);
+    assert!(peak <= 15.0, "peak normal force {peak} N");
+    assert!(
+        jump.iter().any(|f| *f > 11.0),
+        "the jump was felt: {jump:?}"
+    );
     std::fs::remove_dir_all(&dir).unwrap();
 }
 

@@ -91,11 +91,13 @@ fn a_run_writes_the_documented_entities_reproducibly() {
     ] {
         assert!(contents[e].has_static, "{e}");
     }
-    assert_eq!(
-        rows("/world/wrench/h_s"),
-        101,
-        "100 arrows and their static colour"
-    );
+    for arrow in ["/world/wrench/h_s", "/world/wrench/contact"] {
+        assert_eq!(
+            rows(arrow),
+            101,
+            "{arrow}: 100 arrows and their static colour"
+        );
+    }
     assert!(!contents.contains_key("/events"), "no fallback, no event");
 
     // The Fig. 5-like plot.
@@ -260,5 +262,206 @@ fn scenes_run_in_parallel_write_what_they_write_one_by_one() {
     ]);
     assert!(!o.status.success());
     assert!(String::from_utf8_lossy(&o.stderr).contains("would write the same outputs"));
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
+/// What the run did, step by step, as the simulator and the SPG's inputs had it.
+#[derive(Default)]
+struct Truth {
+    t: Vec<f64>,
+    q: Vec<Vec<f64>>,
+    q_v_start: Vec<Vec<f64>>,
+    tank: Vec<Vec<f64>>,
+    /// The simulator's wrench on the tool (force part).
+    tool_force: Vec<[f64; 3]>,
+}
+
+struct Both {
+    recorder: RunRecorder,
+    truth: Truth,
+}
+
+impl Observer for Both {
+    fn observe(&mut self, s: &Sample<'_>) {
+        self.recorder.observe(s);
+        let w = s.readout.tool_wrench();
+        self.truth.t.push(s.t);
+        self.truth.q.push(s.readout.q.clone());
+        self.truth.q_v_start.push(s.report.q_v_start.clone());
+        self.truth.tank.push(s.report.tank_energy.clone());
+        self.truth.tool_force.push([w[0], w[1], w[2]]);
+    }
+}
+
+fn close(a: f64, b: f64, tol: f64) -> bool {
+    (a - b).abs() <= tol * (1.0 + b.abs())
+}
+
+#[test]
+fn recorded_values_match_independent_computations() {
+    let dir = temp_dir("recording-values");
+    let path = write_scene(
+        &dir,
+        "values.toml",
+        &with_duration(&scene_text("table1_c.toml"), 1.0),
+    );
+    let scene = Scene::load(&path).unwrap();
+    let rrd = dir.join("values.rrd");
+    let mut both = Both {
+        recorder: RunRecorder::create(Some(&rrd), None, &scene).unwrap(),
+        truth: Truth::default(),
+    };
+    runner::run(&scene, None, &mut [&mut both], |_, _| {}).unwrap();
+    let Both { recorder, truth } = both;
+    recorder.finish().unwrap();
+    let series = spg_record::read_series(&rrd).unwrap();
+    let poses = spg_record::read_poses(&rrd).unwrap();
+    let n = truth.t.len();
+    assert_eq!(n, 500);
+
+    // The robot model, independently of the SPG: forward kinematics and the tip Jacobian.
+    let model = &scene.model;
+    let mut data = spg_robot::RobotData::new(model);
+    let mut jacobian = spg_robot::Jacobian::zeros(model.dof());
+    let k = &scene.spg.stiffness;
+    let mut contact_steps = 0;
+    for step in 0..n {
+        let t = truth.t[step];
+        let row = |e: &str| {
+            let s = &series[e];
+            assert_eq!(s.times[step], (t * 1e9).round() / 1e9, "{e} at step {step}");
+            s.rows[step].clone()
+        };
+        // Tank and τ_s = K (q_v − q), q_v the set-point the step started from.
+        assert_eq!(row("/plots/tank"), truth.tank[step]);
+        let tau: Vec<f64> = (0..7)
+            .map(|i| k[i] * (truth.q_v_start[step][i] - truth.q[step][i]))
+            .collect();
+        for (a, b) in row("/plots/tau_s").iter().zip(&tau) {
+            assert!(close(*a, *b, 1e-9), "τ_s at step {step}: {a} vs {b}");
+        }
+        // h_s (base axes) = (Jᵀ)⁺ τ_s at the measured q: the least-squares solution of Jᵀh = τ.
+        spg_robot::forward_kinematics(model, &mut data, &truth.q[step]).unwrap();
+        spg_robot::frame_jacobian(model, &data, model.tip_frame(), &mut jacobian).unwrap();
+        let h = jacobian.transpose().pseudo_inverse(1e-12).unwrap()
+            * nalgebra::DVector::from_column_slice(&tau);
+        let recorded = row("/plots/h_s_base");
+        for i in 0..3 {
+            assert!(
+                close(recorded[i], h[i], 1e-6),
+                "h_s[{i}] at step {step}: {} vs {}",
+                recorded[i],
+                h[i]
+            );
+        }
+        // Physical tip = FK(q) (the recorder takes the engine's tip, which agrees with the
+        // model to 1e-5 m: `spg-sim`'s physics tests), virtual tip = FK(q_v at the step's start).
+        let physical = data.frame_pose(model.tip_frame()).translation.vector;
+        let position = row("/plots/position");
+        for i in 0..3 {
+            assert!(
+                (position[3 + i] - physical[i]).abs() < 2e-5,
+                "physical tip at {step}: {} vs {}",
+                position[3 + i],
+                physical[i]
+            );
+        }
+        let physical_link7 = *data.frame_pose(model.frame_id("link_7").unwrap());
+        spg_robot::forward_kinematics(model, &mut data, &truth.q_v_start[step]).unwrap();
+        let virtual_tip = data.frame_pose(model.tip_frame()).translation.vector;
+        for i in 0..3 {
+            assert!(
+                close(position[i], virtual_tip[i], 1e-12),
+                "virtual tip at {step}"
+            );
+        }
+        // The contact force the tool exerts = minus the simulator's wrench on the tool.
+        let contact = row("/plots/contact_force");
+        for i in 0..3 {
+            assert_eq!(contact[i], -truth.tool_force[step][i]);
+        }
+        contact_steps += usize::from(truth.tool_force[step][2].abs() > 1.0);
+        // Link poses at the pose rate, both robots.
+        if step % spg_workbench::record::POSE_EVERY == 0 {
+            let k = step / spg_workbench::record::POSE_EVERY;
+            let virtual_link7 = *data.frame_pose(model.frame_id("link_7").unwrap());
+            for (robot, pose) in [("physical", physical_link7), ("virtual", virtual_link7)] {
+                let p = &poses[&format!("/world/robot/{robot}/link_7")];
+                assert_eq!(p.times[k], (t * 1e9).round() / 1e9);
+                let tr = pose.translation.vector;
+                for i in 0..3 {
+                    assert!(
+                        (f64::from(p.translations[k][i]) - tr[i]).abs() < 1e-6,
+                        "{robot} link 7 at {step}"
+                    );
+                }
+                let q = pose.rotation;
+                let r = p.quaternions[k];
+                let dot = f64::from(r[0]) * q.i
+                    + f64::from(r[1]) * q.j
+                    + f64::from(r[2]) * q.k
+                    + f64::from(r[3]) * q.w;
+                assert!(dot.abs() > 1.0 - 1e-6, "{robot} link 7 rotation at {step}");
+            }
+        }
+    }
+    // The run pressed on the table for most of it: the contact check compared real forces.
+    assert!(contact_steps > 400, "{contact_steps} steps in contact");
+    // The physical and virtual robots differ (the springs are loaded): swapping them fails.
+    let p = &series["/plots/position"].rows[n - 1];
+    assert!(
+        (p[2] - p[5]).abs() > 1e-4,
+        "virtual and physical tips coincide: {p:?}"
+    );
+
+    // Summary values recomputed from the recorded series.
+    let summary = {
+        let mut observer =
+            spg_workbench::summary::SummaryObserver::new(scene.spg.dt, &scene.spg.tank.initial);
+        let stats = runner::run(&scene, None, &mut [&mut observer], |_, _| {}).unwrap();
+        observer.finish(&scene.name, scene.spg.solver.kind, &stats, 0)
+    };
+    let max_abs = |e: &str, i: usize| {
+        series[e]
+            .rows
+            .iter()
+            .map(|r| r[i].abs())
+            .fold(0.0, f64::max)
+    };
+    for i in 0..7 {
+        assert_eq!(summary.max_abs_tau_s[i], max_abs("/plots/tau_s", i));
+        let min_tank = series["/plots/tank"]
+            .rows
+            .iter()
+            .map(|r| r[i])
+            .fold(f64::INFINITY, f64::min);
+        assert_eq!(summary.min_tank_energy[i], min_tank);
+    }
+    for i in 0..3 {
+        assert_eq!(
+            summary.max_abs_contact[i],
+            max_abs("/plots/contact_force", i)
+        );
+        assert_eq!(summary.max_abs_h_s[i], max_abs("/plots/h_s_base", i));
+    }
+    // The wrench task's RMS bound violation, from its recorded values and bounds (constant
+    // here: 10 N on row 0, ±10 N on rows 1 and 2).
+    let wrench = &series["/plots/h_s/wrench"];
+    let lower = &series["/plots/h_s/wrench/lower"].rows[0];
+    let upper = &series["/plots/h_s/wrench/upper"].rows[0];
+    let task = summary.tasks.iter().find(|t| t.name == "wrench").unwrap();
+    for i in 0..3 {
+        let sum: f64 = wrench
+            .rows
+            .iter()
+            .map(|r| spg_workbench::summary::violation(r[i], lower[i], upper[i]).powi(2))
+            .sum();
+        let rms = (sum / n as f64).sqrt();
+        assert!(
+            close(task.rms_error[i], rms, 1e-12),
+            "wrench row {i}: {} vs {rms}",
+            task.rms_error[i]
+        );
+    }
     std::fs::remove_dir_all(&dir).unwrap();
 }

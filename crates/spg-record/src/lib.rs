@@ -563,6 +563,56 @@ pub fn read_series(path: &Path) -> Result<BTreeMap<String, Series>, RecordError>
     Ok(out)
 }
 
+/// A pose series read back from a recording (entities logged with [`Recorder::transform`]).
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct Poses {
+    /// Times on [`TIMELINE`] (s).
+    pub times: Vec<f64>,
+    /// Translations.
+    pub translations: Vec<[f32; 3]>,
+    /// Rotations as quaternions, `[x, y, z, w]`.
+    pub quaternions: Vec<[f32; 4]>,
+}
+
+/// Reads every pose series of a `.rrd` file (rows with a translation and a rotation, in time
+/// order), for tests and inspection.
+pub fn read_poses(path: &Path) -> Result<BTreeMap<String, Poses>, RecordError> {
+    let translation = Transform3D::descriptor_translation().component;
+    let quaternion = Transform3D::descriptor_quaternion().component;
+    let timeline = rerun::TimelineName::from(TIMELINE);
+    let mut rows: BTreeMap<String, Vec<(f64, [f32; 3], [f32; 4])>> = BTreeMap::new();
+    for chunk in read_chunks(path)? {
+        let components = chunk.components();
+        if !components.contains_component(translation) || !components.contains_component(quaternion)
+        {
+            continue;
+        }
+        let Some(times) = chunk.timelines().get(&timeline) else {
+            continue;
+        };
+        let entry = rows.entry(chunk.entity_path().to_string()).or_default();
+        let ts = chunk.iter_slices::<[f32; 3]>(translation);
+        let qs = chunk.iter_slices::<[f32; 4]>(quaternion);
+        for ((ns, t), q) in times.times_raw().iter().zip(ts).zip(qs) {
+            if let (Some(t), Some(q)) = (t.first(), q.first()) {
+                entry.push((*ns as f64 / 1e9, *t, *q));
+            }
+        }
+    }
+    Ok(rows
+        .into_iter()
+        .map(|(entity, mut r)| {
+            r.sort_by(|a, b| a.0.total_cmp(&b.0));
+            let poses = Poses {
+                times: r.iter().map(|x| x.0).collect(),
+                translations: r.iter().map(|x| x.1).collect(),
+                quaternions: r.iter().map(|x| x.2).collect(),
+            };
+            (entity, poses)
+        })
+        .collect())
+}
+
 /// The viewer layout for workbench recordings: the 3D view of `world` beside a column of time
 /// series laid out like the paper's Fig. 5 (joint torques, wrenches, tool positions) with tabs
 /// for tank energies, slacks, contact forces and solver effort.
