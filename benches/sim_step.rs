@@ -1,6 +1,7 @@
-//! `sim_step/contact`: one 1 ms physics step (4 substeps) of the LBR-IV with the tool tip in
-//! sliding contact on the table, readouts included (joint state, IFC torque and energy, contact
-//! wrenches).
+//! `sim_step/contact`: one 1 ms physics step (4 substeps, the scenes' stepping) of the LBR-IV
+//! with the tool tip in sliding contact on the table, readouts included (joint state, IFC torque
+//! and energy, contact wrenches); `…_substeps_2`, `…_substeps_1`: the same with fewer solver
+//! substeps, in the same run (what a cheaper stepping would buy; README says what it costs).
 
 use std::hint::black_box;
 
@@ -14,11 +15,30 @@ const URDF: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/../../assets/lbr4/lbr4.
 const Q_DOWN: [f64; 7] = [0.0, 0.6, 0.0, -1.6, 0.0, 0.9416, 0.0];
 
 fn sim_step(c: &mut Criterion) {
+    let mut group = c.benchmark_group("sim_step");
+    // Today's stepping (4 substeps) and the cheaper ones it was measured against.
+    for (name, substeps) in [
+        ("contact", 4),
+        ("contact_substeps_2", 2),
+        ("contact_substeps_1", 1),
+    ] {
+        contact(&mut group, name, substeps);
+    }
+    group.finish();
+}
+
+/// One bench of the sliding contact with `substeps` solver substeps per 1 ms step.
+fn contact(
+    group: &mut criterion::BenchmarkGroup<'_, criterion::measurement::WallTime>,
+    name: &str,
+    substeps: usize,
+) {
     let model = RobotModel::from_urdf_file(URDF, "base_link", "tool_tip").unwrap();
     let mut data = RobotData::new(&model);
     forward_kinematics(&model, &mut data, &Q_DOWN).unwrap();
     let tip = data.frame_pose(model.tip_frame()).translation.vector;
     let mut config = SimConfig::new(URDF, &model, "tool_tip", 200.0, 0.7, Q_DOWN.to_vec()).unwrap();
+    config.substeps = substeps;
     let mut table = Obstacle::table(tip.x, tip.y, tip.z - 0.015, Vector3::new(0.6, 0.8, 0.1));
     table.friction = 0.3;
     config.obstacles.push(table);
@@ -45,18 +65,16 @@ fn sim_step(c: &mut Criterion) {
     }
     assert!(sim.readout().tool_wrench()[2] > 1.0, "in contact");
 
-    let mut group = c.benchmark_group("sim_step");
-    group.bench_function("contact", |b| {
+    group.bench_function(name, |b| {
         b.iter(|| {
             q_v[0] = swing();
             sim.set_setpoint(black_box(&q_v)).unwrap();
             black_box(sim.step().q[0]);
         })
     });
-    group.finish();
     let r = sim.readout();
     eprintln!(
-        "sim_step/contact: still in contact: normal force {:.1} N, {} contact pairs",
+        "sim_step/{name}: still in contact: normal force {:.1} N, {} contact pairs",
         r.tool_wrench()[2],
         r.contacts.len()
     );
