@@ -377,8 +377,8 @@ fn recorded_values_match_independent_computations() {
         }
         // The contact force the tool exerts = minus the simulator's wrench on the tool.
         let contact = row("/plots/contact_force");
-        for i in 0..3 {
-            assert_eq!(contact[i], -truth.tool_force[step][i]);
+        for (recorded, on_tool) in contact.iter().zip(truth.tool_force[step]) {
+            assert_eq!(*recorded, -on_tool);
         }
         contact_steps += usize::from(truth.tool_force[step][2].abs() > 1.0);
         // Link poses at the pose rate, both robots.

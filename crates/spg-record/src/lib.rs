@@ -580,7 +580,9 @@ pub fn read_poses(path: &Path) -> Result<BTreeMap<String, Poses>, RecordError> {
     let translation = Transform3D::descriptor_translation().component;
     let quaternion = Transform3D::descriptor_quaternion().component;
     let timeline = rerun::TimelineName::from(TIMELINE);
-    let mut rows: BTreeMap<String, Vec<(f64, [f32; 3], [f32; 4])>> = BTreeMap::new();
+    /// Time, translation, quaternion.
+    type PoseRow = (f64, [f32; 3], [f32; 4]);
+    let mut rows: BTreeMap<String, Vec<PoseRow>> = BTreeMap::new();
     for chunk in read_chunks(path)? {
         let components = chunk.components();
         if !components.contains_component(translation) || !components.contains_component(quaternion)

@@ -7,6 +7,23 @@
 //!
 //! Depends on rapier3d, rapier3d-urdf, parry3d and the robot model; it must not depend on the
 //! set-point generator or the recorder.
+//!
+//! # Stepping: what a setting buys and costs
+//! The scenes step 1 ms with 4 solver substeps (`run.physics_dt`, `run.substeps`). Measured on the
+//! project's 2-core machine, `sim_step` bench (the tool sliding on the table, readouts included,
+//! all three in one run) and the test suites:
+//!
+//! | substeps | `sim_step` median | physics tests (`tests/physics.rs`) | workspace tests |
+//! |---|---|---|---|
+//! | 4 (default) | 49.0 µs | pass | pass |
+//! | 2 | 26.7 µs (1.8× faster) | pass | contact stress passes; Table I b without the shuffle stalls 2.4 s instead of the rest of the run (`tests/table1.rs`) |
+//! | 1 | 17.6 µs (2.8× faster) | pass | the passivity bound breaks (a joint receives 2.47 J of a 2.45 J bound), the raised table meets 97 N instead of 13.4 N (`tests/contact_stress.rs`) |
+//!
+//! So the default stays at 4: the accuracy tests of this crate alone do not see what fewer
+//! substeps change in closed loop. Halving the step at 4 substeps changes the contact forces by
+//! less than 0.4 % (`tests/stepping.rs`). Contact forces are readings of impulses: a step's
+//! force is its impulse over `dt`, exact for sustained contact; an impact is read as the
+//! accumulated [`Readout::tool_impulse`] over a window, which does not depend on `dt`.
 
 mod config;
 mod environment;

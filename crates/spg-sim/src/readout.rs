@@ -37,6 +37,12 @@ pub struct Readout {
     pub energy: Vec<f64>,
     /// Every touching (link, obstacle) pair.
     pub contacts: Vec<ContactReading>,
+    /// The force impulse the environment has exerted on the tool since the start, `∫ f dt`
+    /// over every physics step, world axes (N·s). Its change over a window is the window's mean
+    /// force times its length whatever the physics step: an impact is an impulse, and this is
+    /// how to read it (the per-step force of an impact is that step's impulse over `dt`, which
+    /// grows as `dt` shrinks).
+    pub tool_impulse: Vector3<f64>,
 }
 
 impl Readout {

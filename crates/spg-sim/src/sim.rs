@@ -206,6 +206,7 @@ impl Simulation {
                 tau: vec![0.0; n],
                 energy: vec![0.0; n],
                 contacts: Vec::new(),
+                tool_impulse: Vector3::zeros(),
             },
             config,
             joints,
@@ -316,6 +317,8 @@ impl Simulation {
             self.readout.energy[i] += self.readout.tau[i] * self.readout.qdot[i] * dt;
         }
         self.read_contacts();
+        let force = self.readout.tool_wrench().fixed_rows::<3>(0).into_owned();
+        self.readout.tool_impulse += force * dt;
         &self.readout
     }
 

@@ -96,6 +96,16 @@ pub struct Summary {
     /// RMS over those steps of |h_s − f| (N): the static estimate's force against the true
     /// contact force, base axes (0 without contact).
     pub estimate_error_rms: f64,
+    /// The largest mean contact force on the tool over any [`CONTACT_WINDOW`] (N): the change of
+    /// the simulator's tool impulse over the window, divided by it. Unlike `max_abs_contact`
+    /// (one physics step's impulse over its `dt`, which for an impact grows as `dt` shrinks),
+    /// it does not depend on the physics step.
+    pub peak_contact_force: f64,
+    /// The largest contact impulse on the tool over any [`CONTACT_WINDOW`] (N·s): an impact's
+    /// size (`peak_contact_force` × the window).
+    pub peak_contact_impulse: f64,
+    /// When that window ended (s).
+    pub peak_contact_time: f64,
 }
 
 impl Summary {
@@ -114,12 +124,20 @@ pub const TANK_LOW_FRACTION: f64 = 0.01;
 /// The tool counts as in contact above this contact force (N) ([`Summary::contact_seconds`]).
 pub const CONTACT_FORCE: f64 = 0.5;
 
+/// The window of [`Summary::peak_contact_force`] (s): long against a physics step, short against
+/// the tracking (10 ms = 5 SPG steps at 500 Hz).
+pub const CONTACT_WINDOW: f64 = 0.01;
+
 /// Accumulates a [`Summary`] step by step.
 pub struct SummaryObserver {
     dt: f64,
     /// Steps in contact, and the sum of squared estimate errors over them.
     contact_steps: usize,
     estimate_error: f64,
+    /// `(t, tool impulse)` of the last [`CONTACT_WINDOW`], and the largest change over it.
+    impulses: std::collections::VecDeque<(f64, nalgebra::Vector3<f64>)>,
+    peak_impulse: f64,
+    peak_time: f64,
     tank_low: Vec<f64>,
     tank_limited: Vec<usize>,
     tank_low_steps: Vec<usize>,
@@ -146,6 +164,9 @@ impl SummaryObserver {
             dt,
             contact_steps: 0,
             estimate_error: 0.0,
+            impulses: Default::default(),
+            peak_impulse: 0.0,
+            peak_time: 0.0,
             tank_low: tank_initial.iter().map(|e| TANK_LOW_FRACTION * e).collect(),
             tank_limited: vec![0; n],
             tank_low_steps: vec![0; n],
@@ -214,6 +235,24 @@ impl Observer for SummaryObserver {
         for (m, e) in self.tank.iter_mut().zip(&r.tank_energy) {
             *m = m.min(*e);
         }
+        let impulse = s.readout.tool_impulse;
+        while self
+            .impulses
+            .front()
+            .is_some_and(|(t0, _)| s.t - t0 > CONTACT_WINDOW + 1e-9)
+        {
+            self.impulses.pop_front();
+        }
+        if let Some((t0, i0)) = self.impulses.front()
+            && s.t - t0 > CONTACT_WINDOW - 1e-9
+        {
+            let window = (impulse - i0).norm();
+            if window > self.peak_impulse {
+                self.peak_impulse = window;
+                self.peak_time = s.t;
+            }
+        }
+        self.impulses.push_back((s.t, impulse));
         let force = s.contact.fixed_rows::<3>(0);
         if force.norm() > CONTACT_FORCE {
             self.contact_steps += 1;
@@ -315,6 +354,9 @@ impl SummaryObserver {
             output_bytes,
             contact_seconds: self.contact_steps as f64 * self.dt,
             estimate_error_rms: (self.estimate_error / self.contact_steps.max(1) as f64).sqrt(),
+            peak_contact_force: self.peak_impulse / CONTACT_WINDOW,
+            peak_contact_impulse: self.peak_impulse,
+            peak_contact_time: self.peak_time,
         }
     }
 }

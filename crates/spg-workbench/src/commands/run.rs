@@ -192,6 +192,10 @@ pub fn format_summary(s: &Summary) -> String {
         fmt_vec(&s.max_abs_contact, 2)
     );
     out += &format!(
+        "  peak contact         {:.2} N mean, {:.4} N·s over 10 ms ending at t = {:.3} s (step-size independent; the line above is per step)\n",
+        s.peak_contact_force, s.peak_contact_impulse, s.peak_contact_time
+    );
+    out += &format!(
         "  min tank energy (J)  {}\n",
         fmt_vec(&s.min_tank_energy, 3)
     );
