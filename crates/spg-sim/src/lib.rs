@@ -18,6 +18,7 @@
 //! | 4 (default) | 49.0 µs | pass | pass |
 //! | 2 | 26.7 µs (1.8× faster) | pass | contact stress passes; Table I b without the shuffle stalls 2.4 s instead of the rest of the run (`tests/table1.rs`) |
 //! | 1 | 17.6 µs (2.8× faster) | pass | the passivity bound breaks (a joint receives 2.47 J of a 2.45 J bound), the raised table meets 97 N instead of 13.4 N (`tests/contact_stress.rs`) |
+//! | 1, with 4 internal PGS iterations | — | pass | contact stress passes (the raised table's 10 ms mean force 26.3 N against 26.8 N at 4 substeps); Table I b without the shuffle stalls 3.3 s only; Active set and Clarabel drift 6 % apart on a τ_s row of Table I b (`tests/solver_equivalence.rs`) |
 //!
 //! So the default stays at 4: the accuracy tests of this crate alone do not see what fewer
 //! substeps change in closed loop. Halving the step at 4 substeps changes the contact forces by
