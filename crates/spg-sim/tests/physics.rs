@@ -177,7 +177,15 @@ fn a_static_press_matches_the_static_wrench_estimate() {
     let tau = nalgebra::DVector::from_vec(r.tau.clone());
     let residual = j.transpose() * w + tau;
     assert!(residual.amax() < 0.02 * w[2], "Jᵀ F + τ = {residual}");
-    assert!(r.max_penetration() < 2e-3, "{}", r.max_penetration());
+    // The soft contact gives a little under the load, never 2 mm.
+    assert!(
+        r.max_penetration() > 0.0 && r.max_penetration() < 2e-3,
+        "{}",
+        r.max_penetration()
+    );
+    // All of it comes from the table (obstacle 0), none from an obstacle that is not there.
+    assert_eq!(r.tool_wrench_from(0), w);
+    assert_eq!(r.tool_wrench_from(1), nalgebra::Vector6::zeros());
 }
 
 #[test]
