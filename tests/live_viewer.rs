@@ -17,6 +17,14 @@ use std::time::{Duration, Instant};
 
 use common::*;
 
+/// The tests take turns: a port one test found free could otherwise be the one another test's
+/// server is about to listen on, and a run meant for nobody would stream into that server.
+static ONE_AT_A_TIME: std::sync::Mutex<()> = std::sync::Mutex::new(());
+
+fn one_at_a_time() -> std::sync::MutexGuard<'static, ()> {
+    ONE_AT_A_TIME.lock().unwrap_or_else(|e| e.into_inner())
+}
+
 /// A `rerun --save` server in its own process group (the pip `rerun` is a Python launcher
 /// with the viewer binary as its child), stopped with the group when dropped.
 struct Server {
@@ -50,12 +58,7 @@ fn verify(path: &Path) {
 impl Server {
     fn start(save: &Path) -> Server {
         let cli = cli();
-        // A port nobody listens on now.
-        let port = TcpListener::bind("127.0.0.1:0")
-            .unwrap()
-            .local_addr()
-            .unwrap()
-            .port();
+        let port = free_port();
         let child = Command::new(&cli)
             .args([
                 "--save",
@@ -104,6 +107,28 @@ impl Drop for Server {
     }
 }
 
+/// `spg run SCENE --out OUT --quiet --connect URL`.
+fn run_connected(scene: &str, out: &Path, url: &str) -> std::process::Output {
+    spg(&[
+        "run",
+        scene,
+        "--out",
+        out.to_str().unwrap(),
+        "--quiet",
+        "--connect",
+        url,
+    ])
+}
+
+/// A port nobody listens on now.
+fn free_port() -> u16 {
+    TcpListener::bind("127.0.0.1:0")
+        .unwrap()
+        .local_addr()
+        .unwrap()
+        .port()
+}
+
 fn rows(path: &Path) -> BTreeMap<String, usize> {
     spg_record::read_contents(path)
         .unwrap()
@@ -145,20 +170,13 @@ fn short_scene(dir: &Path) -> String {
 
 #[test]
 fn a_live_viewer_receives_what_the_file_holds() {
+    let _turn = one_at_a_time();
     let dir = temp_dir("live-viewer");
     let scene = short_scene(&dir);
     let saved = dir.join("received.rrd");
     let server = Server::start(&saved);
     let out = dir.join("out");
-    let o = spg(&[
-        "run",
-        &scene,
-        "--out",
-        out.to_str().unwrap(),
-        "--quiet",
-        "--connect",
-        &server.url(),
-    ]);
+    let o = run_connected(&scene, &out, &server.url());
     let stdout = String::from_utf8_lossy(&o.stdout);
     assert!(
         o.status.success(),
@@ -212,6 +230,7 @@ fn a_live_viewer_receives_what_the_file_holds() {
 
 #[test]
 fn an_absent_or_vanishing_viewer_neither_stops_nor_changes_the_run() {
+    let _turn = one_at_a_time();
     let dir = temp_dir("live-viewer-gone");
     let scene = short_scene(&dir);
     let plain = dir.join("plain");
@@ -220,23 +239,11 @@ fn an_absent_or_vanishing_viewer_neither_stops_nor_changes_the_run() {
     let expected = std::fs::read(plain.join("live.rrd")).unwrap();
 
     // Nobody listens: the run finishes, says so, and writes the same file.
-    let port = TcpListener::bind("127.0.0.1:0")
-        .unwrap()
-        .local_addr()
-        .unwrap()
-        .port();
+    let port = free_port();
     let absent = dir.join("absent");
     let url = format!("rerun+http://127.0.0.1:{port}/proxy");
     let started = Instant::now();
-    let o = spg(&[
-        "run",
-        &scene,
-        "--out",
-        absent.to_str().unwrap(),
-        "--quiet",
-        "--connect",
-        &url,
-    ]);
+    let o = run_connected(&scene, &absent, &url);
     let stdout = String::from_utf8_lossy(&o.stdout);
     assert!(
         o.status.success(),
