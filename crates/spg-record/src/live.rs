@@ -64,8 +64,9 @@ impl std::fmt::Display for LiveReport {
 }
 
 impl LiveStream {
-    /// Messages the queue holds before it drops: about a minute of a workbench run, so a viewer
-    /// that connects a little late or stalls briefly still gets everything.
+    /// Messages the queue holds before it drops: a workbench run sends a few per simulated
+    /// second (Table I c: 76 at the start, then 3.9/s), so a viewer that connects late or
+    /// stalls for a while still gets everything.
     pub const QUEUE: usize = 4096;
 
     /// Starts streaming to the viewer at `url` (`rerun+http://HOST:PORT/proxy`). Connecting
