@@ -246,3 +246,41 @@ fn riding_the_braking_bound_decelerates_by_exactly_a_dt_and_stops_at_the_limit()
     assert_eq!(braking_velocity(0.0, a, dt), 0.0);
     assert_eq!(braking_velocity(0.1, f64::INFINITY, dt), f64::INFINITY);
 }
+
+/// `Interval::narrow`: a tie keeps the term that set the side first (the higher priority); a new
+/// interval that misses the current one collapses it to the current side nearest to the new
+/// interval, with that side's term.
+#[test]
+fn narrowing_keeps_ties_with_the_first_term_and_collapses_to_the_nearest_side() {
+    use BoundSource::*;
+    let current = Interval::unbounded().narrow(-1.0, Tank, 2.0, Velocity);
+    // Ties: the values stay, so do the terms that set them.
+    let tied = current.narrow(-1.0, Position, 2.0, Acceleration);
+    assert_eq!((tied.lower, tied.upper), (-1.0, 2.0));
+    assert_eq!((tied.lower_source, tied.upper_source), (Tank, Velocity));
+    // Strictly inside: the new terms take over.
+    let inside = current.narrow(-0.5, Position, 1.5, Acceleration);
+    assert_eq!(
+        (inside.lower_source, inside.upper_source),
+        (Position, Acceleration)
+    );
+    // Entirely below: the current lower side, with its term, on both sides.
+    let below = current.narrow(-5.0, Position, -3.0, Acceleration);
+    assert_eq!((below.lower, below.upper), (-1.0, -1.0));
+    assert_eq!((below.lower_source, below.upper_source), (Tank, Tank));
+    // Entirely above: the current upper side.
+    let above = current.narrow(3.0, Position, 5.0, Acceleration);
+    assert_eq!((above.lower, above.upper), (2.0, 2.0));
+    assert_eq!(
+        (above.lower_source, above.upper_source),
+        (Velocity, Velocity)
+    );
+    // Touching from below (one common point, an overlap): the interval shrinks to it; the lower
+    // side keeps its term, the upper side takes the new one.
+    let touching = current.narrow(-3.0, Position, -1.0, Acceleration);
+    assert_eq!((touching.lower, touching.upper), (-1.0, -1.0));
+    assert_eq!(
+        (touching.lower_source, touching.upper_source),
+        (Tank, Acceleration)
+    );
+}
