@@ -284,3 +284,31 @@ fn narrowing_keeps_ties_with_the_first_term_and_collapses_to_the_nearest_side() 
         (Tank, Acceleration)
     );
 }
+
+/// Near a limit, without braking (infinite acceleration), the position term sets the bound on
+/// that side: `(q_m − q_v)/ΔT` below, `(q_M − q_v)/ΔT` above; at the limit an infinitely strong
+/// brake still gives 0 towards it.
+#[test]
+fn the_position_term_bounds_both_sides_near_the_limits() {
+    let limit = JointLimit {
+        lower: -1.0,
+        upper: 1.0,
+        velocity: f64::INFINITY,
+        acceleration: f64::INFINITY,
+    };
+    let dt = 0.002;
+    let low = shape(-0.999, 0.0, &limit, dt, Interval::unbounded());
+    assert!((low.lower - (-1.0 - -0.999) / dt).abs() < 1e-9, "{low:?}");
+    assert_eq!(low.lower_source, BoundSource::Position);
+    let high = shape(0.998, 0.0, &limit, dt, Interval::unbounded());
+    assert!((high.upper - (1.0 - 0.998) / dt).abs() < 1e-9, "{high:?}");
+    assert_eq!(high.upper_source, BoundSource::Position);
+    assert_eq!(
+        spg_core::limits::braking_velocity(0.0, f64::INFINITY, dt),
+        0.0
+    );
+    assert_eq!(
+        spg_core::limits::braking_velocity(1e-9, f64::INFINITY, dt),
+        f64::INFINITY
+    );
+}
