@@ -312,3 +312,43 @@ fn the_position_term_bounds_both_sides_near_the_limits() {
         f64::INFINITY
     );
 }
+
+/// `braking_velocity` inverts the braking distance `D(v) = ΔT Σ_k max(v − k aΔT, 0)` exactly,
+/// also where the square root's rounding puts the first estimate of the whole number of steps
+/// off by one (distances just below and at triangular numbers of `aΔT²`, up to 10⁸ steps):
+/// its guards must correct it.
+#[test]
+fn braking_velocity_inverts_the_braking_distance_at_every_scale() {
+    use spg_core::limits::braking_velocity;
+    let (a, dt) = (20.0, 0.002);
+    let step = a * dt;
+    // D(v) in closed form: with N = ⌊v/(aΔT)⌋ whole steps, ΔT (N + 1)(v − N aΔT/2).
+    let distance = |v: f64| {
+        let n = (v / step).floor();
+        dt * (n + 1.0) * (v - n * step / 2.0)
+    };
+    let mut checked = 0;
+    for exponent in 0..=8 {
+        for n in [
+            10f64.powi(exponent),
+            10f64.powi(exponent) + 1.0,
+            3.0 * 10f64.powi(exponent),
+        ] {
+            let triangular = n * (n + 1.0) / 2.0 * step * dt;
+            for d in [
+                triangular,
+                triangular * (1.0 - 1e-15),
+                triangular * (1.0 + 1e-15),
+            ] {
+                let v = braking_velocity(d, a, dt);
+                let back = distance(v);
+                assert!(
+                    (back - d).abs() <= 1e-9 * d,
+                    "d = {d}: v = {v}, D(v) = {back}"
+                );
+                checked += 1;
+            }
+        }
+    }
+    assert_eq!(checked, 81);
+}
