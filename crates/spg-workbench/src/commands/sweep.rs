@@ -193,8 +193,8 @@ fn merge(dirs: &[PathBuf], out: &Path) -> Result<()> {
     Ok(())
 }
 
-fn numeric(table: &Table, column: usize, row: &[String]) -> Option<f64> {
-    let _ = table;
+/// The number in `row`'s `column`, if it holds a finite one.
+fn numeric(column: usize, row: &[String]) -> Option<f64> {
     row.get(column)?
         .trim()
         .parse::<f64>()
@@ -218,7 +218,7 @@ fn plot(dir: &Path, x: &str, y: &str, hue: Option<&str>) -> Result<()> {
     let ch = hue.map(col).transpose()?;
     let mut groups: std::collections::BTreeMap<String, Vec<(f64, f64)>> = Default::default();
     for r in &table.rows {
-        if let (Some(vx), Some(vy)) = (numeric(&table, cx, r), numeric(&table, cy, r)) {
+        if let (Some(vx), Some(vy)) = (numeric(cx, r), numeric(cy, r)) {
             let key = ch.map(|c| r[c].clone()).unwrap_or_default();
             groups.entry(key).or_default().push((vx, vy));
         }

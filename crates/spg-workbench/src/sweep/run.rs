@@ -99,7 +99,7 @@ pub fn run(sweep: &Sweep, options: &Options, stop: &AtomicBool) -> Result<Report
             .unwrap_or_default(),
     );
     let next = AtomicUsize::new(0);
-    let table = Mutex::new(());
+    // Held while a row is appended: one writer at a time, and the counts of what was appended.
     let counts = Mutex::new((0usize, 0usize));
     let failure = Mutex::new(None);
     std::thread::scope(|threads| {
@@ -114,14 +114,12 @@ pub fn run(sweep: &Sweep, options: &Options, stop: &AtomicBool) -> Result<Report
                         break;
                     }
                     match run_point(sweep, todo[k], options, stop) {
-                        Ok(Some(row)) => {
-                            let ok = row[row.len() - 2] == "ok";
-                            let _guard = table.lock().expect("no panics");
+                        Ok(Some((row, ok))) => {
+                            let mut c = counts.lock().expect("no panics");
                             if let Err(e) = results::append(&table_path, &row) {
                                 failure.lock().expect("no panics").get_or_insert(e);
                                 break;
                             }
-                            let mut c = counts.lock().expect("no panics");
                             c.0 += 1;
                             c.1 += usize::from(!ok);
                             bar.inc(1);
@@ -153,13 +151,13 @@ pub fn point_dir(out: &Path, point: &Point) -> PathBuf {
 }
 
 /// Runs one point; its outputs go to a staged folder moved into place when complete. Returns
-/// its results row, or `None` when an interrupt stopped it.
+/// its results row and whether its outcome is `ok`, or `None` when an interrupt stopped it.
 fn run_point(
     sweep: &Sweep,
     point: &Point,
     options: &Options,
     stop: &AtomicBool,
-) -> Result<Option<Vec<String>>> {
+) -> Result<Option<(Vec<String>, bool)>> {
     let scene = sweep
         .scene(point)
         .with_context(|| format!("point {} ({})", point.index, point.describe()))?;
@@ -171,7 +169,7 @@ fn run_point(
     let _ = std::fs::remove_dir_all(&staged);
     std::fs::create_dir_all(&staged)
         .with_context(|| format!("{}: cannot create", staged.display()))?;
-    let result = (|| -> Result<Option<Vec<String>>> {
+    let result = (|| -> Result<Option<(Vec<String>, bool)>> {
         let rrd = staged.join(format!("{}.rrd", scene.name));
         let mut recorder = match options.record {
             RecordMode::None => None,
@@ -217,12 +215,8 @@ fn run_point(
             .iter()
             .map(|m| results::metric(&json, m).unwrap_or_else(|| "missing".into()))
             .collect();
-        Ok(Some(results::row(
-            point,
-            &metrics,
-            &outcome,
-            summary.wall_seconds,
-        )))
+        let row = results::row(point, &metrics, &outcome, summary.wall_seconds);
+        Ok(Some((row, outcome == "ok")))
     })();
     match &result {
         Ok(Some(_)) => {
