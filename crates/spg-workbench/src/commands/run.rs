@@ -192,8 +192,11 @@ pub fn format_summary(s: &Summary) -> String {
         fmt_vec(&s.max_abs_contact, 2)
     );
     out += &format!(
-        "  peak contact         {:.2} N mean, {:.4} N·s over 10 ms ending at t = {:.3} s (step-size independent; the line above is per step)\n",
-        s.peak_contact_force, s.peak_contact_impulse, s.peak_contact_time
+        "  peak contact         {:.2} N mean, {:.4} N·s over {:.0} ms ending at t = {:.3} s (step-size independent; the line above is per step)\n",
+        s.peak_contact_force,
+        s.peak_contact_impulse,
+        crate::summary::CONTACT_WINDOW * 1e3,
+        s.peak_contact_time
     );
     out += &format!(
         "  min tank energy (J)  {}\n",
