@@ -1,14 +1,16 @@
-//! `sim_step/contact`: one 1 ms physics step (4 substeps, the scenes' stepping) of the LBR-IV
-//! with the tool tip in sliding contact on the table, readouts included (joint state, IFC torque
-//! and energy, contact wrenches); `…_substeps_2`, `…_substeps_1`: the same with fewer solver
-//! substeps, in the same run (what a cheaper stepping would buy; README says what it costs).
+//! `sim_step/contact`: one 1 ms physics step (the scenes' stepping: spring-driven joints, one
+//! substep of 4 contact-solver iterations) of the LBR-IV with the tool tip in sliding contact on
+//! the table, readouts included (joint state, IFC torque and energy, contact wrenches);
+//! `…_engine_only`: the same world stepped by the engine alone (the readouts' share is the
+//! difference); `…_old_stepping`: the stepping before (motor-driven joints, 4 substeps of one
+//! iteration), readouts included, in the same run.
 
 use std::hint::black_box;
 
 use criterion::{Criterion, criterion_group, criterion_main};
 use nalgebra::Vector3;
 use spg_robot::{RobotData, RobotModel, forward_kinematics};
-use spg_sim::{Obstacle, SimConfig, Simulation};
+use spg_sim::{JointDrive, Obstacle, SimConfig, Simulation};
 
 const URDF: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/../../assets/lbr4/lbr4.urdf");
 /// Tool pointing straight down onto the table.
@@ -16,22 +18,29 @@ const Q_DOWN: [f64; 7] = [0.0, 0.6, 0.0, -1.6, 0.0, 0.9416, 0.0];
 
 fn sim_step(c: &mut Criterion) {
     let mut group = c.benchmark_group("sim_step");
-    // Today's stepping (4 substeps) and the cheaper ones it was measured against.
-    for (name, substeps) in [
-        ("contact", 4),
-        ("contact_substeps_2", 2),
-        ("contact_substeps_1", 1),
-    ] {
-        contact(&mut group, name, substeps);
-    }
+    let scenes = (
+        SimConfig::DEFAULT_SUBSTEPS,
+        SimConfig::DEFAULT_SOLVER_ITERATIONS,
+    );
+    let new = (JointDrive::Spring, scenes);
+    contact(&mut group, "contact", new, true);
+    contact(&mut group, "contact_engine_only", new, false);
+    contact(
+        &mut group,
+        "contact_old_stepping",
+        (JointDrive::Motor, (4, 1)),
+        true,
+    );
     group.finish();
 }
 
-/// One bench of the sliding contact with `substeps` solver substeps per 1 ms step.
+/// One bench of the sliding contact with a joint drive, substeps and solver iterations per 1 ms
+/// step, with or without the readouts.
 fn contact(
     group: &mut criterion::BenchmarkGroup<'_, criterion::measurement::WallTime>,
     name: &str,
-    substeps: usize,
+    (drive, (substeps, iterations)): (JointDrive, (usize, usize)),
+    readouts: bool,
 ) {
     let model = RobotModel::from_urdf_file(URDF, "base_link", "tool_tip").unwrap();
     let mut data = RobotData::new(&model);
@@ -39,6 +48,8 @@ fn contact(
     let tip = data.frame_pose(model.tip_frame()).translation.vector;
     let mut config = SimConfig::new(URDF, &model, "tool_tip", 200.0, 0.7, Q_DOWN.to_vec()).unwrap();
     config.substeps = substeps;
+    config.solver_iterations = iterations;
+    config.drive = drive;
     let mut table = Obstacle::table(tip.x, tip.y, tip.z - 0.015, Vector3::new(0.6, 0.8, 0.1));
     table.friction = 0.3;
     config.obstacles.push(table);
@@ -69,9 +80,14 @@ fn contact(
         b.iter(|| {
             q_v[0] = swing();
             sim.set_setpoint(black_box(&q_v)).unwrap();
-            black_box(sim.step().q[0]);
+            if readouts {
+                black_box(sim.step().q[0]);
+            } else {
+                sim.step_engine_only();
+            }
         })
     });
+    sim.step();
     let r = sim.readout();
     eprintln!(
         "sim_step/{name}: still in contact: normal force {:.1} N, {} contact pairs",

@@ -155,6 +155,16 @@ fn non_positive_settings_are_refused() {
         |s| s.edit("rho = 0.01", "rho = nan"),
         &["spg.rho", "must be positive and finite, got NaN"],
     );
+    fails(
+        "solver_iterations",
+        |s| s.edit("substeps = 1", "substeps = 1\nsolver_iterations = 0"),
+        &["run.solver_iterations", "must be at least 1"],
+    );
+    fails(
+        "joint_drive",
+        |s| s.edit("substeps = 1", "substeps = 1\njoint_drive = \"springs\""),
+        &["run", "unknown variant `springs`", "spring", "motor"],
+    );
 }
 
 #[test]

@@ -7,17 +7,22 @@
 //! the lowest level (a posture task that can never be met) drifts in the null space of everything
 //! above it, so a 1e-7 solver error moves its RMS error by 2 % over 30 s.
 //!
-//! The absolute floor of 1e-5 is set by the runs themselves, not by the solvers: the orientation
-//! error of Table I b is a 9e-5 rad RMS of contact transients at the obstacle, and Clarabel alone,
-//! at tolerances 1e-7 … 1e-10, gives 7.97e-5 … 9.53e-5 rad for it (the tip paths of the two
-//! solvers stay within 1e-5 m of each other for the first 14 s and within 1 mm throughout).
+//! Table I b's RMS errors are compared over its first 10 s, until the tool reaches the obstacle:
+//! from there its stick-slip at the obstacle amplifies any difference, and the whole run's RMS
+//! errors are a property of that chaos rather than of the solver. Clarabel alone, at tolerances
+//! 1e-8, 1e-9 and 1e-10, gives 1.618e-2 … 1.710e-2 m (5.5 %) for the position task's second row
+//! and 1.412e-3 … 1.445e-3 Nm for the torque task's first; the active set gives 1.621e-2 m and
+//! 1.402e-3 Nm, as far from Clarabel as Clarabel is from itself. The rest of that run is still compared (steps, held steps, fallbacks,
+//! hand-offs to Clarabel).
+//!
+//! The absolute floor of 1e-5 covers RMS errors that are themselves transients of a few steps.
 
 use spg_core::SolverKind;
 use spg_workbench::commands::run::run_scene;
 use spg_workbench::scene::Scene;
 use spg_workbench::summary::Summary;
 
-fn run(name: &str, kind: SolverKind) -> Summary {
+fn run(name: &str, kind: SolverKind, duration: Option<f64>) -> Summary {
     let mut scene = Scene::load(format!(
         "{}/../../scenes/{name}.toml",
         env!("CARGO_MANIFEST_DIR")
@@ -28,7 +33,7 @@ fn run(name: &str, kind: SolverKind) -> Summary {
     scene.spg.solver.clarabel_refinement = true;
     run_scene(
         &scene,
-        None,
+        duration,
         Vec::new(),
         indicatif::ProgressBar::hidden(),
         &std::sync::atomic::AtomicBool::new(false),
@@ -37,9 +42,11 @@ fn run(name: &str, kind: SolverKind) -> Summary {
     .0
 }
 
-fn compare(name: &str) {
-    let fast = run(name, SolverKind::ActiveSet);
-    let reference = run(name, SolverKind::Clarabel);
+/// Compares whole runs of `name`, their RMS errors over the first `rms_over` seconds (all of
+/// the run if `None`).
+fn compare(name: &str, rms_over: Option<f64>) {
+    let fast = run(name, SolverKind::ActiveSet, None);
+    let reference = run(name, SolverKind::Clarabel, None);
     assert_eq!(fast.steps, reference.steps);
     assert!(
         fast.fallbacks <= reference.fallbacks,
@@ -48,7 +55,17 @@ fn compare(name: &str) {
         reference.fallbacks
     );
     assert_eq!(fast.held, reference.held, "{name}: held steps");
-    for (a, b) in fast.tasks.iter().zip(&reference.tasks) {
+    let short = rms_over.map(|t| {
+        (
+            run(name, SolverKind::ActiveSet, Some(t)),
+            run(name, SolverKind::Clarabel, Some(t)),
+        )
+    });
+    let (rms_fast, rms_reference) = match &short {
+        None => (&fast, &reference),
+        Some((a, b)) => (a, b),
+    };
+    for (a, b) in rms_fast.tasks.iter().zip(&rms_reference.tasks) {
         assert_eq!(a.name, b.name);
         for (row, (x, y)) in a.rms_error.iter().zip(&b.rms_error).enumerate() {
             let diff = (x - y).abs();
@@ -73,35 +90,35 @@ fn compare(name: &str) {
 
 #[test]
 fn table1_a() {
-    compare("table1_a");
+    compare("table1_a", None);
 }
 
 #[test]
 fn table1_b() {
-    compare("table1_b");
+    compare("table1_b", Some(10.0));
 }
 
 #[test]
 fn table1_c() {
-    compare("table1_c");
+    compare("table1_c", None);
 }
 
 #[test]
 fn posture_change() {
-    compare("posture_change");
+    compare("posture_change", None);
 }
 
 #[test]
 fn press_release() {
-    compare("press_release");
+    compare("press_release", None);
 }
 
 #[test]
 fn obstacle_collision() {
-    compare("obstacle_collision");
+    compare("obstacle_collision", None);
 }
 
 #[test]
 fn joint_limit_approach() {
-    compare("joint_limit_approach");
+    compare("joint_limit_approach", None);
 }

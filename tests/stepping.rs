@@ -1,5 +1,7 @@
 //! Contact forces that do not depend on the physics step: Table I c's touchdown, pressing and
-//! sliding at 1 ms and at 0.5 ms physics steps (4 substeps each, the same 2 ms SPG steps).
+//! sliding at 1 ms and at 0.5 ms physics steps (the scenes' stepping otherwise, the same 2 ms SPG
+//! steps); and the stepping the scenes use (spring-driven joints, 1 substep of 4 contact-solver
+//! iterations) against the one before it (motor-driven joints, 4 substeps of 1 iteration).
 //!
 //! An impact is read as an impulse: the simulator accumulates the tool's contact impulse over
 //! every physics step (`Readout::tool_impulse`), and the summary reports the largest impulse
@@ -35,11 +37,19 @@ impl Observer for Means {
     }
 }
 
+/// The stepping before spring drives, as scene keys (the scenes' `substeps = 1` replaced).
+const OLD_STEPPING: &str = "substeps = 4\nsolver_iterations = 1\njoint_drive = \"motor\"";
+
 fn run(physics_dt: f64) -> (Summary, f64, [f64; 2]) {
-    let dir = temp_dir(&format!("stepping-{physics_dt}"));
     let text = with_duration(&scene_text("table1_c.toml"), 4.0)
         .edit("physics_dt = 0.001", &format!("physics_dt = {physics_dt}"));
-    let path = write_scene(&dir, "stepping.toml", &text);
+    run_text(&format!("stepping-{physics_dt}"), &text)
+}
+
+/// Runs a scene text; its summary and the mean pressing and sliding forces of Table I c.
+fn run_text(name: &str, text: &str) -> (Summary, f64, [f64; 2]) {
+    let dir = temp_dir(name);
+    let path = write_scene(&dir, "stepping.toml", text);
     let scene = Scene::load(&path).unwrap();
     let mut summary = SummaryObserver::new(scene.spg.dt, &scene.spg.tank.initial);
     let mut means = Means::default();
@@ -56,12 +66,41 @@ fn run(physics_dt: f64) -> (Summary, f64, [f64; 2]) {
 }
 
 fn within(what: &str, a: f64, b: f64, relative: f64) {
+    within_as(what, ("at 1 ms", "at 0.5 ms"), a, b, relative);
+}
+
+fn within_as(what: &str, pair: (&str, &str), a: f64, b: f64, relative: f64) {
+    within_or(what, pair, a, b, relative, 0.0);
+}
+
+/// `a` within `relative` of `b`, or within `absolute` of it.
+fn within_or(
+    what: &str,
+    (first, second): (&str, &str),
+    a: f64,
+    b: f64,
+    relative: f64,
+    absolute: f64,
+) {
     let e = (a - b).abs() / b.abs().max(1e-12);
     println!(
-        "{what}: {a:.6} at 1 ms, {b:.6} at 0.5 ms ({:.3} %)",
+        "{what}: {a:.6} {first}, {b:.6} {second} ({:.3} %)",
         100.0 * e
     );
-    assert!(e <= relative, "{what}: {a} at 1 ms vs {b} at 0.5 ms");
+    assert!(
+        e <= relative || (a - b).abs() <= absolute,
+        "{what}: {a} {first} vs {b} {second}"
+    );
+}
+
+/// The RMS errors of a task's rows.
+fn rms(s: &Summary, task: &str) -> Vec<f64> {
+    s.tasks
+        .iter()
+        .find(|t| t.name == task)
+        .unwrap()
+        .rms_error
+        .clone()
 }
 
 #[test]
@@ -73,12 +112,6 @@ fn contact_forces_converge_as_the_physics_step_halves() {
         (0.05..0.2).contains(&coarse.peak_contact_time),
         "the largest impulse is the touchdown: {} s",
         coarse.peak_contact_time
-    );
-    assert!(
-        coarse.peak_contact_force > 2.0 * coarse.max_abs_contact[2],
-        "an impact the 2 ms samples miss: {} N over 10 ms, {} N sampled",
-        coarse.peak_contact_force,
-        coarse.max_abs_contact[2]
     );
     within(
         "touchdown impulse over 10 ms (N·s)",
@@ -102,15 +135,7 @@ fn contact_forces_converge_as_the_physics_step_halves() {
     );
     // The Table I criteria: the wrench and position tasks' errors.
     for task in ["wrench", "position"] {
-        let find = |s: &Summary| {
-            s.tasks
-                .iter()
-                .find(|t| t.name == task)
-                .unwrap()
-                .rms_error
-                .clone()
-        };
-        let (a, b) = (find(&coarse), find(&fine));
+        let (a, b) = (rms(&coarse, task), rms(&fine, task));
         for (row, (x, y)) in a.iter().zip(&b).enumerate() {
             if *y > 1e-9 {
                 within(&format!("{task} row {row} RMS error"), *x, *y, 0.02);
@@ -118,4 +143,92 @@ fn contact_forces_converge_as_the_physics_step_halves() {
         }
     }
     assert_eq!(coarse.fallbacks + fine.fallbacks, 0);
+}
+
+#[test]
+fn the_stepping_keeps_the_results_of_the_one_before() {
+    let pair = ("new stepping", "old stepping");
+    // Table I c's first 4 s: touchdown, pressing 10 N, sliding.
+    let text = with_duration(&scene_text("table1_c.toml"), 4.0);
+    let (new, press_new, slide_new) = run_text("stepping-new", &text);
+    let old_text = text.edit("substeps = 1", OLD_STEPPING);
+    let (old, press_old, slide_old) = run_text("stepping-old", &old_text);
+    within_as(
+        "touchdown impulse over 10 ms (N·s)",
+        pair,
+        new.peak_contact_impulse,
+        old.peak_contact_impulse,
+        0.02,
+    );
+    within_as(
+        "normal force while pressing (N)",
+        pair,
+        press_new,
+        press_old,
+        0.01,
+    );
+    for (axis, k) in [("x", 0), ("y", 1)] {
+        within_as(
+            &format!("friction along {axis} while sliding (N)"),
+            pair,
+            slide_new[k],
+            slide_old[k],
+            0.02,
+        );
+    }
+    // Table I's criteria over whole runs: the wrench task's errors, the position task's errors,
+    // the largest τ_s, the largest true tangential contact force along each axis, and the
+    // largest 10 ms mean contact force (the normal one's largest per-step value is the touchdown,
+    // one step's impulse over dt: at 1 substep it lands on an SPG sample, at 4 it did not).
+    for name in ["table1_a", "table1_c"] {
+        let text = scene_text(&format!("{name}.toml"));
+        let (new, _, _) = run_text(&format!("stepping-{name}-new"), &text);
+        let (old, _, _) = run_text(
+            &format!("stepping-{name}-old"),
+            &text.edit("substeps = 1", OLD_STEPPING),
+        );
+        // Within 5 %, or for the bounds' small excursions within 0.05 N (0.5 % of the 10 N
+        // limits) and 0.1 mm.
+        for (task, absolute) in [("wrench", 0.05), ("position", 1e-4)] {
+            for (row, (x, y)) in rms(&new, task).iter().zip(&rms(&old, task)).enumerate() {
+                let what = format!("{name}: {task} row {row} RMS error");
+                within_or(&what, pair, *x, *y, 0.05, absolute);
+            }
+        }
+        let largest = |v: &[f64]| v.iter().fold(0.0, |m: f64, x| m.max(x.abs()));
+        within_as(
+            &format!("{name}: max |τ_s| (Nm)"),
+            pair,
+            largest(&new.max_abs_tau_s),
+            largest(&old.max_abs_tau_s),
+            0.05,
+        );
+        within_as(
+            &format!("{name}: largest 10 ms mean contact force (N)"),
+            pair,
+            new.peak_contact_force,
+            old.peak_contact_force,
+            0.05,
+        );
+        // The largest true tangential force is a transient of a few steps as the tool turns on
+        // the circle: within 10 % or 2.5 N (Table I c allows it 14 N, `tests/table1.rs`).
+        for k in 0..2 {
+            within_or(
+                &format!("{name}: max |contact force| along base axis {k} (N)"),
+                pair,
+                new.max_abs_contact[k],
+                old.max_abs_contact[k],
+                0.10,
+                2.5,
+            );
+            within_as(
+                &format!("{name}: max |h_s| along base axis {k} (N)"),
+                pair,
+                new.max_abs_h_s[k],
+                old.max_abs_h_s[k],
+                0.05,
+            );
+        }
+        assert_eq!(new.fallbacks + old.fallbacks, 0, "{name}: fallbacks");
+    }
 }

@@ -120,10 +120,10 @@ struct Checks {
     /// contact force over the normal one (μ), and the cosine between it and the tip's motion.
     friction_ratio: Vec<f64>,
     friction_alignment: Vec<f64>,
-    /// Whether the virtual tip was inside the obstacle and the tank was empty during the
-    /// longest stall.
-    stall_inside_obstacle: bool,
-    stall_tank_empty: bool,
+    /// Whether the virtual tip was inside the obstacle and a tank was empty throughout the
+    /// current stall.
+    spell_inside_obstacle: bool,
+    spell_tank_empty: bool,
 }
 
 /// The tool sphere's radius (m): the physical tip stops this far from the face.
@@ -150,13 +150,16 @@ impl Observer for Checks {
                     .push(tangential.dot(&motion) / (tangential.norm() * motion.norm()));
             }
             if s.t > 3.0 && speed < 1e-4 {
+                let tank_empty = r.tank_energy.iter().any(|&e| e < 1e-3);
+                if self.stall == 0.0 {
+                    self.spell_inside_obstacle = true;
+                    self.spell_tank_empty = true;
+                }
+                self.spell_inside_obstacle &= virt.y < self.face;
+                self.spell_tank_empty &= tank_empty;
                 self.stalled += 1;
                 self.stall += self.dt;
-                if self.stall > self.longest_stall {
-                    self.longest_stall = self.stall;
-                    self.stall_inside_obstacle = virt.y < self.face;
-                    self.stall_tank_empty = r.tank_energy.iter().any(|&e| e < 1e-3);
-                }
+                self.longest_stall = self.longest_stall.max(self.stall);
             } else {
                 self.stall = 0.0;
             }
@@ -236,8 +239,8 @@ fn run(name: &str) -> (Checks, runner::RunStats) {
         stall: 0.0,
         last_tip: None,
         dt: scene.spg.dt,
-        stall_inside_obstacle: false,
-        stall_tank_empty: false,
+        spell_inside_obstacle: false,
+        spell_tank_empty: false,
         friction_ratio: Vec::new(),
         friction_alignment: Vec::new(),
     };
@@ -345,19 +348,27 @@ fn specification_b_caps_the_joint_torques_at_5_nm() {
 #[test]
 fn specification_b_without_the_shuffle_stalls_at_the_obstacle() {
     // The paper's finding XI: at some point no motion is possible at all while the virtual end
-    // effector penetrates the obstacle. Here it is the energy tank that runs dry.
+    // effector penetrates the obstacle. Here it is the energy tank that runs dry, and the run ends
+    // in that stall. How long before the end it sets in depends on how the stuck tool's last
+    // small motions credit the tank, which no stepping resolves: the motor-driven joints at
+    // 4 substeps stalled for the last 32.8 s at 1 ms steps and for the last 8.6 s at 0.5 ms; the
+    // spring-driven ones for the last 8.2 s (1 substep, 1 ms or 4 substeps) and 32.5 s (0.5 ms).
     let (c, stats) = run("table1_b_stall");
     common("b without shuffle", &c, &stats);
     assert!(
-        c.longest_stall > 10.0,
-        "longest stall {} s",
+        c.stall >= 5.0,
+        "the run ends in a stall of at least 5 s: the last one lasts {} s (longest {} s)",
+        c.stall,
         c.longest_stall
     );
     assert!(
-        c.stall_inside_obstacle,
-        "the virtual tip is in the obstacle"
+        c.spell_inside_obstacle,
+        "the virtual tip is in the obstacle throughout the final stall"
     );
-    assert!(c.stall_tank_empty, "a tank is empty");
+    assert!(
+        c.spell_tank_empty,
+        "a tank is empty throughout the final stall"
+    );
 }
 
 #[test]

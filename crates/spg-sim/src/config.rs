@@ -26,15 +26,50 @@ pub struct SimConfig {
     pub dt: f64,
     /// Solver substeps per physics step.
     pub substeps: usize,
+    /// Contact-solver (PGS) iterations per substep.
+    pub solver_iterations: usize,
+    /// How the engine applies the IFC's spring-damper.
+    pub drive: JointDrive,
     /// How long a set-point is held (zero-order hold, s): a multiple of `dt`.
     pub setpoint_period: f64,
     /// The table and obstacles.
     pub obstacles: Vec<Obstacle>,
 }
 
+/// How the engine applies the IFC's spring-damper `τ = K(q_v − q) − D q̇` (eq. 1) to a joint.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub enum JointDrive {
+    /// The multibody's own joint spring and damping, integrated implicitly in the generalized
+    /// dynamics (backward Euler: `M + h D + h² K` is factored with the mass matrix), so the torque
+    /// over a substep is exactly `K(q_v − q⁺) − D q̇⁺` at its end whatever the solver's
+    /// iterations; a joint whose torque exceeds its effort limit at a step's start is handed to
+    /// the force-based motor for that step, which clamps it.
+    #[default]
+    Spring,
+    /// rapier's force-based joint motor, a constraint the contact solver iterates on together with
+    /// the contacts, clamped at the effort limit (the stepping before spring drives; it needs
+    /// 4 substeps for the same closed-loop results).
+    Motor,
+}
+
+impl JointDrive {
+    /// The scene's name of the drive (`run.joint_drive`).
+    pub fn name(self) -> &'static str {
+        match self {
+            JointDrive::Spring => "spring",
+            JointDrive::Motor => "motor",
+        }
+    }
+}
+
 impl SimConfig {
+    /// Solver substeps per physics step unless a scene says otherwise.
+    pub const DEFAULT_SUBSTEPS: usize = 1;
+    /// Contact-solver iterations per substep unless a scene says otherwise.
+    pub const DEFAULT_SOLVER_ITERATIONS: usize = 4;
+
     /// The paper's IFC on a model: K on every joint, D for a damping ratio `zeta` at the
-    /// stretched arm (`D_i = 2 ζ sqrt(K_i M_ii(0))`), 1 ms physics steps with 4 substeps, set-points
+    /// stretched arm (`D_i = 2 ζ sqrt(K_i M_ii(0))`), 1 ms physics steps with [`SimConfig::DEFAULT_SUBSTEPS`] substep, set-points
     /// held for 2 ms, no obstacles.
     pub fn new(
         urdf: impl Into<PathBuf>,
@@ -54,7 +89,9 @@ impl SimConfig {
             damping,
             q0,
             dt: 0.001,
-            substeps: 4,
+            substeps: SimConfig::DEFAULT_SUBSTEPS,
+            solver_iterations: SimConfig::DEFAULT_SOLVER_ITERATIONS,
+            drive: JointDrive::default(),
             setpoint_period: 0.002,
             obstacles: Vec::new(),
         })
@@ -91,6 +128,9 @@ impl SimConfig {
         }
         if self.substeps == 0 {
             return Err(SimError::config("substeps", "must be at least 1"));
+        }
+        if self.solver_iterations == 0 {
+            return Err(SimError::config("solver_iterations", "must be at least 1"));
         }
         for (name, v, strict) in [
             ("stiffness", &self.stiffness, true),

@@ -9,22 +9,46 @@
 //! set-point generator or the recorder.
 //!
 //! # Stepping: what a setting buys and costs
-//! The scenes step 1 ms with 4 solver substeps (`run.physics_dt`, `run.substeps`). Measured on the
-//! project's 2-core machine, `sim_step` bench (the tool sliding on the table, readouts included,
-//! all three in one run) and the test suites:
+//! The scenes step 1 ms with one substep of 4 contact-solver iterations, the joints driven by
+//! the multibody's implicit joint springs ([`JointDrive::Spring`]; `run.physics_dt`,
+//! `run.substeps`, `run.solver_iterations`, `run.joint_drive`). Profiled (`perf` on the
+//! `sim_step` bench), a step's cost is the multibody's mass matrix and kinematics —
+//! assembled, factored and used per substep (about 60 % of a step at 4 substeps) — so the substeps set the cost; contact-solver
+//! iterations are nearly free (13.8 / 13.4 / 14.2 µs for 1 / 2 / 4 at one substep, one run) and
+//! the readouts add about 1.3 µs. Measured on the project's 2-core machine (`sim_step` bench, the
+//! tool sliding on the table, readouts included; the first two rows in one run) and the suites:
 //!
-//! | substeps | `sim_step` median | physics tests (`tests/physics.rs`) | workspace tests |
-//! |---|---|---|---|
-//! | 4 (default) | 49.0 µs | pass | pass |
-//! | 2 | 26.7 µs (1.8× faster) | pass | contact stress passes; Table I b without the shuffle stalls 2.4 s instead of the rest of the run (`tests/table1.rs`) |
-//! | 1 | 17.6 µs (2.8× faster) | pass | the passivity bound breaks (a joint receives 2.47 J of a 2.45 J bound), the raised table meets 97 N instead of 13.4 N (`tests/contact_stress.rs`) |
-//! | 1, with 4 internal PGS iterations | — | pass | contact stress passes (the raised table's 10 ms mean force 26.3 N against 26.8 N at 4 substeps); Table I b without the shuffle stalls 3.3 s only; Active set and Clarabel drift 6 % apart on a τ_s row of Table I b (`tests/solver_equivalence.rs`) |
+//! | joints | substeps × iterations | `sim_step` median | physics tests | workspace tests |
+//! |---|---|---|---|---|
+//! | motor | 4 × 1 (before) | 55.6 µs | pass | pass |
+//! | spring | 1 × 4 (default) | 15.5 µs (3.6× faster) | pass | pass |
+//! | spring | 1 × 1 | 13.8 µs | pass | the aggressive stack without the tank pumps 13.6 J into a joint, under the 5 × bound (13.75 J) the test demonstrates; Table I b without the shuffle: the tool gets past the obstacle at 44 s with a 0.6 m/s flick and the run ends stalled away from it |
+//! | spring | 1 × 2 | 13.4 µs | pass | the aggressive stack without the tank: 10.9 J, under the 5 × bound |
+//! | motor | 1 × 1 | 17.6 µs | pass | the passivity bound breaks (a joint receives 2.47 J of a 2.45 J bound) |
+//! | motor | 1 × 4 | — | pass | Table I b without the shuffle stalls 3.3 s; active set and Clarabel 6 % apart on a τ_s row of Table I b |
+//! | motor | 2 × 1 | 26.7 µs | pass | Table I b without the shuffle stalls 2.4 s |
 //!
-//! So the default stays at 4: the accuracy tests of this crate alone do not see what fewer
-//! substeps change in closed loop. Halving the step at 4 substeps changes the contact forces by
-//! less than 0.4 % (`tests/stepping.rs`). Contact forces are readings of impulses: a step's
-//! force is its impulse over `dt`, exact for sustained contact; an impact is read as the
-//! accumulated [`Readout::tool_impulse`] over a window, which does not depend on `dt`.
+//! Why the spring: the force-based motor is a constraint the contact solver iterates on together
+//! with the contacts, so at one substep of one iteration the seven coupled motors are not
+//! converged and the IFC's energy flow is wrong; the joint spring is exact backward Euler in the
+//! generalized dynamics (`M + hD + h²K`), and the torque it applies over a step is the
+//! `K(q_v − q⁺) − D q̇⁺` the readout reports. The iterations matter for the contacts: with one,
+//! Table I b's tool, pressed on the table and against the obstacle, slips past it.
+//!
+//! Kept equal, old against new (`tests/stepping.rs`): touchdown impulse 1.9 %, pressing force
+//! 0.006 %, sliding friction 1.7 %, Table I a and c RMS errors within 0.8 % (the bounds' small
+//! excursions within 0.05 N), max |τ_s| 0.04 %, max |h_s| 0.9 %. Not kept: how long Table I b
+//! without the shuffle stays stalled before the run ends (32.8 s before, 8.2 s now); the old
+//! stepping itself gives 8.6 s at 0.5 ms steps, so that length was never converged
+//! (`tests/table1.rs` checks that the run ends stalled at the obstacle with the tank empty).
+//! Halving the step changes the contact forces by less than 1.3 % (`tests/stepping.rs`).
+//! Contact forces are readings of impulses: a step's force is its impulse over `dt`, exact for
+//! sustained contact; an impact is read as the accumulated [`Readout::tool_impulse`] over a
+//! window, which does not depend on `dt`.
+//!
+//! Not changed: contacts are recomputed every step (`contact_recycling` off, for exact
+//! readouts); every robot link's colliders take part (self-contacts off) — with the tool alone
+//! in contact the narrow phase is about 7 % of a step.
 
 mod config;
 mod environment;
@@ -32,7 +56,7 @@ mod error;
 mod readout;
 mod sim;
 
-pub use config::SimConfig;
+pub use config::{JointDrive, SimConfig};
 pub use environment::{Obstacle, Shape};
 pub use error::SimError;
 pub use readout::{ContactReading, Readout};

@@ -6,7 +6,7 @@ use rapier3d::utils::OrthonormalBasis;
 use rapier3d_urdf::{UrdfLoaderOptions, UrdfMultibodyOptions, UrdfRobot};
 use spg_robot::{FrameParent, JointKind, RobotModel};
 
-use crate::config::SimConfig;
+use crate::config::{JointDrive, SimConfig};
 use crate::environment::{Obstacle, Shape};
 use crate::error::SimError;
 use crate::readout::{ContactReading, Readout};
@@ -93,6 +93,7 @@ impl Simulation {
         world.gravity = Vector::new(0.0, 0.0, -9.81);
         world.integration_parameters.dt = config.dt as f32;
         world.integration_parameters.num_solver_iterations = config.substeps;
+        world.integration_parameters.num_internal_pgs_iterations = config.solver_iterations;
         // Exact per-step contact readouts: recompute contacts every step.
         world.integration_parameters.contact_recycling = false;
 
@@ -223,21 +224,50 @@ impl Simulation {
     }
 
     fn attach_motors(&mut self) {
-        for (i, j) in self.joints.iter().enumerate() {
+        for j in &self.joints {
             let data = motor_data(&mut self.world, j);
             data.set_motor_model(j.axis, MotorModel::ForceBased);
-            data.set_motor_position(
-                j.axis,
-                self.q_v[i] as f32,
-                self.config.stiffness[i] as f32,
-                self.config.damping[i] as f32,
-            );
             let max = if j.effort.is_finite() {
                 j.effort as f32
             } else {
                 f32::MAX
             };
             data.set_motor_max_force(j.axis, max);
+        }
+        self.drive_joints();
+    }
+
+    /// The IFC's spring-damper `τ = K(q_v − q) − D q̇` on every joint for the coming step, as
+    /// [`JointDrive`] says: the multibody's implicit joint spring and damping (then the torque over
+    /// a substep is `K(q_v − q⁺) − D q̇⁺` at its end: with one substep exactly the torque
+    /// [`Readout::tau`] reports), or the force-based motor, for every joint under
+    /// [`JointDrive::Motor`] and for a joint whose torque at the step's start exceeds its effort
+    /// limit, which the motor clamps.
+    fn drive_joints(&mut self) {
+        let (mb, _) = self
+            .world
+            .multibody_joints
+            .get_mut(self.joints[0].handle)
+            .expect("valid handle");
+        for (i, j) in self.joints.iter().enumerate() {
+            let (k, d) = (self.config.stiffness[i], self.config.damping[i]);
+            let q_v = self.q_v[i];
+            let start = k * (q_v - self.readout.q[i]) - d * self.readout.qdot[i];
+            let clamped = self.config.drive == JointDrive::Motor || start.abs() > j.effort;
+            let link = mb.link_mut(j.link_id).expect("valid link");
+            let dof = link.assembly_id();
+            let joint = &mut link.joint;
+            if clamped {
+                joint.set_spring(j.coordinate, 0.0, 0.0);
+                joint
+                    .data
+                    .set_motor_position(j.axis, q_v as f32, k as f32, d as f32);
+            } else {
+                joint.set_spring(j.coordinate, k as f32, q_v as f32);
+                joint.data.set_motor_position(j.axis, q_v as f32, 0.0, 0.0);
+                joint.data.motor_axes.remove(JointAxesMask::from(j.axis));
+            }
+            mb.damping_mut()[dof] = if clamped { 0.0 } else { d as f32 };
         }
     }
 
@@ -295,21 +325,12 @@ impl Simulation {
     pub fn set_setpoint(&mut self, q_v: &[f64]) -> Result<(), SimError> {
         self.model.check_joint_vector("set-point q_v", q_v)?;
         self.q_v.copy_from_slice(q_v);
-        for (i, j) in self.joints.iter().enumerate() {
-            let data = motor_data(&mut self.world, j);
-            data.set_motor_position(
-                j.axis,
-                q_v[i] as f32,
-                self.config.stiffness[i] as f32,
-                self.config.damping[i] as f32,
-            );
-        }
         Ok(())
     }
 
     /// One physics step of `dt`; updates the readout.
     pub fn step(&mut self) -> &Readout {
-        self.world.step();
+        self.step_engine_only();
         let dt = self.config.dt;
         self.readout.time += dt;
         self.read_joints();
@@ -320,6 +341,14 @@ impl Simulation {
         let force = self.readout.tool_wrench().fixed_rows::<3>(0).into_owned();
         self.readout.tool_impulse += force * dt;
         &self.readout
+    }
+
+    /// The engine's part of [`Simulation::step`]: drives the joints and steps the world without
+    /// updating the readout (which then lags the engine). What a step costs beyond this is the
+    /// readouts' (the `sim_step` benches measure both).
+    pub fn step_engine_only(&mut self) {
+        self.drive_joints();
+        self.world.step();
     }
 
     /// Holds `q_v` for one set-point period (several physics steps).

@@ -114,6 +114,45 @@ fn a_joint_step_rings_at_the_frequency_the_mass_matrix_predicts() {
     );
 }
 
+#[test]
+fn a_torque_past_the_effort_limit_is_clamped_at_it() {
+    // A2 (effort 176 Nm) pulled 2 rad at K = 200 Nm/rad: 400 Nm asked. The other joints nearly
+    // rigid, so A2 sees M_11: clamped, it accelerates at 176 Nm / M_11 while K(q_v − q) − D q̇
+    // stays above the limit; unclamped it would start at 400 Nm / M_11. (The implicit joint spring
+    // has no clamp: the drive hands such a joint to the engine's force-based motor.)
+    let q0 = [0.0, 0.5, 0.0, -1.0, 0.0, 0.5, 0.0];
+    let m = model();
+    let mut data = RobotData::new(&m);
+    forward_kinematics(&m, &mut data, &q0).unwrap();
+    let mut mm = DMatrix::zeros(7, 7);
+    mass_matrix(&m, &mut data, &mut mm).unwrap();
+    let effort = m.joints()[1].limits.effort;
+    assert_eq!(effort, 176.0);
+    let mut cfg = config(&q0);
+    cfg.stiffness = vec![1e5; 7];
+    cfg.damping = vec![2.0 * 1e5f64.sqrt(); 7];
+    cfg.stiffness[1] = 200.0;
+    cfg.damping[1] = 5.0;
+    let mut sim = Simulation::new(cfg).unwrap();
+    let mut q_v = q0;
+    q_v[1] += 2.0;
+    sim.set_setpoint(&q_v).unwrap();
+    let steps = 20;
+    for _ in 0..steps {
+        let r = sim.step();
+        assert_eq!(r.tau[1], effort, "the torque read is the limit");
+    }
+    // Semi-implicit Euler: the n-th step moves by n·a·h², n(n+1)/2·a·h² in all.
+    let (n, h) = (steps as f64, 0.001);
+    let t = n * h;
+    let moved = sim.readout().q[1] - q0[1];
+    let expected = effort / mm[(1, 1)] * h * h * n * (n + 1.0) / 2.0;
+    assert!(
+        (moved / expected - 1.0).abs() < 0.05,
+        "A2 moved {moved} rad in {t} s, {expected} rad at the effort limit"
+    );
+}
+
 fn table_under(tip: Vector3<f64>, friction: f64) -> Obstacle {
     // The tip sphere (r = 15 mm) rests on the table's top face.
     let mut t = Obstacle::table(tip.x, tip.y, tip.z - 0.015, Vector3::new(0.6, 0.8, 0.1));

@@ -256,6 +256,8 @@ fn sim_config(
         q0: robot.q0.clone(),
         dt: positive(path, "run.physics_dt", run.physics_dt)?,
         substeps: run.substeps,
+        solver_iterations: run.solver_iterations,
+        drive: run.joint_drive.into(),
         setpoint_period: spg.dt,
         obstacles,
     };
@@ -265,6 +267,7 @@ fn sim_config(
             let key = match field.as_str() {
                 "setpoint_period" => "spg.dt".to_string(),
                 "substeps" => "run.substeps".to_string(),
+                "solver_iterations" => "run.solver_iterations".to_string(),
                 "dt" => "run.physics_dt".to_string(),
                 f => format!("robot.{f}"),
             };

@@ -259,6 +259,12 @@ pub struct RunSpec {
     /// Solver substeps per physics step.
     #[serde(default = "default_substeps")]
     pub substeps: usize,
+    /// Contact-solver iterations per substep.
+    #[serde(default = "default_solver_iterations")]
+    pub solver_iterations: usize,
+    /// How the engine applies the IFC's spring-damper: `spring` or `motor`.
+    #[serde(default)]
+    pub joint_drive: DriveName,
     /// Output folder, relative to the working directory (default `recordings`).
     #[serde(default = "default_output")]
     pub output: String,
@@ -269,7 +275,31 @@ fn default_physics_dt() -> f64 {
 }
 
 fn default_substeps() -> usize {
-    4
+    spg_sim::SimConfig::DEFAULT_SUBSTEPS
+}
+
+fn default_solver_iterations() -> usize {
+    spg_sim::SimConfig::DEFAULT_SOLVER_ITERATIONS
+}
+
+/// `run.joint_drive`: `spring` (the default) or `motor` (see [`spg_sim::JointDrive`]).
+#[derive(Debug, Deserialize, Clone, Copy, Default, PartialEq, Eq)]
+#[serde(rename_all = "snake_case")]
+pub enum DriveName {
+    /// The multibody's implicit joint spring and damping.
+    #[default]
+    Spring,
+    /// The engine's force-based joint motor.
+    Motor,
+}
+
+impl From<DriveName> for spg_sim::JointDrive {
+    fn from(d: DriveName) -> spg_sim::JointDrive {
+        match d {
+            DriveName::Spring => spg_sim::JointDrive::Spring,
+            DriveName::Motor => spg_sim::JointDrive::Motor,
+        }
+    }
 }
 
 fn default_output() -> String {
