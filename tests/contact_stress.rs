@@ -330,7 +330,8 @@ fn a_table_raised_into_the_tip_is_met_with_bounded_force() {
     // The jump is met with a bounded blow: the normal force as its mean over 10 ms (the tool's
     // impulse over the window: what an impact is, whatever the physics step) stays within 3 ×
     // the task's 10 N — the contact pushes the tip 5 mm out within a few milliseconds while the
-    // springs keep pressing (26.3 N measured with the scenes' stepping, 26.8 N with the motor-driven one before it).
+    // springs keep pressing (26.3 N measured with the scenes' stepping, 26.8 N with the
+    // motor-driven one before it).
     let means = inv.normal_means();
     let jump: Vec<f64> = means
         .iter()

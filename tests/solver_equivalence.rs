@@ -12,8 +12,8 @@
 //! errors are a property of that chaos rather than of the solver. Clarabel alone, at tolerances
 //! 1e-8, 1e-9 and 1e-10, gives 1.618e-2 … 1.710e-2 m (5.5 %) for the position task's second row
 //! and 1.412e-3 … 1.445e-3 Nm for the torque task's first; the active set gives 1.621e-2 m and
-//! 1.402e-3 Nm, as far from Clarabel as Clarabel is from itself. The rest of that run is still compared (steps, held steps, fallbacks,
-//! hand-offs to Clarabel).
+//! 1.402e-3 Nm, as far from Clarabel as Clarabel is from itself. The rest of that run is still
+//! compared (steps, held steps, fallbacks, hand-offs to Clarabel).
 //!
 //! The absolute floor of 1e-5 covers RMS errors that are themselves transients of a few steps.
 

@@ -69,8 +69,8 @@ impl SimConfig {
     pub const DEFAULT_SOLVER_ITERATIONS: usize = 4;
 
     /// The paper's IFC on a model: K on every joint, D for a damping ratio `zeta` at the
-    /// stretched arm (`D_i = 2 ζ sqrt(K_i M_ii(0))`), 1 ms physics steps with [`SimConfig::DEFAULT_SUBSTEPS`] substep, set-points
-    /// held for 2 ms, no obstacles.
+    /// stretched arm (`D_i = 2 ζ sqrt(K_i M_ii(0))`), 1 ms physics steps with the default
+    /// substeps, solver iterations and joint drive, set-points held for 2 ms, no obstacles.
     pub fn new(
         urdf: impl Into<PathBuf>,
         model: &RobotModel,

@@ -1,9 +1,9 @@
 //! The simulated IFC robot ("IFC-robot block" of the paper's Fig. 2): a rapier3d multibody
-//! loaded from the URDF, whose joints are ForceBased spring-damper motors
-//! `τ = K(q_v − q) − D q̇` (clamped at the effort limit), gravity compensated exactly, touching a
-//! static table and obstacles. It takes set-points `q_v` (held between SPG steps) and returns the
-//! joint state, the applied torques, the contact wrenches on the tool and the energy the IFC
-//! delivered.
+//! loaded from the URDF, whose joints are spring-dampers `τ = K(q_v − q) − D q̇` (the
+//! multibody's implicit joint springs; clamped at the effort limit by the engine's motor),
+//! gravity compensated exactly, touching a static table and obstacles. It takes set-points `q_v`
+//! (held between SPG steps) and returns the joint state, the applied torques, the contact
+//! wrenches on the tool and the energy the IFC delivered.
 //!
 //! Depends on rapier3d, rapier3d-urdf, parry3d and the robot model; it must not depend on the
 //! set-point generator or the recorder.
@@ -12,10 +12,10 @@
 //! The scenes step 1 ms with one substep of 4 contact-solver iterations, the joints driven by
 //! the multibody's implicit joint springs ([`JointDrive::Spring`]; `run.physics_dt`,
 //! `run.substeps`, `run.solver_iterations`, `run.joint_drive`). Profiled (`perf` on the
-//! `sim_step` bench), a step's cost is the multibody's mass matrix and kinematics —
-//! assembled, factored and used per substep (about 60 % of a step at 4 substeps) — so the substeps set the cost; contact-solver
-//! iterations are nearly free (13.8 / 13.4 / 14.2 µs for 1 / 2 / 4 at one substep, one run) and
-//! the readouts add about 1.3 µs. Measured on the project's 2-core machine (`sim_step` bench, the
+//! `sim_step` bench), a step's cost is the multibody's mass matrix and kinematics, assembled,
+//! factored and used per substep (about 60 % of a step at 4 substeps): the substeps set the
+//! cost; contact-solver iterations are nearly free (13.8 / 13.4 / 14.2 µs for 1 / 2 / 4 at one
+//! substep, one run) and the readouts add about 1.3 µs. Measured on the project's 2-core machine (`sim_step` bench, the
 //! tool sliding on the table, readouts included; the first two rows in one run) and the suites:
 //!
 //! | joints | substeps × iterations | `sim_step` median | physics tests | workspace tests |
@@ -30,10 +30,11 @@
 //!
 //! Why the spring: the force-based motor is a constraint the contact solver iterates on together
 //! with the contacts, so at one substep of one iteration the seven coupled motors are not
-//! converged and the IFC's energy flow is wrong; the joint spring is exact backward Euler in the
-//! generalized dynamics (`M + hD + h²K`), and the torque it applies over a step is the
-//! `K(q_v − q⁺) − D q̇⁺` the readout reports. The iterations matter for the contacts: with one,
-//! Table I b's tool, pressed on the table and against the obstacle, slips past it.
+//! converged and the energy the IFC delivers is off (the passivity bound broke, above); the
+//! joint spring is exact backward Euler in the generalized dynamics (`M + hD + h²K`), and the
+//! torque it applies over a step is the `K(q_v − q⁺) − D q̇⁺` the readout reports. The
+//! iterations matter for the contacts: with one, Table I b's tool, pressed on the table and
+//! against the obstacle, slips past it.
 //!
 //! Kept equal, old against new (`tests/stepping.rs`): touchdown impulse 1.9 %, pressing force
 //! 0.006 %, sliding friction 1.7 %, Table I a and c RMS errors within 0.8 % (the bounds' small
