@@ -137,3 +137,21 @@ fn joint_limit_approach_stops_at_the_limit() {
     assert!(max_q <= limit + 2e-3, "A1 at {max_q}, limit {limit}");
     assert!(max_q > limit - 0.02, "A1 gets to its limit: {max_q}");
 }
+
+#[test]
+fn a_circle_phase_is_read_in_degrees() {
+    #[derive(serde::Deserialize)]
+    struct Bound {
+        target: spg_core::Trajectory,
+    }
+    let text = "target = { circle = { center = [0.0, 0.0], u = [1.0, 0.0], v = [0.0, 1.0], \
+                radius = 0.5, frequency = 0.1, phase_deg = 90.0 } }";
+    let bound: Bound = toml::from_str(text).unwrap();
+    let spg_core::Trajectory::Circle { phase, t0, .. } = bound.target else {
+        panic!("a circle: {:?}", bound.target)
+    };
+    assert_eq!((phase, t0), (std::f64::consts::FRAC_PI_2, 0.0));
+    let (mut x, mut r) = ([0.0; 2], [0.0; 2]);
+    bound.target.evaluate(0.0, &mut x, &mut r);
+    assert!(x[0].abs() < 1e-12 && (x[1] - 0.5).abs() < 1e-12, "{x:?}");
+}

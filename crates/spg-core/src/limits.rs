@@ -83,16 +83,13 @@ impl Interval {
         if out.lower <= out.upper {
             return out;
         }
-        // No overlap: keep the higher-priority interval's nearest point.
-        let point = if upper < self.lower {
-            self.lower
+        // No overlap: keep the higher-priority interval's nearest point. (A new interval with
+        // `lower ≤ upper` that only touches the current one, `upper == self.lower`, overlaps it
+        // in that point and returned above, so `<` and `<=` agree here.)
+        let (point, src) = if upper < self.lower {
+            (self.lower, self.lower_source)
         } else {
-            self.upper
-        };
-        let src = if upper < self.lower {
-            self.lower_source
-        } else {
-            self.upper_source
+            (self.upper, self.upper_source)
         };
         Interval {
             lower: point,

@@ -104,6 +104,124 @@ fn trajectory_values() {
     assert_eq!((v, r), ([1.0, -0.5], [2.0, -1.0]));
 }
 
+/// Evaluates a one-dimensional trajectory: (value, rate).
+fn at(tr: &Trajectory, t: f64) -> (f64, f64) {
+    let (mut v, mut r) = ([0.0], [0.0]);
+    tr.evaluate(t, &mut v, &mut r);
+    (v[0], r[0])
+}
+
+#[test]
+fn waypoints_hold_before_and_after_and_interpolate_every_segment() {
+    let wp = Trajectory::Waypoints {
+        times: vec![1.0, 2.0, 4.0],
+        points: vec![vec![10.0], vec![12.0], vec![8.0]],
+    };
+    assert_eq!(at(&wp, 0.0), (10.0, 0.0), "before the first time");
+    assert_eq!(at(&wp, 1.0), (10.0, 0.0), "at the first time");
+    assert_eq!(at(&wp, 1.5), (11.0, 2.0));
+    assert_eq!(
+        at(&wp, 2.0),
+        (12.0, -2.0),
+        "a waypoint starts the next segment"
+    );
+    assert_eq!(at(&wp, 3.0), (10.0, -2.0));
+    assert_eq!(at(&wp, 4.0), (8.0, 0.0), "at the last time");
+    assert_eq!(at(&wp, 9.0), (8.0, 0.0), "after the last time");
+    let single = Trajectory::Waypoints {
+        times: vec![1.0],
+        points: vec![vec![3.0]],
+    };
+    assert_eq!(
+        (at(&single, 0.0), at(&single, 5.0)),
+        ((3.0, 0.0), (3.0, 0.0))
+    );
+}
+
+#[test]
+fn ramps_and_circles_move_only_after_t0_and_ramps_only_before_t1() {
+    // At the kinks the one-sided rate of the part that holds still: 0 at t0 (and at t1).
+    let ramp = Trajectory::Ramp {
+        from: vec![1.0],
+        to: vec![3.0],
+        t0: 1.0,
+        t1: 2.0,
+    };
+    assert_eq!(at(&ramp, 1.0), (1.0, 0.0));
+    assert_eq!(at(&ramp, 1.5), (2.0, 2.0));
+    assert_eq!(at(&ramp, 2.0), (3.0, 0.0));
+    let (u, v) = (vec![0.6, 0.8], vec![-0.8, 0.6]);
+    let circle = Trajectory::Circle {
+        center: vec![1.0, 2.0],
+        u: u.clone(),
+        v: v.clone(),
+        radius: 0.5,
+        frequency: 0.25,
+        phase: 0.0,
+        t0: 1.0,
+    };
+    let eval = |t: f64| {
+        let (mut x, mut r) = ([0.0; 2], [0.0; 2]);
+        circle.evaluate(t, &mut x, &mut r);
+        (x, r)
+    };
+    // θ = 0 at t0: center + radius u, at rest until then.
+    let (x, r) = eval(1.0);
+    assert_eq!(r, [0.0, 0.0]);
+    assert!(
+        (x[0] - 1.3).abs() < 1e-12 && (x[1] - 2.4).abs() < 1e-12,
+        "{x:?}"
+    );
+    let (x0, r0) = eval(0.0);
+    assert_eq!((x0, r0), (x, [0.0, 0.0]), "before t0");
+    // θ = π/2 one second later: center + radius v, moving along −u at radius ω.
+    let (x, r) = eval(2.0);
+    let speed = 0.5 * std::f64::consts::TAU * 0.25;
+    for i in 0..2 {
+        assert!((x[i] - ([1.0, 2.0][i] + 0.5 * v[i])).abs() < 1e-12, "{x:?}");
+        assert!((r[i] + speed * u[i]).abs() < 1e-12, "{r:?}");
+    }
+    // Just after t0 it moves along +v.
+    let (_, r) = eval(1.0 + 1e-9);
+    for i in 0..2 {
+        assert!((r[i] - speed * v[i]).abs() < 1e-6, "{r:?}");
+    }
+}
+
+/// A circle's parameters, to vary one at a time.
+#[derive(Clone)]
+struct Circle {
+    center: Vec<f64>,
+    u: Vec<f64>,
+    v: Vec<f64>,
+    radius: f64,
+    frequency: f64,
+}
+
+impl Circle {
+    fn unit() -> Circle {
+        Circle {
+            center: vec![0.0; 2],
+            u: vec![1.0, 0.0],
+            v: vec![0.0, 1.0],
+            radius: 1.0,
+            frequency: 1.0,
+        }
+    }
+
+    fn build(self) -> Trajectory {
+        Trajectory::Circle {
+            center: self.center,
+            u: self.u,
+            v: self.v,
+            radius: self.radius,
+            frequency: self.frequency,
+            phase: 0.0,
+            t0: 0.0,
+        }
+    }
+}
+
 #[test]
 fn bad_trajectories_say_why() {
     let cases = [
@@ -145,7 +263,145 @@ fn bad_trajectories_say_why() {
             "strictly increasing",
         ),
         (Trajectory::Constant(vec![f64::NAN]), "NaN"),
+        (
+            Circle {
+                radius: -0.1,
+                ..Circle::unit()
+            }
+            .build(),
+            "radius -0.1 is negative",
+        ),
+        (
+            Circle {
+                v: vec![0.0, 1.0, 0.0],
+                ..Circle::unit()
+            }
+            .build(),
+            "same length",
+        ),
+        (
+            Circle {
+                u: vec![0.0, 1.0, 0.0],
+                ..Circle::unit()
+            }
+            .build(),
+            "same length",
+        ),
+        (
+            Circle {
+                u: vec![2.0, 0.0],
+                ..Circle::unit()
+            }
+            .build(),
+            "orthogonal unit vectors",
+        ),
+        (
+            Circle {
+                v: vec![0.0, 0.5],
+                ..Circle::unit()
+            }
+            .build(),
+            "orthogonal unit vectors",
+        ),
+        (
+            Trajectory::Waypoints {
+                times: vec![],
+                points: vec![],
+            },
+            "at least one",
+        ),
+        (
+            Trajectory::Waypoints {
+                times: vec![0.0, 1.0],
+                points: vec![vec![0.0]],
+            },
+            "at least one (got 2 and 1)",
+        ),
+        (
+            Trajectory::Waypoints {
+                times: vec![0.0, 1.0],
+                points: vec![vec![0.0], vec![f64::INFINITY]],
+            },
+            "points must be finite and of equal length",
+        ),
+        (
+            Trajectory::Waypoints {
+                times: vec![0.0, 1.0],
+                points: vec![vec![0.0], vec![1.0, 2.0]],
+            },
+            "points must be finite and of equal length",
+        ),
+        (
+            Trajectory::Waypoints {
+                times: vec![0.0, f64::NAN],
+                points: vec![vec![0.0], vec![1.0]],
+            },
+            "strictly increasing",
+        ),
     ];
+    // Every non-finite parameter on its own.
+    let ramp = |from: f64, to: f64, t0: f64, t1: f64| Trajectory::Ramp {
+        from: vec![from],
+        to: vec![to],
+        t0,
+        t1,
+    };
+    let bad = [f64::NAN, f64::INFINITY];
+    let mut non_finite = Vec::new();
+    for x in bad {
+        non_finite.push(ramp(x, 0.0, 0.0, 1.0));
+        non_finite.push(ramp(0.0, x, 0.0, 1.0));
+        non_finite.push(ramp(0.0, 0.0, x, 1.0));
+        non_finite.push(ramp(0.0, 0.0, 0.0, x));
+        non_finite.push(
+            Circle {
+                center: vec![x, 0.0],
+                ..Circle::unit()
+            }
+            .build(),
+        );
+        non_finite.push(
+            Circle {
+                u: vec![x, 0.0],
+                ..Circle::unit()
+            }
+            .build(),
+        );
+        non_finite.push(
+            Circle {
+                v: vec![0.0, x],
+                ..Circle::unit()
+            }
+            .build(),
+        );
+        non_finite.push(
+            Circle {
+                frequency: x,
+                ..Circle::unit()
+            }
+            .build(),
+        );
+    }
+    for tr in non_finite {
+        let err = tr.validate().unwrap_err();
+        assert!(err.contains("finite"), "{tr:?}: {err}");
+    }
+    // The edges that are fine: a point circle, orthogonality at its 1e-9 tolerance.
+    Circle::unit().build().validate().unwrap();
+    Circle {
+        radius: 0.0,
+        ..Circle::unit()
+    }
+    .build()
+    .validate()
+    .unwrap();
+    Circle {
+        v: vec![1e-9, 1.0],
+        ..Circle::unit()
+    }
+    .build()
+    .validate()
+    .unwrap();
     for (tr, message) in cases {
         let err = tr.validate().unwrap_err();
         assert!(err.contains(message), "{err}");
