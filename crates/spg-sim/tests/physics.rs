@@ -72,24 +72,32 @@ fn with_gravity_compensated_a_resting_arm_does_not_move() {
     }
 }
 
-#[test]
-fn a_joint_step_rings_at_the_frequency_the_mass_matrix_predicts() {
-    // The other joints are made nearly rigid, so joint 1 (A2) sees exactly M_11.
-    let q0 = [0.0, 0.5, 0.0, -1.0, 0.0, 0.5, 0.0];
+/// The configuration of the A2 tests: A2 bent, the others to be made nearly rigid.
+const A2_Q0: [f64; 7] = [0.0, 0.5, 0.0, -1.0, 0.0, 0.5, 0.0];
+
+/// A2's inertia M_11 at [`A2_Q0`], and a simulation there in which every other joint is nearly
+/// rigid (so A2 sees exactly M_11) and A2 has stiffness `k` and damping `d`.
+fn a2_alone(k: f64, d: f64) -> (f64, Simulation) {
     let m = model();
     let mut data = RobotData::new(&m);
-    forward_kinematics(&m, &mut data, &q0).unwrap();
+    forward_kinematics(&m, &mut data, &A2_Q0).unwrap();
     let mut mm = DMatrix::zeros(7, 7);
     mass_matrix(&m, &mut data, &mut mm).unwrap();
-    let (k, inertia) = (200.0, mm[(1, 1)]);
-    let zeta = 0.05;
-    let d = 2.0 * zeta * (k * inertia).sqrt();
-    let mut cfg = config(&q0);
+    let mut cfg = config(&A2_Q0);
     cfg.stiffness = vec![1e5; 7];
-    cfg.damping = vec![2.0 * (1e5 * 1.0f64).sqrt(); 7];
+    cfg.damping = vec![2.0 * 1e5f64.sqrt(); 7];
     cfg.stiffness[1] = k;
     cfg.damping[1] = d;
-    let mut sim = Simulation::new(cfg).unwrap();
+    (mm[(1, 1)], Simulation::new(cfg).unwrap())
+}
+
+#[test]
+fn a_joint_step_rings_at_the_frequency_the_mass_matrix_predicts() {
+    let q0 = A2_Q0;
+    let k = 200.0;
+    let (inertia, _) = a2_alone(k, 0.0);
+    let zeta = 0.05;
+    let (_, mut sim) = a2_alone(k, 2.0 * zeta * (k * inertia).sqrt());
     let mut q_v = q0;
     q_v[1] += 0.01;
     sim.set_setpoint(&q_v).unwrap();
@@ -120,20 +128,10 @@ fn a_torque_past_the_effort_limit_is_clamped_at_it() {
     // rigid, so A2 sees M_11: clamped, it accelerates at 176 Nm / M_11 while K(q_v − q) − D q̇
     // stays above the limit; unclamped it would start at 400 Nm / M_11. (The implicit joint spring
     // has no clamp: the drive hands such a joint to the engine's force-based motor.)
-    let q0 = [0.0, 0.5, 0.0, -1.0, 0.0, 0.5, 0.0];
-    let m = model();
-    let mut data = RobotData::new(&m);
-    forward_kinematics(&m, &mut data, &q0).unwrap();
-    let mut mm = DMatrix::zeros(7, 7);
-    mass_matrix(&m, &mut data, &mut mm).unwrap();
-    let effort = m.joints()[1].limits.effort;
+    let q0 = A2_Q0;
+    let effort = model().joints()[1].limits.effort;
     assert_eq!(effort, 176.0);
-    let mut cfg = config(&q0);
-    cfg.stiffness = vec![1e5; 7];
-    cfg.damping = vec![2.0 * 1e5f64.sqrt(); 7];
-    cfg.stiffness[1] = 200.0;
-    cfg.damping[1] = 5.0;
-    let mut sim = Simulation::new(cfg).unwrap();
+    let (inertia, mut sim) = a2_alone(200.0, 5.0);
     let mut q_v = q0;
     q_v[1] += 2.0;
     sim.set_setpoint(&q_v).unwrap();
@@ -146,7 +144,7 @@ fn a_torque_past_the_effort_limit_is_clamped_at_it() {
     let (n, h) = (steps as f64, 0.001);
     let t = n * h;
     let moved = sim.readout().q[1] - q0[1];
-    let expected = effort / mm[(1, 1)] * h * h * n * (n + 1.0) / 2.0;
+    let expected = effort / inertia * h * h * n * (n + 1.0) / 2.0;
     assert!(
         (moved / expected - 1.0).abs() < 0.05,
         "A2 moved {moved} rad in {t} s, {expected} rad at the effort limit"
