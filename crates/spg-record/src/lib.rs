@@ -346,8 +346,8 @@ impl<W: Write> Recorder<W> {
         c.quaternions.push(quaternion);
     }
 
-    /// Adds one arrow (from `origin` along `vector`) to an entity's column (written at
-    /// [`Recorder::finish`]).
+    /// Adds one arrow (from `origin` along `vector`) to an entity's column (written at the next
+    /// [`Recorder::flush`]).
     pub fn arrow(&mut self, entity: &str, t: f64, origin: [f64; 3], vector: [f64; 3]) {
         let c = self.arrows.entry(entity.to_string()).or_default();
         c.times.push(t);
@@ -486,14 +486,18 @@ fn store_info(store: &StoreId) -> LogMsg {
     })
 }
 
-/// What a recording holds, per entity path: the number of rows (static rows included) and
-/// whether any of them is static.
-#[derive(Debug, Clone, Default, PartialEq, Eq)]
+/// What a recording holds, per entity path: the number of rows (static rows included), whether
+/// any of them is static, their times and their row ids.
+#[derive(Debug, Clone, Default, PartialEq)]
 pub struct EntityContents {
     /// Rows logged to the entity.
     pub rows: usize,
     /// Whether static data was logged to it.
     pub has_static: bool,
+    /// The rows' times on the simulation timeline (s), in file order (none for static rows).
+    pub times: Vec<f64>,
+    /// The rows' ids, in file order (the viewer tells rows apart by them: unique in a file).
+    pub row_ids: Vec<u128>,
 }
 
 /// Reads a `.rrd` file back and counts the rows of every entity (for tests and inspection).
@@ -503,6 +507,13 @@ pub fn read_contents(path: &Path) -> Result<BTreeMap<String, EntityContents>, Re
         let entry = out.entry(chunk.entity_path().to_string()).or_default();
         entry.rows += chunk.num_rows();
         entry.has_static |= chunk.is_static();
+        if let Some(times) = chunk.timelines().get(&rerun::TimelineName::from(TIMELINE)) {
+            let seconds = times.times_raw().iter().map(|ns| *ns as f64 / 1e9);
+            entry.times.extend(seconds);
+        }
+        entry
+            .row_ids
+            .extend(chunk.row_ids().map(|id| id.as_tuid().as_u128()));
     }
     Ok(out)
 }

@@ -76,3 +76,59 @@ fn stepwise_series_keep_the_ends_of_constant_stretches_and_poses_only_their_chan
     assert_eq!(contents["/world/moving"].rows, 3);
     std::fs::remove_file(&path).unwrap();
 }
+
+#[test]
+fn every_kind_of_row_is_written_with_its_time_and_an_id_of_its_own() {
+    let path = std::env::temp_dir().join(format!("spg-record-kinds-{}.rrd", std::process::id()));
+    let mut r = Recorder::create(&path, "spg-workbench-test", "kinds").unwrap();
+    for k in 0..4 {
+        let t = k as f64 * 0.25;
+        r.scalars("plots/pair", t, &[t, -t]);
+        r.transform("world/link", t, [t, 0.0, 0.0], [0.0, 0.0, 0.0, 1.0]);
+        r.arrow("world/arrow", t, [0.0; 3], [t, 1.0, 0.0]);
+    }
+    // Every buffered scalar counts: 4 × 2 values, 4 poses, 4 arrows.
+    assert_eq!(r.buffered_rows(), 8 + 4 + 4);
+    r.flush().unwrap();
+    assert_eq!(r.buffered_rows(), 0);
+    r.log_at("events", 1.5, &rerun::TextLog::new("late"))
+        .unwrap();
+    r.scalar("plots/pair_after_flush", 2.0, 1.0);
+    r.finish().unwrap();
+
+    let contents = read_contents(&path).unwrap();
+    assert_eq!(contents["/events"].times, [1.5]);
+    assert_eq!(contents["/world/arrow"].rows, 4);
+    assert_eq!(contents["/world/arrow"].times, [0.0, 0.25, 0.5, 0.75]);
+    assert_eq!(contents["/world/link"].times, [0.0, 0.25, 0.5, 0.75]);
+    assert_eq!(contents["/plots/pair_after_flush"].times, [2.0]);
+    // The recording's name is a static property.
+    assert!(contents["/__properties"].has_static, "{contents:?}");
+    let mut ids: Vec<u128> = contents.values().flat_map(|c| c.row_ids.clone()).collect();
+    let rows: usize = contents.values().map(|c| c.rows).sum();
+    assert_eq!(ids.len(), rows);
+    ids.sort_unstable();
+    ids.dedup();
+    assert_eq!(ids.len(), rows, "row ids repeat");
+    std::fs::remove_file(&path).unwrap();
+}
+
+#[test]
+fn an_attached_viewer_gets_the_identity_the_name_and_every_chunk() {
+    // No viewer listens on this port: messages are queued and counted, never delivered.
+    let live = spg_record::LiveStream::connect("rerun+http://127.0.0.1:9/proxy").unwrap();
+    let path = std::env::temp_dir().join(format!("spg-record-live-{}.rrd", std::process::id()));
+    let mut r = Recorder::create(&path, "spg-workbench-test", "live").unwrap();
+    r.attach(live);
+    r.scalar("plots/x", 0.0, 1.0);
+    r.log_at("events", 0.5, &rerun::TextLog::new("hello"))
+        .unwrap();
+    let finished = r.finish().unwrap();
+    let report = finished
+        .live
+        .expect("the live stream comes back")
+        .finish(std::time::Duration::from_millis(200));
+    // Store info, the name, the event, the series.
+    assert_eq!(report.queued + report.dropped, 4, "{report}");
+    std::fs::remove_file(&path).unwrap();
+}
