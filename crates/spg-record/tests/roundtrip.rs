@@ -132,3 +132,32 @@ fn an_attached_viewer_gets_the_identity_the_name_and_every_chunk() {
     assert_eq!(report.queued + report.dropped, 4, "{report}");
     std::fs::remove_file(&path).unwrap();
 }
+
+#[test]
+fn the_viewer_layout_holds_the_3d_view_and_the_plots() {
+    let path = std::env::temp_dir().join(format!("spg-record-layout-{}.rbl", std::process::id()));
+    spg_record::write_blueprint(&path, "spg-workbench-test", "layout").unwrap();
+    let contents = read_contents(&path).unwrap();
+    let views = contents
+        .keys()
+        .filter(|k| k.starts_with("/view/") && !k.ends_with("/ViewContents"))
+        .count();
+    // The 3D view and 8 plots: τ_s, h_s, tool position, tank, contact force, slack, QP
+    // iterations, other tasks.
+    assert_eq!(views, 9, "{:?}", contents.keys());
+    assert!(contents.contains_key("/viewport"));
+    let messages = spg_record::blueprint_messages("spg-workbench-test", "layout").unwrap();
+    let chunks = messages
+        .iter()
+        .filter(|m| matches!(m, rerun::log::LogMsg::ArrowMsg(..)))
+        .count();
+    assert!(chunks >= 9, "{chunks} chunks for the live viewer");
+    assert!(
+        matches!(
+            messages.last(),
+            Some(rerun::log::LogMsg::BlueprintActivationCommand(_))
+        ),
+        "the layout is activated last"
+    );
+    std::fs::remove_file(&path).unwrap();
+}
