@@ -161,3 +161,22 @@ fn the_viewer_layout_holds_the_3d_view_and_the_plots() {
     );
     std::fs::remove_file(&path).unwrap();
 }
+
+#[test]
+fn a_live_report_says_what_was_sent_dropped_and_delivered() {
+    let report = |dropped: u64, delivered: Result<(), String>| spg_record::LiveReport {
+        url: "rerun+http://127.0.0.1:9876/proxy".into(),
+        queued: 12,
+        dropped,
+        delivered,
+    };
+    assert_eq!(
+        report(0, Ok(())).to_string(),
+        "live viewer rerun+http://127.0.0.1:9876/proxy: 12 messages sent, all delivered"
+    );
+    assert_eq!(
+        report(1, Err("gone".into())).to_string(),
+        "live viewer rerun+http://127.0.0.1:9876/proxy: 12 messages sent, 1 dropped (the viewer \
+         did not keep up), not all delivered: gone"
+    );
+}
