@@ -74,6 +74,17 @@ fn stepwise_series_keep_the_ends_of_constant_stretches_and_poses_only_their_chan
     assert_eq!(contents["/world/fixed"].rows, 1);
     // 1, 2, 3: three distinct poses.
     assert_eq!(contents["/world/moving"].rows, 3);
+    let poses = spg_record::read_poses(&path).unwrap();
+    let moving = &poses["/world/moving"];
+    assert_eq!(moving.times, [0.0, 4.0, 5.0]);
+    let xs: Vec<f32> = moving.translations.iter().map(|t| t[0]).collect();
+    assert_eq!(xs, [1.0, 2.0, 3.0]);
+    assert_eq!(moving.quaternions, [[0.0, 0.0, 0.0, 1.0]; 3]);
+    assert_eq!(poses["/world/fixed"].translations, [[1.0, 2.0, 3.0]]);
+    assert!(
+        !poses.contains_key("/plots/bound"),
+        "only rows with a translation and a rotation"
+    );
     std::fs::remove_file(&path).unwrap();
 }
 
@@ -120,6 +131,9 @@ fn an_attached_viewer_gets_the_identity_the_name_and_every_chunk() {
     let path = std::env::temp_dir().join(format!("spg-record-live-{}.rrd", std::process::id()));
     let mut r = Recorder::create(&path, "spg-workbench-test", "live").unwrap();
     r.attach(live);
+    let layout = spg_record::blueprint_messages("spg-workbench-test", "live").unwrap();
+    let layout_messages = layout.len() as u64;
+    r.send_live(layout);
     r.scalar("plots/x", 0.0, 1.0);
     r.log_at("events", 0.5, &rerun::TextLog::new("hello"))
         .unwrap();
@@ -128,8 +142,12 @@ fn an_attached_viewer_gets_the_identity_the_name_and_every_chunk() {
         .live
         .expect("the live stream comes back")
         .finish(std::time::Duration::from_millis(200));
-    // Store info, the name, the event, the series.
-    assert_eq!(report.queued + report.dropped, 4, "{report}");
+    // Store info, the name, the layout, the event, the series.
+    assert_eq!(
+        report.queued + report.dropped,
+        4 + layout_messages,
+        "{report}"
+    );
     std::fs::remove_file(&path).unwrap();
 }
 
@@ -152,6 +170,13 @@ fn the_viewer_layout_holds_the_3d_view_and_the_plots() {
         .filter(|m| matches!(m, rerun::log::LogMsg::ArrowMsg(..)))
         .count();
     assert!(chunks >= 9, "{chunks} chunks for the live viewer");
+    assert!(
+        messages.iter().all(|m| {
+            matches!(m, rerun::log::LogMsg::BlueprintActivationCommand(_))
+                || m.store_id().kind() == rerun::StoreKind::Blueprint
+        }),
+        "only the blueprint store's messages"
+    );
     assert!(
         matches!(
             messages.last(),
