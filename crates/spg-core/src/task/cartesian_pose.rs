@@ -120,11 +120,6 @@ impl CartesianPose {
             jacobian: Matrix6xX::zeros(model.dof()),
         })
     }
-
-    /// The reference orientation in use (`None` before the first step for `Initial`).
-    pub fn reference(&self) -> Option<UnitQuaternion<f64>> {
-        self.captured
-    }
 }
 
 impl TaskFunction for CartesianPose {

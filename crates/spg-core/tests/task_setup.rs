@@ -1,0 +1,120 @@
+//! What the SPG makes of a task specification: `"initial"` bounds resolved to the task's value
+//! at the start (joint and Cartesian rows, through the subspace), the orientation reference, and
+//! what a built task says about itself (name, type, frame, bounds).
+
+mod common;
+
+use common::{axes, lbr4, loose_config};
+use spg_core::task::cartesian_pose::{self, OrientationSpec};
+use spg_core::task::spec::{Bound, JointRows};
+use spg_core::{
+    Bounds, FunctionSpec, Level, SetPointGenerator, SpgError, Stack, TaskKind, TaskSpec, Trajectory,
+};
+use spg_robot::{RobotData, forward_kinematics};
+
+const Q0: [f64; 7] = [0.3, 0.5, -0.4, -1.4, 0.6, 0.9, -0.2];
+
+fn initial(name: &str, function: FunctionSpec) -> TaskSpec {
+    let mut spec = TaskSpec::new(name, function, Bounds::Equal(Trajectory::Constant(vec![])));
+    spec.target = Some(Bound::Initial);
+    spec
+}
+
+fn pose(rows: &[usize], orientation: Option<OrientationSpec>) -> FunctionSpec {
+    FunctionSpec::CartesianPose(cartesian_pose::Spec {
+        frame: Some("tool_tip".into()),
+        axes: axes(rows),
+        orientation,
+        ..cartesian_pose::Spec::default()
+    })
+}
+
+fn build(tasks: Vec<TaskSpec>) -> Result<SetPointGenerator, SpgError> {
+    let model = lbr4();
+    let config = loose_config(&model);
+    let stack = Stack {
+        levels: vec![Level::new("level", tasks)],
+    };
+    SetPointGenerator::new(model, config, stack, &Q0)
+}
+
+#[test]
+fn initial_bounds_are_the_task_values_at_the_start() {
+    let spg = build(vec![
+        initial(
+            "joints",
+            FunctionSpec::JointPosition(JointRows::joints(&[1, 3])),
+        ),
+        initial("position", pose(&[2, 0], None)),
+    ])
+    .unwrap();
+    let model = lbr4();
+    let mut data = RobotData::new(&model);
+    forward_kinematics(&model, &mut data, &Q0).unwrap();
+    let tip = data.frame_pose(model.tip_frame()).translation.vector;
+    let tasks: Vec<_> = spg.tasks().collect();
+    assert_eq!(
+        tasks[0].bounds(),
+        &Bounds::Equal(Trajectory::Constant(vec![Q0[1], Q0[3]]))
+    );
+    let Bounds::Equal(Trajectory::Constant(p)) = tasks[1].bounds() else {
+        panic!("{:?}", tasks[1].bounds())
+    };
+    // Rows z, x of the tool tip, in that order.
+    assert!(
+        (p[0] - tip.z).abs() < 1e-12 && (p[1] - tip.x).abs() < 1e-12,
+        "{p:?} vs {tip:?}"
+    );
+}
+
+#[test]
+fn a_built_task_says_its_name_type_and_frame() {
+    let spg = build(vec![
+        initial(
+            "joints",
+            FunctionSpec::JointPosition(JointRows::joints(&[0])),
+        ),
+        initial("pose", pose(&[0, 1, 2, 3, 4, 5], None)),
+    ])
+    .unwrap();
+    let tasks: Vec<_> = spg.tasks().collect();
+    assert_eq!(
+        (tasks[0].name(), tasks[0].kind(), tasks[0].frame()),
+        ("joints", TaskKind::JointPosition, None)
+    );
+    let model = lbr4();
+    assert_eq!(
+        (tasks[1].name(), tasks[1].kind(), tasks[1].frame()),
+        ("pose", TaskKind::CartesianPose, model.frame_id("tool_tip"))
+    );
+    assert_eq!(tasks[1].dim(), 6);
+}
+
+#[test]
+fn the_orientation_reference_is_initial_or_a_unit_quaternion() {
+    let with = |o: Option<OrientationSpec>| build(vec![initial("pose", pose(&[3, 4, 5], o))]);
+    let start = |o: Option<OrientationSpec>| {
+        let spg = with(o).unwrap();
+        let Bounds::Equal(Trajectory::Constant(v)) = spg.tasks().next().unwrap().bounds() else {
+            panic!("a constant target")
+        };
+        nalgebra::Vector3::from_column_slice(v).norm()
+    };
+    // The initial orientation: the rotation rows start at no error; a fixed identity reference:
+    // at the tool's rotation angle.
+    for o in [None, Some(OrientationSpec::Named("initial".into()))] {
+        assert!(start(o) < 1e-15);
+    }
+    let angle = start(Some(OrientationSpec::Quaternion([0.0, 0.0, 0.0, 1.0])));
+    assert!(angle > 0.5, "the tool is turned {angle} rad from the base");
+    let err = with(Some(OrientationSpec::Named("start".into())))
+        .err()
+        .expect("an unknown name is refused")
+        .to_string();
+    assert!(err.contains("unknown orientation 'start'"), "{err}");
+    let err = with(Some(OrientationSpec::Quaternion([0.0, 0.0, 0.0, 2.0])))
+        .err()
+        .expect("a non-unit quaternion is refused")
+        .to_string();
+    assert!(err.contains("unit length"), "{err}");
+}
