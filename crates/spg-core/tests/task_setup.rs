@@ -118,3 +118,54 @@ fn the_orientation_reference_is_initial_or_a_unit_quaternion() {
         .to_string();
     assert!(err.contains("unit length"), "{err}");
 }
+
+#[test]
+fn gains_are_one_per_task_or_one_per_row() {
+    let joints = || FunctionSpec::JointPosition(JointRows::joints(&[0, 2]));
+    build(vec![initial("joints", joints()).with_gain(vec![1.0, 2.0])]).unwrap();
+    let err = build(vec![
+        initial("joints", joints()).with_gain(vec![1.0, 2.0, 3.0]),
+    ])
+    .err()
+    .expect("three gains for two rows")
+    .to_string();
+    assert!(
+        err.contains("gain has 3 values, the task has 2 rows"),
+        "{err}"
+    );
+}
+
+#[test]
+fn a_task_without_bounds_or_with_both_kinds_says_so() {
+    let joints = || FunctionSpec::JointPosition(JointRows::joints(&[0]));
+    let mut none = initial("none", joints());
+    none.target = None;
+    let err = build(vec![none]).err().unwrap().to_string();
+    assert!(err.contains("a task needs `target`"), "{err}");
+    let mut both = initial("both", joints());
+    both.lower = Some(Bound::Initial);
+    let err = build(vec![both]).err().unwrap().to_string();
+    assert!(err.contains("not both"), "{err}");
+}
+
+#[test]
+fn the_rotation_vector_rate_maps_angular_velocity_to_the_rate_of_log_r() {
+    use nalgebra::{Rotation3, Vector3};
+    use spg_core::task::cartesian_pose::rotation_vector_rate;
+    let omega = Vector3::new(0.3, -0.7, 0.5);
+    let h = 1e-7;
+    // From just above the series' switch at 1e-3 rad (below it the c(θ)θ² term is under 1e-7
+    // and finite differences cannot see it) to near π.
+    for theta in [5e-3, 0.3, 1.5, 2.8] {
+        let phi = Vector3::new(0.48, 0.6, 0.64) * theta;
+        let r = Rotation3::new(phi);
+        let ahead = (Rotation3::new(omega * h) * r).scaled_axis();
+        let behind = (Rotation3::new(-omega * h) * r).scaled_axis();
+        let numeric = (ahead - behind) / (2.0 * h);
+        let exact = rotation_vector_rate(&phi) * omega;
+        assert!(
+            (numeric - exact).norm() < 1e-6,
+            "θ = {theta}: {exact:?} vs {numeric:?}"
+        );
+    }
+}
