@@ -411,14 +411,6 @@ pub struct CartesianRows {
 }
 
 impl CartesianRows {
-    /// The listed axes of the base frame.
-    pub fn axes(axes: &[Axis]) -> CartesianRows {
-        CartesianRows {
-            axes: Some(axes.to_vec()),
-            ..CartesianRows::default()
-        }
-    }
-
     /// The task frame's rotation from the base.
     pub fn task_frame(&self) -> Rotation3<f64> {
         let r = self.task_frame_rpy_deg.map(f64::to_radians);
