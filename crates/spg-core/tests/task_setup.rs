@@ -169,3 +169,52 @@ fn the_rotation_vector_rate_maps_angular_velocity_to_the_rate_of_log_r() {
         );
     }
 }
+
+#[test]
+fn near_zero_the_rotation_vector_rate_is_its_closed_form() {
+    use nalgebra::{Matrix3, Vector3};
+    use spg_core::task::cartesian_pose::rotation_vector_rate;
+    // Below 1e-3 rad the series of c(θ) stands in for the closed form, whose cancellation costs
+    // only ~1e-10 in c there, ~1e-16 in the matrix.
+    for theta in [5e-4f64, 9.99e-4] {
+        let phi = Vector3::new(0.48, 0.6, 0.64) * theta;
+        let c = 1.0 / (theta * theta) - (1.0 + theta.cos()) / (2.0 * theta * theta.sin());
+        let k = phi.cross_matrix();
+        let closed = Matrix3::identity() - 0.5 * k + c * k * k;
+        let got = rotation_vector_rate(&phi);
+        assert!(
+            (got - closed).norm() < 1e-14,
+            "θ = {theta}: off by {}",
+            (got - closed).norm()
+        );
+    }
+}
+
+#[test]
+fn crossed_bounds_meet_at_their_centre_inside_the_feedback_interval() {
+    use spg_core::task::reconcile;
+    assert_eq!(reconcile((1.0, 2.0), (-1.0, 1.0)), (1.0, 2.0, false));
+    assert_eq!(reconcile((3.0, 1.0), (-10.0, 10.0)), (2.0, 2.0, true));
+    assert_eq!(reconcile((3.0, 1.0), (-10.0, 1.5)), (1.5, 1.5, true));
+    assert_eq!(reconcile((3.0, 1.0), (2.5, 10.0)), (2.5, 2.5, true));
+    // A crossed feedback interval: the centre alone.
+    assert_eq!(reconcile((3.0, 1.0), (5.0, -5.0)), (2.0, 2.0, true));
+}
+
+#[test]
+fn equal_lower_and_upper_bounds_are_a_range_of_one_point() {
+    let mut spec = initial(
+        "joints",
+        FunctionSpec::JointPosition(JointRows::joints(&[0])),
+    );
+    spec.target = None;
+    spec.lower = Some(Bound::Given(Trajectory::Constant(vec![0.3])));
+    spec.upper = Some(Bound::Given(Trajectory::Constant(vec![0.3])));
+    build(vec![spec.clone()]).unwrap();
+    spec.lower = Some(Bound::Given(Trajectory::Constant(vec![0.4])));
+    let err = build(vec![spec]).err().unwrap().to_string();
+    assert!(
+        err.contains("lower bound 0.4 exceeds upper bound 0.3 in row 0"),
+        "{err}"
+    );
+}
