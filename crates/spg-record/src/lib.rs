@@ -662,7 +662,7 @@ const ACTIVATE: rerun::blueprint::BlueprintActivation = rerun::blueprint::Bluepr
     make_default: true,
 };
 
-/// Writes the viewer layout ([`blueprint`]) into its own file (`.rbl`). Kept out of the `.rrd`
+/// Writes the viewer layout (see `blueprint`) into its own file (`.rbl`). Kept out of the `.rrd`
 /// because rerun gives blueprint data random ids; open both with `rerun <scene>.rrd <scene>.rbl`.
 pub fn write_blueprint(
     path: &Path,
