@@ -52,16 +52,6 @@ pub enum JointDrive {
     Motor,
 }
 
-impl JointDrive {
-    /// The scene's name of the drive (`run.joint_drive`).
-    pub fn name(self) -> &'static str {
-        match self {
-            JointDrive::Spring => "spring",
-            JointDrive::Motor => "motor",
-        }
-    }
-}
-
 impl SimConfig {
     /// Solver substeps per physics step unless a scene says otherwise.
     pub const DEFAULT_SUBSTEPS: usize = 1;

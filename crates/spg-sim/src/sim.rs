@@ -264,7 +264,6 @@ impl Simulation {
                     .set_motor_position(j.axis, q_v as f32, k as f32, d as f32);
             } else {
                 joint.set_spring(j.coordinate, k as f32, q_v as f32);
-                joint.data.set_motor_position(j.axis, q_v as f32, 0.0, 0.0);
                 joint.data.motor_axes.remove(JointAxesMask::from(j.axis));
             }
             mb.damping_mut()[dof] = if clamped { 0.0 } else { d as f32 };
