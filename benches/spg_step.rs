@@ -7,15 +7,11 @@
 //! Before measuring, it prints for each solver the median per-level time (over 2000 steps), the
 //! whole step's median, p99 and maximum, and the heap allocations per step.
 
-// A counting global allocator needs `unsafe impl GlobalAlloc`.
-#![allow(unsafe_code)]
-
-use std::alloc::{GlobalAlloc, Layout, System};
 use std::hint::black_box;
-use std::sync::atomic::{AtomicUsize, Ordering};
 
 use criterion::{Criterion, criterion_group, criterion_main};
 use nalgebra::Rotation3;
+use spg_alloc_count::{Counting, allocations_during};
 use spg_core::task::spec::{Axis, JointRows};
 use spg_core::task::{cartesian_pose, wrench};
 use spg_core::{
@@ -23,23 +19,6 @@ use spg_core::{
     TaskSpec, Trajectory,
 };
 use spg_robot::{RobotData, RobotModel, forward_kinematics};
-
-struct Counting;
-static ALLOCATIONS: AtomicUsize = AtomicUsize::new(0);
-
-unsafe impl GlobalAlloc for Counting {
-    unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
-        ALLOCATIONS.fetch_add(1, Ordering::Relaxed);
-        unsafe { System.alloc(layout) }
-    }
-    unsafe fn dealloc(&self, ptr: *mut u8, layout: Layout) {
-        unsafe { System.dealloc(ptr, layout) }
-    }
-    unsafe fn realloc(&self, ptr: *mut u8, layout: Layout, new_size: usize) -> *mut u8 {
-        ALLOCATIONS.fetch_add(1, Ordering::Relaxed);
-        unsafe { System.realloc(ptr, layout, new_size) }
-    }
-}
 
 #[global_allocator]
 static GLOBAL: Counting = Counting;
@@ -139,9 +118,10 @@ fn warm_up(name: &str, spg: &mut SetPointGenerator) -> f64 {
     let mut per_level: Vec<Vec<f64>> = vec![Vec::new(); spg.report().levels.len()];
     let mut whole = Vec::new();
     let mut iterations = vec![0u32; spg.report().levels.len()];
-    let before = ALLOCATIONS.load(Ordering::Relaxed);
+    let mut allocations = 0;
     for _ in 0..steps {
-        let r = spg.step(t, &Q_CONTACT, Some(&[0.0; 7]));
+        let (r, a) = allocations_during(|| spg.step(t, &Q_CONTACT, Some(&[0.0; 7])));
+        allocations += a;
         for ((acc, l), it) in per_level.iter_mut().zip(&r.levels).zip(&mut iterations) {
             acc.push(l.seconds);
             *it = (*it).max(l.iterations);
@@ -149,7 +129,7 @@ fn warm_up(name: &str, spg: &mut SetPointGenerator) -> f64 {
         whole.push(r.seconds);
         t += 0.002;
     }
-    let allocations = (ALLOCATIONS.load(Ordering::Relaxed) - before) as f64 / steps as f64;
+    let allocations = allocations as f64 / steps as f64;
     whole.sort_by(f64::total_cmp);
     eprintln!(
         "spg_step/{name}: whole step median {:.1} µs, p99 {:.1} µs, max {:.1} µs; heap \

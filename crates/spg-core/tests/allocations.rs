@@ -1,39 +1,18 @@
 //! Heap allocations of an SPG step: every buffer is allocated when the SPG is built (Clarabel's
-//! only on its first solve); a step with the default active-set solver allocates nothing.
-
-// A counting global allocator needs `unsafe impl GlobalAlloc`.
-#![allow(unsafe_code)]
+//! on its first solve); a step with the default active-set solver allocates nothing, one with
+//! Clarabel one buffer per level.
 
 mod common;
 
-use std::alloc::{GlobalAlloc, Layout, System};
-use std::sync::atomic::{AtomicUsize, Ordering};
-
 use common::*;
 use nalgebra::Isometry3;
+use spg_alloc_count::{Counting, allocations_during};
 use spg_core::task::{distance, wrench};
 use spg_core::{
     Bounds, Environment, FunctionSpec, Level, Obstacle, SetPointGenerator, Stack, StepOutcome,
     TaskSpec,
 };
 use spg_robot::Geometry;
-
-struct Counting;
-static ALLOCATIONS: AtomicUsize = AtomicUsize::new(0);
-
-unsafe impl GlobalAlloc for Counting {
-    unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
-        ALLOCATIONS.fetch_add(1, Ordering::SeqCst);
-        unsafe { System.alloc(layout) }
-    }
-    unsafe fn dealloc(&self, ptr: *mut u8, layout: Layout) {
-        unsafe { System.dealloc(ptr, layout) }
-    }
-    unsafe fn realloc(&self, ptr: *mut u8, layout: Layout, new_size: usize) -> *mut u8 {
-        ALLOCATIONS.fetch_add(1, Ordering::SeqCst);
-        unsafe { System.realloc(ptr, layout, new_size) }
-    }
-}
 
 #[global_allocator]
 static GLOBAL: Counting = Counting;
@@ -124,12 +103,57 @@ fn a_step_allocates_nothing() {
     assert!(tasks[4].sigma[0] > 0.0, "apart: {:?}", tasks[4].sigma);
     assert!(tasks[5].sigma[0] < 0.0, "overlapping: {:?}", tasks[5].sigma);
     let steps = 100;
-    let before = ALLOCATIONS.load(Ordering::SeqCst);
-    for k in 10..10 + steps {
-        let r = spg.step(k as f64 * 0.002, &q0, Some(&[0.0; 7]));
-        assert_eq!(r.outcome, StepOutcome::Solved);
-    }
-    let per_step = (ALLOCATIONS.load(Ordering::SeqCst) - before) as f64 / steps as f64;
+    let ((), allocations) = allocations_during(|| {
+        for k in 10..10 + steps {
+            let r = spg.step(k as f64 * 0.002, &q0, Some(&[0.0; 7]));
+            assert_eq!(r.outcome, StepOutcome::Solved);
+        }
+    });
+    let per_step = allocations as f64 / steps as f64;
     assert_eq!(per_step, 0.0, "{per_step} allocations per step");
     eprintln!("allocations per step: {per_step}");
+}
+
+#[test]
+fn clarabel_allocates_only_its_per_solve_buffer_after_the_first_solve() {
+    let model = lbr4();
+    let q0 = [0.2, 0.6, -0.1, -1.3, 0.1, 0.9, 0.0];
+    let levels = vec![
+        torque_limits(50.0, 10.0),
+        Level::new(
+            "pose",
+            vec![pose_task(
+                &model,
+                "pose",
+                "tool_tip",
+                &[0, 1, 2],
+                Bounds::Equal(constant(&[0.5, 0.1, 0.4])),
+                5.0,
+            )],
+        ),
+    ];
+    let mut config = loose_config(&model);
+    config.solver.kind = spg_core::SolverKind::Clarabel;
+    let mut spg = SetPointGenerator::new(model, config, Stack { levels }, &q0).unwrap();
+    let (_, first) = allocations_during(|| spg.step(0.0, &q0, Some(&[0.0; 7])).outcome.clone());
+    let steps = 20;
+    let (outcomes, allocations) = allocations_during(|| {
+        let mut solved = 0;
+        for k in 1..=steps {
+            solved += usize::from(
+                spg.step(k as f64 * 0.002, &q0, Some(&[0.0; 7])).outcome == StepOutcome::Solved,
+            );
+        }
+        solved
+    });
+    assert_eq!(outcomes, steps);
+    // The first step creates each level's Clarabel solver; after it each level's solve makes
+    // one allocation inside Clarabel, and a solver is never created again while ρ stays.
+    let level_solves = 2 * steps;
+    // (Creating one takes about a hundred.)
+    assert!(first > 2 * 50, "{first} allocations on the first step");
+    assert!(
+        allocations <= level_solves,
+        "{allocations} allocations in {level_solves} level solves"
+    );
 }
