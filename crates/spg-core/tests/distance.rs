@@ -101,6 +101,107 @@ fn the_distance_of_the_tool_sphere_from_a_ball_is_the_gap_between_them() {
 }
 
 #[test]
+fn boxes_cylinders_and_capsules_have_the_sizes_the_obstacle_gives() {
+    let model = lbr4();
+    let c = tip_sphere_centre(&model, &Q);
+    // The tool sphere (radius 0.015) above or beside each obstacle's face, end or side at a
+    // known gap; the tool's shaft is farther away.
+    let r = 0.015;
+    let half_pi = std::f64::consts::FRAC_PI_2;
+    let cases = [
+        // A box's top face (half height 0.05).
+        (
+            obstacle(
+                "box below",
+                Geometry::Box {
+                    size: Vector3::new(0.2, 0.3, 0.1),
+                },
+                [c.x, c.y, c.z - r - 0.02 - 0.05],
+                [0.0; 3],
+            ),
+            0.02,
+        ),
+        // A box's side face (half width 0.05 along x).
+        (
+            obstacle(
+                "box beside",
+                Geometry::Box {
+                    size: Vector3::new(0.1, 0.3, 0.3),
+                },
+                [c.x + r + 0.03 + 0.05, c.y, c.z],
+                [0.0; 3],
+            ),
+            0.03,
+        ),
+        // A cylinder's end face: its axis is z (half length 0.1).
+        (
+            obstacle(
+                "cylinder end",
+                Geometry::Cylinder {
+                    radius: 0.04,
+                    length: 0.2,
+                },
+                [c.x, c.y, c.z - r - 0.01 - 0.1],
+                [0.0; 3],
+            ),
+            0.01,
+        ),
+        // A cylinder turned to lie along x: its side (radius 0.04) below.
+        (
+            obstacle(
+                "cylinder side",
+                Geometry::Cylinder {
+                    radius: 0.04,
+                    length: 0.3,
+                },
+                [c.x, c.y, c.z - r - 0.025 - 0.04],
+                [0.0, half_pi, 0.0],
+            ),
+            0.025,
+        ),
+        // A capsule along z: its end cap's top at half length 0.05 + radius 0.02.
+        (
+            obstacle(
+                "capsule",
+                Geometry::Capsule {
+                    radius: 0.02,
+                    length: 0.1,
+                },
+                [c.x, c.y, c.z - r - 0.015 - 0.07],
+                [0.0; 3],
+            ),
+            0.015,
+        ),
+    ];
+    for (o, gap) in cases {
+        let name = o.name.clone();
+        let env = Environment { obstacles: vec![o] };
+        let (d, _) = evaluate(&model, &env, &distance_task("tool", &name), &Q);
+        assert!((d - gap).abs() < 1e-9, "{name}: d = {d}, gap {gap}");
+    }
+}
+
+#[test]
+fn a_distance_task_says_which_link_it_measures() {
+    let model = lbr4();
+    let env = Environment {
+        obstacles: vec![obstacle(
+            "ball",
+            Geometry::Sphere { radius: 0.02 },
+            [0.5, 0.0, 0.0],
+            [0.0; 3],
+        )],
+    };
+    let stack = Stack {
+        levels: vec![Level::new("only", vec![distance_task("tool", "ball")])],
+    };
+    let spg =
+        SetPointGenerator::with_environment(model.clone(), loose_config(&model), stack, &env, &Q)
+            .unwrap();
+    assert_eq!(spg.tasks().next().unwrap().frame(), model.frame_id("tool"));
+}
+
+#[test]
 fn the_distance_jacobian_is_the_derivative_of_the_distance() {
     let model = lbr4();
     let centre = tip_sphere_centre(&model, &Q);

@@ -7,6 +7,7 @@ mod common;
 use common::{axes, lbr4, loose_config};
 use spg_core::task::cartesian_pose::{self, OrientationSpec};
 use spg_core::task::spec::{Bound, JointRows};
+use spg_core::task::wrench::{self, Pseudoinverse};
 use spg_core::{
     Bounds, FunctionSpec, Level, SetPointGenerator, SpgError, Stack, TaskKind, TaskSpec, Trajectory,
 };
@@ -194,11 +195,12 @@ fn near_zero_the_rotation_vector_rate_is_its_closed_form() {
 fn crossed_bounds_meet_at_their_centre_inside_the_feedback_interval() {
     use spg_core::task::reconcile;
     assert_eq!(reconcile((1.0, 2.0), (-1.0, 1.0)), (1.0, 2.0, false));
-    assert_eq!(reconcile((3.0, 1.0), (-10.0, 10.0)), (2.0, 2.0, true));
-    assert_eq!(reconcile((3.0, 1.0), (-10.0, 1.5)), (1.5, 1.5, true));
-    assert_eq!(reconcile((3.0, 1.0), (2.5, 10.0)), (2.5, 2.5, true));
+    assert_eq!(reconcile((4.0, 2.0), (-10.0, 10.0)), (3.0, 3.0, true));
+    assert_eq!(reconcile((4.0, 2.0), (-10.0, 2.5)), (2.5, 2.5, true));
+    assert_eq!(reconcile((4.0, 2.0), (3.5, 10.0)), (3.5, 3.5, true));
     // A crossed feedback interval: the centre alone.
-    assert_eq!(reconcile((3.0, 1.0), (5.0, -5.0)), (2.0, 2.0, true));
+    assert_eq!(reconcile((4.0, 2.0), (5.0, -5.0)), (3.0, 3.0, true));
+    assert_eq!(reconcile((-1.0, -3.0), (5.0, -5.0)), (-2.0, -2.0, true));
 }
 
 #[test]
@@ -216,5 +218,107 @@ fn equal_lower_and_upper_bounds_are_a_range_of_one_point() {
     assert!(
         err.contains("lower bound 0.4 exceeds upper bound 0.3 in row 0"),
         "{err}"
+    );
+}
+
+#[test]
+fn an_explicit_cartesian_subspace_is_used_as_given_and_never_mixed_with_axes() {
+    // One row along the base's x + y diagonal.
+    let s = std::f64::consts::FRAC_1_SQRT_2;
+    let diagonal = vec![vec![s], vec![s], vec![0.0], vec![0.0], vec![0.0], vec![0.0]];
+    let spec = |axes, task_frame_rpy_deg| {
+        FunctionSpec::CartesianPose(cartesian_pose::Spec {
+            frame: Some("tool_tip".into()),
+            axes,
+            task_frame_rpy_deg,
+            subspace: Some(diagonal.clone()),
+            ..cartesian_pose::Spec::default()
+        })
+    };
+    let spg = build(vec![initial("diagonal", spec(None, [0.0; 3]))]).unwrap();
+    let task = spg.tasks().next().unwrap();
+    let m = task.subspace().matrix();
+    assert_eq!((m.nrows(), m.ncols()), (6, 1));
+    for (i, row) in diagonal.iter().enumerate() {
+        assert_eq!(m[(i, 0)], row[0], "row {i}");
+    }
+    // Its "initial" target is the tip's position along the diagonal.
+    let model = lbr4();
+    let mut data = RobotData::new(&model);
+    forward_kinematics(&model, &mut data, &Q0).unwrap();
+    let tip = data.frame_pose(model.tip_frame()).translation.vector;
+    let Bounds::Equal(Trajectory::Constant(p)) = task.bounds() else {
+        panic!("{:?}", task.bounds())
+    };
+    assert!((p[0] - s * (tip.x + tip.y)).abs() < 1e-12, "{p:?}");
+    // With axes or a task frame besides it, the task is refused, whichever was added.
+    for mixed in [spec(axes(&[0]), [0.0; 3]), spec(None, [0.0, 0.0, 10.0])] {
+        let e = build(vec![initial("diagonal", mixed)]).err().unwrap();
+        let SpgError::Task {
+            task,
+            field: Some("subspace"),
+            reason,
+        } = &e
+        else {
+            panic!("{e:?}")
+        };
+        assert_eq!(task, "diagonal");
+        assert_eq!(
+            reason,
+            "give either subspace or axes and task_frame_rpy_deg, not both"
+        );
+    }
+}
+
+/// A planar two-joint arm whose links have no `<inertial>`: kinematics only.
+fn planar_without_inertials() -> spg_robot::RobotModel {
+    let urdf = "<robot name='bare'><link name='base'/><link name='l0'/><link name='l1'/>\
+        <link name='tip'/>\
+        <joint name='j0' type='revolute'><parent link='base'/><child link='l0'/>\
+        <axis xyz='0 0 1'/><limit lower='-2' upper='2' velocity='2' effort='100'/></joint>\
+        <joint name='j1' type='revolute'><parent link='l0'/><child link='l1'/>\
+        <origin xyz='0.5 0 0'/><axis xyz='0 0 1'/>\
+        <limit lower='-2' upper='2' velocity='2' effort='100'/></joint>\
+        <joint name='tip_joint' type='fixed'><parent link='l1'/><child link='tip'/>\
+        <origin xyz='0.5 0 0'/></joint></robot>";
+    spg_robot::RobotModel::from_urdf_str(urdf, "base", "tip").unwrap()
+}
+
+#[test]
+fn without_inertials_only_the_dynamically_consistent_wrench_estimate_is_refused() {
+    let model = planar_without_inertials();
+    let build = |pseudoinverse| {
+        let task = TaskSpec::new(
+            "push",
+            FunctionSpec::Wrench(wrench::Spec {
+                axes: axes(&[0, 1]),
+                pseudoinverse,
+                ..wrench::Spec::default()
+            }),
+            Bounds::Equal(Trajectory::Constant(vec![0.0, 0.0])),
+        );
+        let stack = Stack {
+            levels: vec![Level::new("level", vec![task])],
+        };
+        SetPointGenerator::new(model.clone(), loose_config(&model), stack, &[0.3, 0.5])
+    };
+    let spg = build(Pseudoinverse::MoorePenrose).expect("J⁺ needs kinematics only");
+    // A wrench task says which frame it estimates at: the tip, when left out.
+    assert_eq!(spg.tasks().next().unwrap().frame(), model.frame_id("tip"));
+    let e = build(Pseudoinverse::DynamicallyConsistent)
+        .err()
+        .expect("M(q) needs inertials");
+    let SpgError::Task {
+        task,
+        field: Some("pseudoinverse"),
+        reason,
+    } = &e
+    else {
+        panic!("{e:?}")
+    };
+    assert_eq!(task, "push");
+    assert!(
+        reason.contains("link 'l0' (moved by joint 'j0') has no <inertial>"),
+        "{reason}"
     );
 }

@@ -652,3 +652,129 @@ impl LevelSolver for ActiveSetSolver {
         }
     }
 }
+
+/// The certificate and the factorisation on hand-made data: what the module's doc says each
+/// KKT residual is, computed by hand for known points, and where a pivot counts as singular.
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::limits::{BoundSource, Interval};
+    use crate::qp::Rows;
+
+    /// One joint, `ρ = 0.5`, one own range row `1 ≤ 2q̇ − s ≤ 3` and the joint bound
+    /// `q̇ ≤ 4/9`. The optimum: the row at its lower side with `λ = 1/9` (`q̇ = 2λ/ρ = 4/9`,
+    /// `s = −λ`), the joint exactly at its bound with multiplier 0.
+    fn data() -> (Rows, [Interval; 1]) {
+        let mut rows = Rows::new(vec![RowKind::Range], 1);
+        rows.a[(0, 0)] = 2.0;
+        rows.lower[0] = 1.0;
+        rows.upper[0] = 3.0;
+        let joints = [Interval {
+            lower: -10.0,
+            upper: 4.0 / 9.0,
+            lower_source: BoundSource::Unbounded,
+            upper_source: BoundSource::Position,
+        }];
+        (rows, joints)
+    }
+
+    fn problem<'a>(rows: &'a Rows, joints: &'a [Interval]) -> LevelProblem<'a> {
+        LevelProblem::new(rows, 0..1, 0.5, 1e-6, joints)
+    }
+
+    fn loaded() -> ActiveSetSolver {
+        let (rows, joints) = data();
+        let mut solver = ActiveSetSolver::new(1, 1, 0, &SolverConfig::default());
+        solver.load(&problem(&rows, &joints)).unwrap();
+        solver
+    }
+
+    /// The residuals at `z` with these working constraints (constraint, side, multiplier).
+    fn at(z: [f64; 2], working: &[(usize, Side, f64)]) -> KktResiduals {
+        let mut s = loaded();
+        s.z.copy_from_slice(&z);
+        s.side.fill(Side::Inactive);
+        for (p, &(c, side, l)) in working.iter().enumerate() {
+            s.working.push(c);
+            s.side[c] = side;
+            s.lambda[p] = l;
+        }
+        s.residuals()
+    }
+
+    fn close(a: f64, b: f64, what: &str) {
+        assert!((a - b).abs() <= 1e-15, "{what}: {a} against {b}");
+    }
+
+    #[test]
+    fn at_the_optimum_every_residual_vanishes_and_the_solver_finds_it() {
+        let r = at(
+            [4.0 / 9.0, -1.0 / 9.0],
+            &[(0, Side::Lower, 1.0 / 9.0), (1, Side::Upper, 0.0)],
+        );
+        assert!(r.max() <= 1e-15, "{r:?}");
+        let (rows, joints) = data();
+        let mut solver = ActiveSetSolver::new(1, 1, 0, &SolverConfig::default());
+        let mut x = [0.0];
+        let result = solver.solve(&problem(&rows, &joints), &[0.0], &mut x);
+        assert_eq!(result.status, SolveStatus::Solved);
+        close(x[0], 4.0 / 9.0, "q̇");
+    }
+
+    #[test]
+    fn a_wrong_multiplier_shows_in_stationarity_and_in_its_sign() {
+        // The joint's multiplier 0.3 instead of 0: Hz − C_Wᵀλ = (0.5·4/9 − 2/9 − 0.3, −1/9 + 1/9),
+        // over 1 + Σ|λ_c||c_c| with |c_row| = |(2, −1)| = √5 and |c_joint| = 1; and 0.3 on the
+        // upper side has the wrong sign, over 1 + max|λ| = 1.3.
+        let r = at(
+            [4.0 / 9.0, -1.0 / 9.0],
+            &[(0, Side::Lower, 1.0 / 9.0), (1, Side::Upper, 0.3)],
+        );
+        let scale = 1.0 + 5f64.sqrt() / 9.0 + 0.3;
+        close(r.stationarity, 0.3 / scale, "stationarity");
+        close(r.dual, 0.3 / 1.3, "dual");
+        close(r.primal, 0.0, "primal");
+        close(r.complementarity, 0.0, "complementarity");
+        assert_eq!(r.max(), r.dual);
+    }
+
+    #[test]
+    fn an_infeasible_point_shows_in_primal_feasibility_and_complementarity() {
+        // q̇ = 0.6 is past the joint's bound 4/9; the working row's value 2·0.6 + 1/9 is not at
+        // its lower side 1.
+        let r = at([0.6, -1.0 / 9.0], &[(0, Side::Lower, 1.0 / 9.0)]);
+        let value = 1.2 + 1.0 / 9.0;
+        close(r.primal, (0.6 - 4.0 / 9.0) / 1.6, "primal");
+        close(
+            r.complementarity,
+            (value - 1.0) / (1.0 + value),
+            "complementarity",
+        );
+        let scale = 1.0 + 5f64.sqrt() / 9.0;
+        close(
+            r.stationarity,
+            (0.5 * 0.6 - 2.0 / 9.0) / scale,
+            "stationarity",
+        );
+        close(r.dual, 0.0, "dual");
+    }
+
+    #[test]
+    fn a_pivot_below_its_share_of_the_diagonal_is_singular() {
+        // [[4, 2], [2, 3]] = L Lᵀ with L = [[2, 0], [1, √2]] (lower triangle, row-major).
+        let mut s = [4.0, 0.0, 2.0, 3.0];
+        assert!(cholesky(&mut s, 2));
+        assert_eq!([s[0], s[2]], [2.0, 1.0]);
+        close(s[3], 2f64.sqrt(), "L₂₂");
+        let mut v = [2.0, 1.0];
+        cholesky_solve(&s, 2, &mut v);
+        // [[4, 2], [2, 3]]⁻¹ (2, 1) = (0.5, 0).
+        close(v[0], 0.5, "x₀");
+        close(v[1], 0.0, "x₁");
+        // Exactly singular, and singular to 5e-13 of a diagonal of 100 (the tolerance: 1e-12).
+        assert!(!cholesky(&mut [1.0, 0.0, 1.0, 1.0], 2));
+        assert!(!cholesky(&mut [100.0, 0.0, 100.0, 100.0 + 5e-13], 2));
+        assert!(cholesky(&mut [100.0, 0.0, 100.0, 100.0 + 5e-11], 2));
+        assert!(!cholesky(&mut [f64::NAN, 0.0, 1.0, 1.0], 2));
+    }
+}
