@@ -17,10 +17,13 @@ use spg_robot::Geometry;
 #[global_allocator]
 static GLOBAL: Counting = Counting;
 
+/// A configuration away from singularities and limits.
+const Q0: [f64; 7] = [0.2, 0.6, -0.1, -1.3, 0.1, 0.9, 0.0];
+
 #[test]
 fn a_step_allocates_nothing() {
     let model = lbr4();
-    let q0 = [0.2, 0.6, -0.1, -1.3, 0.1, 0.9, 0.0];
+    let q0 = Q0;
     let levels = vec![
         torque_limits(50.0, 10.0),
         Level::new(
@@ -117,7 +120,7 @@ fn a_step_allocates_nothing() {
 #[test]
 fn clarabel_allocates_only_its_per_solve_buffer_after_the_first_solve() {
     let model = lbr4();
-    let q0 = [0.2, 0.6, -0.1, -1.3, 0.1, 0.9, 0.0];
+    let q0 = Q0;
     let levels = vec![
         torque_limits(50.0, 10.0),
         Level::new(

@@ -181,17 +181,22 @@ fn boxes_cylinders_and_capsules_have_the_sizes_the_obstacle_gives() {
     }
 }
 
-#[test]
-fn a_distance_task_says_which_link_it_measures() {
-    let model = lbr4();
-    let env = Environment {
+/// An environment of one ball, "ball", away from the arm.
+fn a_ball() -> Environment {
+    Environment {
         obstacles: vec![obstacle(
             "ball",
             Geometry::Sphere { radius: 0.02 },
             [0.5, 0.0, 0.0],
             [0.0; 3],
         )],
-    };
+    }
+}
+
+#[test]
+fn a_distance_task_says_which_link_it_measures() {
+    let model = lbr4();
+    let env = a_ball();
     let stack = Stack {
         levels: vec![Level::new("only", vec![distance_task("tool", "ball")])],
     };
@@ -277,14 +282,7 @@ fn the_distance_jacobian_is_the_derivative_of_the_distance() {
 #[test]
 fn unknown_obstacles_and_links_without_geometry_are_named() {
     let model = lbr4();
-    let env = Environment {
-        obstacles: vec![obstacle(
-            "ball",
-            Geometry::Sphere { radius: 0.02 },
-            [0.5, 0.0, 0.0],
-            [0.0; 3],
-        )],
-    };
+    let env = a_ball();
     let build = |task: TaskSpec| {
         SetPointGenerator::with_environment(
             model.clone(),

@@ -233,6 +233,71 @@ fn after_held_steps_the_tank_is_credited_for_the_whole_interval_once() {
     }
 }
 
+#[test]
+fn without_a_measured_joint_rate_the_spg_takes_the_difference_quotient() {
+    // A joint-torque task's γ = K q̇ enters β (σ̇ = K(q̇_v − q̇)): β with q̇ left out must equal
+    // β with q̇ = Δq/(kΔT) given, after one period and after held ones.
+    let model = lbr4();
+    let dt = loose_config(&model).dt;
+    let spg = || {
+        let stack = Stack {
+            levels: vec![Level::new(
+                "torque",
+                vec![torque_task(
+                    "torque",
+                    7,
+                    Bounds::Equal(constant(&[0.0; 7])),
+                    10.0,
+                )],
+            )],
+        };
+        SetPointGenerator::new(model.clone(), loose_config(&model), stack, &Q0).unwrap()
+    };
+    let betas = |spg: &SetPointGenerator| {
+        let p = spg.level_problem(0);
+        p.own_rows().map(|r| p.own_bounds(r)).collect::<Vec<_>>()
+    };
+    let mut q1 = Q0;
+    q1[3] += 1e-3;
+    for held in 0..3 {
+        let mut rate = [0.0; 7];
+        rate[3] = 1e-3 / ((held + 1) as f64 * dt);
+        let (mut estimated, mut measured, mut still) = (spg(), spg(), spg());
+        for (spg, qdot) in [
+            (&mut estimated, None),
+            (&mut measured, Some(rate)),
+            (&mut still, Some([0.0; 7])),
+        ] {
+            spg.step(0.0, &Q0, Some(&[0.0; 7]));
+            let mut bad = Q0;
+            bad[2] = f64::NAN;
+            for k in 0..held {
+                spg.step((k + 1) as f64 * dt, &bad, None);
+            }
+            let r = spg.step((held + 1) as f64 * dt, &q1, qdot.as_ref().map(|v| &v[..]));
+            assert_eq!(r.outcome, StepOutcome::Solved);
+        }
+        let (e, m, z) = (betas(&estimated), betas(&measured), betas(&still));
+        for r in 0..7 {
+            let scale = 1.0 + m[r].0.abs();
+            assert!(
+                (e[r].0 - m[r].0).abs() <= 1e-12 * scale
+                    && (e[r].1 - m[r].1).abs() <= 1e-12 * scale,
+                "{held} held, row {r}: β {:?} estimated, {:?} measured",
+                e[r],
+                m[r]
+            );
+        }
+        // Not vacuous: the joint's rate moves its row's β by K q̇₃ = 200 × 0.5 / (held + 1).
+        assert!(
+            (m[3].0 - z[3].0).abs() > 1.0,
+            "{:?} against {:?}",
+            m[3],
+            z[3]
+        );
+    }
+}
+
 // ---------------------------------------------------------------------------------------------
 // Property test.
 

@@ -593,6 +593,21 @@ fn bad_configurations_name_the_field() {
             .contains("q_v0[1]: 11 is outside the joint limits"),
         "{e}"
     );
+    // Below the lower limit too; exactly at either limit is inside.
+    let start = |q_v0: &[f64]| {
+        SetPointGenerator::new(
+            model.clone(),
+            loose_config(&model),
+            Stack { levels: task() },
+            q_v0,
+        )
+    };
+    let e = start(&[-10.5, 0.0]).err().unwrap().to_string();
+    assert!(
+        e.contains("q_v0[0]: -10.5 is outside the joint limits [-10, 10]"),
+        "{e}"
+    );
+    start(&[-10.0, 10.0]).expect("the limits belong to the range");
     let e = SetPointGenerator::new(
         model.clone(),
         loose_config(&model),

@@ -322,3 +322,36 @@ fn without_inertials_only_the_dynamically_consistent_wrench_estimate_is_refused(
         "{reason}"
     );
 }
+
+#[test]
+fn the_spg_keeps_its_stack_names_its_levels_and_reports_their_slack() {
+    // One level asking joint 0 for 0.1 and for 0.5 at once: its slack is not zero.
+    let target = |name: &str, value: f64| {
+        TaskSpec::new(
+            name,
+            FunctionSpec::JointPosition(JointRows::joints(&[0])),
+            Bounds::Equal(Trajectory::Constant(vec![value])),
+        )
+    };
+    let stack = Stack {
+        levels: vec![Level::new(
+            "both",
+            vec![target("low", 0.1), target("high", 0.5)],
+        )],
+    };
+    let model = lbr4();
+    let mut spg =
+        SetPointGenerator::new(model.clone(), loose_config(&model), stack.clone(), &Q0).unwrap();
+    assert_eq!(spg.stack(), &stack);
+    // Named before the first step, too.
+    assert_eq!(spg.report().levels[0].name, "both");
+    let r = spg.step(0.0, &Q0, Some(&[0.0; 7]));
+    let slacks: Vec<f64> = r.tasks.iter().flat_map(|t| t.slack.clone()).collect();
+    let norm = slacks.iter().map(|s| s * s).sum::<f64>().sqrt();
+    assert!(norm > 0.1, "slacks {slacks:?}");
+    assert!(
+        (r.levels[0].slack_norm - norm).abs() <= 1e-12 * norm,
+        "{} against |s| = {norm}",
+        r.levels[0].slack_norm
+    );
+}
