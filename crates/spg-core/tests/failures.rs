@@ -94,3 +94,79 @@ fn non_finite_input_holds_the_set_point() {
         "{reason}"
     );
 }
+
+/// A task that is fine on its first evaluation and breaks down (NaN rows) from the second on.
+struct BreaksLater {
+    evaluations: usize,
+}
+
+impl TaskFunction for BreaksLater {
+    fn kind(&self) -> &'static str {
+        "breaks later"
+    }
+    fn dim(&self) -> usize {
+        1
+    }
+    fn evaluate(&mut self, _: &TaskContext<'_>, out: &mut TaskValue) {
+        self.evaluations += 1;
+        out.sigma.fill(0.0);
+        out.jacobian
+            .fill(if self.evaluations > 1 { f64::NAN } else { 1.0 });
+        out.gamma.fill(0.0);
+    }
+}
+
+#[test]
+fn a_level_skipped_after_a_failure_reports_nothing_of_its_last_solve() {
+    let model = planar(2);
+    let first = joint_task("first", 2, &[0], Bounds::Equal(constant(&[0.5])), 5.0);
+    let flaky = TaskSpec::new(
+        "flaky",
+        FunctionSpec::Custom(CustomFunction(std::sync::Arc::new(|_| {
+            Box::new(BreaksLater { evaluations: 0 })
+        }))),
+        Bounds::Equal(constant(&[0.0])),
+    );
+    let third = joint_task("third", 2, &[1], Bounds::Equal(constant(&[-1.0])), 5.0);
+    let levels = vec![
+        Level::new("first", vec![first]),
+        Level::new("flaky", vec![flaky]),
+        Level::new("third", vec![third]),
+    ];
+    let mut spg = SetPointGenerator::new(
+        model.clone(),
+        loose_config(&model),
+        Stack { levels },
+        &[0.0; 2],
+    )
+    .unwrap();
+    let r = spg.step(0.0, &[0.0; 2], Some(&[0.0; 2]));
+    assert_eq!(r.outcome, StepOutcome::Solved);
+    assert_eq!(r.clarabel_fallbacks(), 0);
+    let third = &r.levels[2];
+    assert!(third.iterations > 0 && third.seconds > 0.0 && third.working_set > 0);
+    assert!(
+        third.slack_norm > 0.0,
+        "the third level conflicts with the second"
+    );
+    let total: f64 = r.levels.iter().map(|l| l.seconds).sum();
+    assert_eq!(r.qp_seconds(), total);
+    assert!(r.qp_seconds() > 0.0 && r.qp_seconds() < r.seconds);
+    let r = spg.step(0.002, &[0.0; 2], Some(&[0.0; 2]));
+    assert_eq!(r.outcome, StepOutcome::Fallback { failed_level: 1 });
+    // The active set handed the broken level to Clarabel (which failed too).
+    assert_eq!(r.clarabel_fallbacks(), 1);
+    let third = &r.levels[2];
+    assert_eq!(third.status, LevelStatus::Skipped);
+    assert_eq!(
+        (
+            third.iterations,
+            third.working_set,
+            third.hot_started,
+            third.relaxed
+        ),
+        (0, 0, false, false)
+    );
+    assert_eq!((third.seconds, third.slack_norm), (0.0, 0.0));
+    assert_eq!(third.active_set_failure, None);
+}
