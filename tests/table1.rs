@@ -308,22 +308,29 @@ fn specification_a_the_obstacle_blocks_the_tip_and_forces_grow() {
         c.max_tangential
     );
     assert_eq!(c.stalled, 0, "a never stalls");
-    // Before the obstacle the tool slides: the true tangential force it exerts on the table is
-    // μ F_n (μ = 0.3, the table's friction) along its motion.
+    slides_with_coulomb_friction("a", &c);
+}
+
+/// Before the obstacle the tool slides: the true tangential force it exerts on the table is
+/// μ F_n (μ = 0.3, the table's friction) along its motion.
+fn slides_with_coulomb_friction(name: &str, c: &Checks) {
     let n = c.friction_ratio.len();
-    assert!(n > 1000, "{n} sliding samples");
+    assert!(n > 1000, "{name}: {n} sliding samples");
     let (lo, hi) = c
         .friction_ratio
         .iter()
         .fold((f64::INFINITY, 0.0_f64), |(lo, hi), r| {
             (lo.min(*r), hi.max(*r))
         });
-    eprintln!("a: tangential / normal force while sliding {lo:.3} … {hi:.3}");
-    assert!(lo >= 0.27 && hi <= 0.33, "μ within 10 %: {lo} … {hi}");
+    eprintln!("{name}: tangential / normal force while sliding {lo:.3} … {hi:.3}");
+    assert!(
+        lo >= 0.27 && hi <= 0.33,
+        "{name}: μ within 10 %: {lo} … {hi}"
+    );
     // (The contact point slides with the tool's small rotation too, so the force is within a few
     // tens of degrees of the tip's motion, not exactly along it: measured cos ≥ 0.93.)
     let worst = c.friction_alignment.iter().copied().fold(1.0, f64::min);
-    assert!(worst > 0.9, "along the motion: cos ≥ {worst}");
+    assert!(worst > 0.9, "{name}: along the motion: cos ≥ {worst}");
 }
 
 #[test]
@@ -394,4 +401,6 @@ fn specification_c_caps_the_tangential_forces_at_10_n() {
     );
     assert!(c.free_rms() < 1e-3, "in-plane RMS {} m", c.free_rms());
     assert_eq!(c.stalled, 0, "c never stalls");
+    // Below the 10 N cap the table's friction is what the tool feels: μ F_n.
+    slides_with_coulomb_friction("c", &c);
 }
