@@ -570,6 +570,24 @@ fn bad_configurations_name_the_field() {
             Box::new(|c| c.limits.velocity[0] = 0.0),
             "limits.velocity[0]: must be a positive (or infinite) value",
         ),
+        (Box::new(|c| c.rho = 0.0), "rho: must be positive"),
+        (Box::new(|c| c.rho = f64::INFINITY), "rho: must be positive"),
+        (
+            Box::new(|c| c.stiffness[0] = 0.0),
+            "stiffness[0]: must be a positive finite value, got 0",
+        ),
+        (
+            Box::new(|c| c.damping[1] = f64::INFINITY),
+            "damping[1]: must be a non-negative finite value, got inf",
+        ),
+        (
+            Box::new(|c| c.solver.hold_tolerance = 0.0),
+            "solver.hold_tolerance: must be positive",
+        ),
+        (
+            Box::new(|c| c.solver.active_set_max_iterations = 0),
+            "solver.active_set_max_iterations: must be at least 1",
+        ),
     ];
     for (edit, message) in cases {
         let mut config = loose_config(&model);
@@ -617,4 +635,19 @@ fn bad_configurations_name_the_field() {
     .err()
     .unwrap();
     assert!(e.to_string().contains("expected 2 values, got 1"), "{e}");
+}
+
+#[test]
+fn a_solver_kind_has_its_scene_name_and_defaults() {
+    use spg_core::{SolverConfig, SolverKind};
+    assert_eq!(SolverKind::ActiveSet.name(), "active_set");
+    assert_eq!(SolverKind::Clarabel.name(), "clarabel");
+    assert_eq!(
+        SolverConfig::with_kind(SolverKind::Clarabel),
+        SolverConfig {
+            kind: SolverKind::Clarabel,
+            ..SolverConfig::default()
+        }
+    );
+    assert_eq!(SolverConfig::default().kind, SolverKind::ActiveSet);
 }
