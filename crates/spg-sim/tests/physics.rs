@@ -75,29 +75,34 @@ fn with_gravity_compensated_a_resting_arm_does_not_move() {
 /// The configuration of the A2 tests: A2 bent, the others to be made nearly rigid.
 const A2_Q0: [f64; 7] = [0.0, 0.5, 0.0, -1.0, 0.0, 0.5, 0.0];
 
-/// A2's inertia M_11 at [`A2_Q0`], and a simulation there in which every other joint is nearly
-/// rigid (so A2 sees exactly M_11) and A2 has stiffness `k` and damping `d`.
-fn a2_alone(k: f64, d: f64) -> (f64, Simulation) {
+/// A2's inertia M_11 at [`A2_Q0`], from the robot model.
+fn a2_inertia() -> f64 {
     let m = model();
     let mut data = RobotData::new(&m);
     forward_kinematics(&m, &mut data, &A2_Q0).unwrap();
     let mut mm = DMatrix::zeros(7, 7);
     mass_matrix(&m, &mut data, &mut mm).unwrap();
+    mm[(1, 1)]
+}
+
+/// A simulation at [`A2_Q0`] in which every other joint is nearly rigid (so A2 sees exactly
+/// M_11) and A2 has stiffness `k` and damping `d`.
+fn a2_alone(k: f64, d: f64) -> Simulation {
     let mut cfg = config(&A2_Q0);
     cfg.stiffness = vec![1e5; 7];
     cfg.damping = vec![2.0 * 1e5f64.sqrt(); 7];
     cfg.stiffness[1] = k;
     cfg.damping[1] = d;
-    (mm[(1, 1)], Simulation::new(cfg).unwrap())
+    Simulation::new(cfg).unwrap()
 }
 
 #[test]
 fn a_joint_step_rings_at_the_frequency_the_mass_matrix_predicts() {
     let q0 = A2_Q0;
     let k = 200.0;
-    let (inertia, _) = a2_alone(k, 0.0);
+    let inertia = a2_inertia();
     let zeta = 0.05;
-    let (_, mut sim) = a2_alone(k, 2.0 * zeta * (k * inertia).sqrt());
+    let mut sim = a2_alone(k, 2.0 * zeta * (k * inertia).sqrt());
     let mut q_v = q0;
     q_v[1] += 0.01;
     sim.set_setpoint(&q_v).unwrap();
@@ -131,7 +136,7 @@ fn a_torque_past_the_effort_limit_is_clamped_at_it() {
     let q0 = A2_Q0;
     let effort = model().joints()[1].limits.effort;
     assert_eq!(effort, 176.0);
-    let (inertia, mut sim) = a2_alone(200.0, 5.0);
+    let (inertia, mut sim) = (a2_inertia(), a2_alone(200.0, 5.0));
     let mut q_v = q0;
     q_v[1] += 2.0;
     sim.set_setpoint(&q_v).unwrap();
