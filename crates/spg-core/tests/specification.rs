@@ -598,20 +598,7 @@ fn bad_configurations_name_the_field() {
                 .unwrap();
         assert!(e.to_string().contains(message), "{e}");
     }
-    let e = SetPointGenerator::new(
-        model.clone(),
-        loose_config(&model),
-        Stack { levels: task() },
-        &[0.0, 11.0],
-    )
-    .err()
-    .unwrap();
-    assert!(
-        e.to_string()
-            .contains("q_v0[1]: 11 is outside the joint limits"),
-        "{e}"
-    );
-    // Below the lower limit too; exactly at either limit is inside.
+    // The start q_v0: inside the joint limits (which include their ends), of the model's length.
     let start = |q_v0: &[f64]| {
         SetPointGenerator::new(
             model.clone(),
@@ -620,20 +607,19 @@ fn bad_configurations_name_the_field() {
             q_v0,
         )
     };
+    let e = start(&[0.0, 11.0]).err().unwrap();
+    assert!(
+        e.to_string()
+            .contains("q_v0[1]: 11 is outside the joint limits"),
+        "{e}"
+    );
     let e = start(&[-10.5, 0.0]).err().unwrap().to_string();
     assert!(
         e.contains("q_v0[0]: -10.5 is outside the joint limits [-10, 10]"),
         "{e}"
     );
     start(&[-10.0, 10.0]).expect("the limits belong to the range");
-    let e = SetPointGenerator::new(
-        model.clone(),
-        loose_config(&model),
-        Stack { levels: task() },
-        &[0.0],
-    )
-    .err()
-    .unwrap();
+    let e = start(&[0.0]).err().unwrap();
     assert!(e.to_string().contains("expected 2 values, got 1"), "{e}");
 }
 
