@@ -4,7 +4,7 @@
 
 mod common;
 
-use common::{axes, lbr4, loose_config};
+use common::{axes, lbr4, loose_config, planar_without_inertials};
 use spg_core::task::cartesian_pose::{self, OrientationSpec};
 use spg_core::task::spec::{Bound, JointRows};
 use spg_core::task::wrench::{self, Pseudoinverse};
@@ -30,6 +30,14 @@ fn pose(rows: &[usize], orientation: Option<OrientationSpec>) -> FunctionSpec {
     })
 }
 
+/// The tool tip's position (base frame) at [`Q0`].
+fn tip_at_q0() -> nalgebra::Vector3<f64> {
+    let model = lbr4();
+    let mut data = RobotData::new(&model);
+    forward_kinematics(&model, &mut data, &Q0).unwrap();
+    data.frame_pose(model.tip_frame()).translation.vector
+}
+
 fn build(tasks: Vec<TaskSpec>) -> Result<SetPointGenerator, SpgError> {
     let model = lbr4();
     let config = loose_config(&model);
@@ -49,10 +57,7 @@ fn initial_bounds_are_the_task_values_at_the_start() {
         initial("position", pose(&[2, 0], None)),
     ])
     .unwrap();
-    let model = lbr4();
-    let mut data = RobotData::new(&model);
-    forward_kinematics(&model, &mut data, &Q0).unwrap();
-    let tip = data.frame_pose(model.tip_frame()).translation.vector;
+    let tip = tip_at_q0();
     let tasks: Vec<_> = spg.tasks().collect();
     assert_eq!(
         tasks[0].bounds(),
@@ -243,10 +248,7 @@ fn an_explicit_cartesian_subspace_is_used_as_given_and_never_mixed_with_axes() {
         assert_eq!(m[(i, 0)], row[0], "row {i}");
     }
     // Its "initial" target is the tip's position along the diagonal.
-    let model = lbr4();
-    let mut data = RobotData::new(&model);
-    forward_kinematics(&model, &mut data, &Q0).unwrap();
-    let tip = data.frame_pose(model.tip_frame()).translation.vector;
+    let tip = tip_at_q0();
     let Bounds::Equal(Trajectory::Constant(p)) = task.bounds() else {
         panic!("{:?}", task.bounds())
     };
@@ -270,23 +272,9 @@ fn an_explicit_cartesian_subspace_is_used_as_given_and_never_mixed_with_axes() {
     }
 }
 
-/// A planar two-joint arm whose links have no `<inertial>`: kinematics only.
-fn planar_without_inertials() -> spg_robot::RobotModel {
-    let urdf = "<robot name='bare'><link name='base'/><link name='l0'/><link name='l1'/>\
-        <link name='tip'/>\
-        <joint name='j0' type='revolute'><parent link='base'/><child link='l0'/>\
-        <axis xyz='0 0 1'/><limit lower='-2' upper='2' velocity='2' effort='100'/></joint>\
-        <joint name='j1' type='revolute'><parent link='l0'/><child link='l1'/>\
-        <origin xyz='0.5 0 0'/><axis xyz='0 0 1'/>\
-        <limit lower='-2' upper='2' velocity='2' effort='100'/></joint>\
-        <joint name='tip_joint' type='fixed'><parent link='l1'/><child link='tip'/>\
-        <origin xyz='0.5 0 0'/></joint></robot>";
-    spg_robot::RobotModel::from_urdf_str(urdf, "base", "tip").unwrap()
-}
-
 #[test]
 fn without_inertials_only_the_dynamically_consistent_wrench_estimate_is_refused() {
-    let model = planar_without_inertials();
+    let model = planar_without_inertials(2);
     let build = |pseudoinverse| {
         let task = TaskSpec::new(
             "push",

@@ -11,13 +11,27 @@ use spg_robot::RobotModel;
 
 /// A planar chain of `n` revolute joints about z, 0.5 m links along x, 1 kg each.
 pub fn planar(n: usize) -> RobotModel {
+    planar_chain(n, true)
+}
+
+/// [`planar`] without any `<inertial>`: kinematics only (no mass matrix, no gravity).
+pub fn planar_without_inertials(n: usize) -> RobotModel {
+    planar_chain(n, false)
+}
+
+fn planar_chain(n: usize, inertials: bool) -> RobotModel {
     let mut s = String::from("<robot name='planar'><link name='base'/>");
     let mut parent = "base".to_string();
     for i in 0..n {
         let link = format!("l{i}");
+        let inertial = if inertials {
+            "<inertial><origin xyz='0.25 0 0'/><mass value='1'/>\
+             <inertia ixx='0.001' ixy='0' ixz='0' iyy='0.02' iyz='0' izz='0.02'/></inertial>"
+        } else {
+            ""
+        };
         s += &format!(
-            "<link name='{link}'><inertial><origin xyz='0.25 0 0'/><mass value='1'/>\
-             <inertia ixx='0.001' ixy='0' ixz='0' iyy='0.02' iyz='0' izz='0.02'/></inertial></link>\
+            "<link name='{link}'>{inertial}</link>\
              <joint name='j{i}' type='revolute'><parent link='{parent}'/><child link='{link}'/>\
              <origin xyz='{x} 0 0'/><axis xyz='0 0 1'/>\
              <limit lower='-2.5' upper='2.5' velocity='2' effort='100'/></joint>",
