@@ -9,8 +9,12 @@ use spg_core::{
     Bounds, FunctionSpec, Level, LevelStatus, SetPointGenerator, Stack, StepOutcome, TaskSpec,
 };
 
-/// A task whose function breaks down (as a bad sensor or a singular model would): NaN rows.
-struct Broken;
+/// A task whose function breaks down (as a bad sensor or a singular model would): NaN rows
+/// once it has been evaluated `fine` times.
+struct Broken {
+    fine: usize,
+    evaluations: usize,
+}
 
 impl TaskFunction for Broken {
     fn kind(&self) -> &'static str {
@@ -20,13 +24,16 @@ impl TaskFunction for Broken {
         1
     }
     fn evaluate(&mut self, _: &TaskContext<'_>, out: &mut TaskValue) {
+        let broken = self.evaluations >= self.fine;
+        self.evaluations += 1;
         out.sigma.fill(0.0);
-        out.jacobian.fill(f64::NAN);
+        out.jacobian.fill(if broken { f64::NAN } else { 1.0 });
         out.gamma.fill(0.0);
     }
 }
 
-fn two_levels_with_broken_second() -> SetPointGenerator {
+/// Three levels, the second of which breaks after `fine` evaluations.
+fn three_levels_with_broken_second(fine: usize) -> SetPointGenerator {
     let model = planar(2);
     let config = loose_config(&model);
     let first = joint_task(
@@ -38,7 +45,12 @@ fn two_levels_with_broken_second() -> SetPointGenerator {
     );
     let broken = TaskSpec::new(
         "broken",
-        FunctionSpec::Custom(CustomFunction(std::sync::Arc::new(|_| Box::new(Broken)))),
+        FunctionSpec::Custom(CustomFunction(std::sync::Arc::new(move |_| {
+            Box::new(Broken {
+                fine,
+                evaluations: 0,
+            })
+        }))),
         Bounds::Equal(constant(&[0.0])),
     );
     let third = joint_task("third", 2, &[1], Bounds::Equal(constant(&[-1.0])), 5.0);
@@ -52,7 +64,7 @@ fn two_levels_with_broken_second() -> SetPointGenerator {
 
 #[test]
 fn a_failing_level_falls_back_to_the_level_above() {
-    let mut spg = two_levels_with_broken_second();
+    let mut spg = three_levels_with_broken_second(0);
     let r = spg.step(0.0, &[0.0, 0.0], Some(&[0.0, 0.0]));
     assert_eq!(r.outcome, StepOutcome::Fallback { failed_level: 1 });
     assert_eq!(r.levels[0].status, LevelStatus::Solved);
@@ -66,7 +78,7 @@ fn a_failing_level_falls_back_to_the_level_above() {
 
 #[test]
 fn non_finite_input_holds_the_set_point() {
-    let mut spg = two_levels_with_broken_second();
+    let mut spg = three_levels_with_broken_second(0);
     spg.step(0.0, &[0.0, 0.0], None);
     let before = spg.q_v().to_vec();
     let energy = spg.tank_energy().to_vec();
@@ -95,51 +107,10 @@ fn non_finite_input_holds_the_set_point() {
     );
 }
 
-/// A task that is fine on its first evaluation and breaks down (NaN rows) from the second on.
-struct BreaksLater {
-    evaluations: usize,
-}
-
-impl TaskFunction for BreaksLater {
-    fn kind(&self) -> &'static str {
-        "breaks later"
-    }
-    fn dim(&self) -> usize {
-        1
-    }
-    fn evaluate(&mut self, _: &TaskContext<'_>, out: &mut TaskValue) {
-        self.evaluations += 1;
-        out.sigma.fill(0.0);
-        out.jacobian
-            .fill(if self.evaluations > 1 { f64::NAN } else { 1.0 });
-        out.gamma.fill(0.0);
-    }
-}
-
 #[test]
 fn a_level_skipped_after_a_failure_reports_nothing_of_its_last_solve() {
-    let model = planar(2);
-    let first = joint_task("first", 2, &[0], Bounds::Equal(constant(&[0.5])), 5.0);
-    let flaky = TaskSpec::new(
-        "flaky",
-        FunctionSpec::Custom(CustomFunction(std::sync::Arc::new(|_| {
-            Box::new(BreaksLater { evaluations: 0 })
-        }))),
-        Bounds::Equal(constant(&[0.0])),
-    );
-    let third = joint_task("third", 2, &[1], Bounds::Equal(constant(&[-1.0])), 5.0);
-    let levels = vec![
-        Level::new("first", vec![first]),
-        Level::new("flaky", vec![flaky]),
-        Level::new("third", vec![third]),
-    ];
-    let mut spg = SetPointGenerator::new(
-        model.clone(),
-        loose_config(&model),
-        Stack { levels },
-        &[0.0; 2],
-    )
-    .unwrap();
+    // Fine on the first step, broken from the second on.
+    let mut spg = three_levels_with_broken_second(1);
     let r = spg.step(0.0, &[0.0; 2], Some(&[0.0; 2]));
     assert_eq!(r.outcome, StepOutcome::Solved);
     assert_eq!(r.clarabel_fallbacks(), 0);
@@ -147,7 +118,7 @@ fn a_level_skipped_after_a_failure_reports_nothing_of_its_last_solve() {
     assert!(third.iterations > 0 && third.seconds > 0.0 && third.working_set > 0);
     assert!(
         third.slack_norm > 0.0,
-        "the third level conflicts with the second"
+        "the third level conflicts with the levels above"
     );
     let total: f64 = r.levels.iter().map(|l| l.seconds).sum();
     assert_eq!(r.qp_seconds(), total);
