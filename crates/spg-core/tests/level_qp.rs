@@ -80,24 +80,29 @@ fn the_largest_kkt_residual_is_the_certificates_measure() {
     }
 }
 
-/// A level of two joints with one held row and one own range row, and what to spoil in it.
-fn spoiled(edit: impl Fn(&mut Rows, &mut Vec<Interval>, &mut f64)) -> SolveFailure {
-    let mut rows = rows(
+/// A level of two joints: one held row `q̇₀ + q̇₁ ∈ [−1, 1]`, one own range row
+/// `q̇₀ − q̇₁ ∈ [0.5, 0.7]`, joints within ±2.
+fn two_joint_level() -> (Rows, Vec<Interval>) {
+    let rows = rows(
         &[RowKind::Range, RowKind::Range],
         &[&[1.0, 1.0], &[1.0, -1.0]],
         &[(-1.0, 1.0), (0.5, 0.7)],
     );
-    let mut bounds = vec![interval(-2.0, 2.0); 2];
+    (rows, vec![interval(-2.0, 2.0); 2])
+}
+
+/// The active set on [`two_joint_level`] after `edit` (of the rows, the joint bounds, ρ = 0.01).
+fn solve_two_joint_level(
+    edit: impl Fn(&mut Rows, &mut Vec<Interval>, &mut f64),
+) -> (SolveStatus, Vec<f64>) {
+    let (mut rows, mut bounds) = two_joint_level();
     let mut rho = 0.01;
     edit(&mut rows, &mut bounds, &mut rho);
     let config = SolverConfig::default();
     let p = LevelProblem::new(&rows, 1..2, rho, config.hold_tolerance, &bounds);
     let mut x = vec![0.0; 2];
     let r = ActiveSetSolver::new(2, 1, 1, &config).solve(&p, &[0.0; 2], &mut x);
-    match r.status {
-        SolveStatus::Failed(why) => why,
-        other => panic!("solved spoiled data: {other:?}, q̇_v = {x:?}"),
-    }
+    (r.status, x)
 }
 
 #[test]
@@ -121,20 +126,12 @@ fn the_active_set_method_names_non_finite_data_and_crossed_bounds() {
         ("β_m > β_M", |r, _, _| r.lower[1] = 0.8, CrossedBounds),
     ];
     for (what, edit, expected) in cases {
-        assert_eq!(spoiled(edit), expected, "{what}");
+        let (status, x) = solve_two_joint_level(edit);
+        assert_eq!(status, SolveStatus::Failed(expected), "{what}: q̇_v = {x:?}");
     }
     // Unspoiled, the level solves.
-    let rows = rows(
-        &[RowKind::Range, RowKind::Range],
-        &[&[1.0, 1.0], &[1.0, -1.0]],
-        &[(-1.0, 1.0), (0.5, 0.7)],
-    );
-    let bounds = vec![interval(-2.0, 2.0); 2];
-    let config = SolverConfig::default();
-    let p = LevelProblem::new(&rows, 1..2, 0.01, config.hold_tolerance, &bounds);
-    let mut x = vec![0.0; 2];
-    let r = ActiveSetSolver::new(2, 1, 1, &config).solve(&p, &[0.0; 2], &mut x);
-    assert_eq!(r.status, SolveStatus::Solved);
+    let (status, x) = solve_two_joint_level(|_, _, _| {});
+    assert_eq!(status, SolveStatus::Solved);
     // The range row's lower side binds softly: q̇ = (t, −t) with the least ½(2t − 0.5)² + ½ρ·2t²,
     // t = 1/(4 + 2ρ).
     let t = 1.0 / (4.0 + 2.0 * 0.01);
@@ -147,14 +144,8 @@ fn the_active_set_method_names_non_finite_data_and_crossed_bounds() {
 #[test]
 fn clarabel_refuses_non_finite_data_too() {
     let config = SolverConfig::default();
-    let kinds = [RowKind::Range, RowKind::Range];
     for spoil in 0..3 {
-        let mut rows = rows(
-            &kinds,
-            &[&[1.0, 1.0], &[1.0, -1.0]],
-            &[(-1.0, 1.0), (0.5, 0.7)],
-        );
-        let mut bounds = vec![interval(-2.0, 2.0); 2];
+        let (mut rows, mut bounds) = two_joint_level();
         match spoil {
             0 => rows.a[(1, 1)] = f64::NAN,
             1 => rows.upper[0] = f64::INFINITY,
@@ -162,7 +153,7 @@ fn clarabel_refuses_non_finite_data_too() {
         }
         let p = LevelProblem::new(&rows, 1..2, 0.01, config.hold_tolerance, &bounds);
         let mut x = vec![0.0; 2];
-        let r = ClarabelSolver::new(&kinds, 1..2, 2, &config).solve(&p, &[0.0; 2], &mut x);
+        let r = ClarabelSolver::new(&rows.kinds, 1..2, 2, &config).solve(&p, &[0.0; 2], &mut x);
         assert_eq!(
             r.status,
             SolveStatus::Failed(SolveFailure::NonFinite),
