@@ -23,7 +23,6 @@ const Q0: [f64; 7] = [0.2, 0.6, -0.1, -1.3, 0.1, 0.9, 0.0];
 #[test]
 fn a_step_allocates_nothing() {
     let model = lbr4();
-    let q0 = Q0;
     let levels = vec![
         torque_limits(50.0, 10.0),
         Level::new(
@@ -85,7 +84,7 @@ fn a_step_allocates_nothing() {
         pose: Isometry3::translation(0.5, 0.0, z),
     };
     let mut data = spg_robot::RobotData::new(&model);
-    spg_robot::forward_kinematics(&model, &mut data, &q0).unwrap();
+    spg_robot::forward_kinematics(&model, &mut data, &Q0).unwrap();
     let tool = data
         .frame_pose(model.frame_id("tool").unwrap())
         .translation
@@ -97,10 +96,10 @@ fn a_step_allocates_nothing() {
     };
     let config = loose_config(&model);
     let mut spg =
-        SetPointGenerator::with_environment(model, config, Stack { levels }, &environment, &q0)
+        SetPointGenerator::with_environment(model, config, Stack { levels }, &environment, &Q0)
             .unwrap();
     for k in 0..10 {
-        spg.step(k as f64 * 0.002, &q0, Some(&[0.0; 7]));
+        spg.step(k as f64 * 0.002, &Q0, Some(&[0.0; 7]));
     }
     let tasks = &spg.report().tasks;
     assert!(tasks[4].sigma[0] > 0.0, "apart: {:?}", tasks[4].sigma);
@@ -108,7 +107,7 @@ fn a_step_allocates_nothing() {
     let steps = 100;
     let ((), allocations) = allocations_during(|| {
         for k in 10..10 + steps {
-            let r = spg.step(k as f64 * 0.002, &q0, Some(&[0.0; 7]));
+            let r = spg.step(k as f64 * 0.002, &Q0, Some(&[0.0; 7]));
             assert_eq!(r.outcome, StepOutcome::Solved);
         }
     });
@@ -120,7 +119,6 @@ fn a_step_allocates_nothing() {
 #[test]
 fn clarabel_allocates_only_its_per_solve_buffer_after_the_first_solve() {
     let model = lbr4();
-    let q0 = Q0;
     let levels = vec![
         torque_limits(50.0, 10.0),
         Level::new(
@@ -137,19 +135,17 @@ fn clarabel_allocates_only_its_per_solve_buffer_after_the_first_solve() {
     ];
     let mut config = loose_config(&model);
     config.solver.kind = spg_core::SolverKind::Clarabel;
-    let mut spg = SetPointGenerator::new(model, config, Stack { levels }, &q0).unwrap();
-    let (_, first) = allocations_during(|| spg.step(0.0, &q0, Some(&[0.0; 7])).outcome.clone());
-    let steps = 20;
-    let (outcomes, allocations) = allocations_during(|| {
-        let mut solved = 0;
-        for k in 1..=steps {
-            solved += usize::from(
-                spg.step(k as f64 * 0.002, &q0, Some(&[0.0; 7])).outcome == StepOutcome::Solved,
-            );
-        }
-        solved
+    let mut spg = SetPointGenerator::new(model, config, Stack { levels }, &Q0).unwrap();
+    let ((), first) = allocations_during(|| {
+        spg.step(0.0, &Q0, Some(&[0.0; 7]));
     });
-    assert_eq!(outcomes, steps);
+    let steps = 20;
+    let ((), allocations) = allocations_during(|| {
+        for k in 1..=steps {
+            let r = spg.step(k as f64 * 0.002, &Q0, Some(&[0.0; 7]));
+            assert_eq!(r.outcome, StepOutcome::Solved);
+        }
+    });
     // The first step creates each level's Clarabel solver; after it each level's solve makes
     // one allocation inside Clarabel, and a solver is never created again while ρ stays.
     let level_solves = 2 * steps;
