@@ -1,16 +1,22 @@
-//! `spg_step/table1_c` and `spg_step/table1_c_clarabel`: one SPG step of the paper's Table I,
-//! specification c — five levels (torque limits ±50 Nm, orientation, wrench with x equality and
-//! y/z inequality, circular position trajectory, joint posture) on the 7-joint LBR-IV, in contact
-//! (q held by a rigid table while the springs press on it) — with the default active-set solver
-//! and with Clarabel on every level, side by side in one binary.
+//! `spg_step/table1_c`, `spg_step/table1_c_previous_solver` and `spg_step/table1_c_clarabel`: one
+//! SPG step of the paper's Table I, specification c — five levels (torque limits ±50 Nm,
+//! orientation, wrench with x equality and y/z inequality, circular position trajectory, joint
+//! posture) on the 7-joint LBR-IV, in contact (q held by a rigid table while the springs press on
+//! it) — with the default active-set solver, with the active-set solver before the
+//! slack-eliminated factorisation (a bench-only copy, `previous_active_set.rs`, put in its place
+//! by `SetPointGenerator::replace_primary_solvers`), and with Clarabel on every level, side by
+//! side in one binary.
 //!
 //! Before measuring, it prints for each solver the median per-level time (over 2000 steps), the
 //! whole step's median, p99 and maximum, and the heap allocations per step.
+
+mod previous_active_set;
 
 use std::hint::black_box;
 
 use criterion::{Criterion, criterion_group, criterion_main};
 use nalgebra::Rotation3;
+use previous_active_set::PreviousActiveSet;
 use spg_alloc_count::{Counting, allocations_during};
 use spg_core::task::spec::{Axis, JointRows};
 use spg_core::task::{cartesian_pose, wrench};
@@ -118,13 +124,20 @@ fn warm_up(name: &str, spg: &mut SetPointGenerator) -> f64 {
     let mut per_level: Vec<Vec<f64>> = vec![Vec::new(); spg.report().levels.len()];
     let mut whole = Vec::new();
     let mut iterations = vec![0u32; spg.report().levels.len()];
+    let mut handed = vec![0u32; spg.report().levels.len()];
     let mut allocations = 0;
     for _ in 0..steps {
         let (r, a) = allocations_during(|| spg.step(t, &Q_CONTACT, Some(&[0.0; 7])));
         allocations += a;
-        for ((acc, l), it) in per_level.iter_mut().zip(&r.levels).zip(&mut iterations) {
+        for (((acc, l), it), h) in per_level
+            .iter_mut()
+            .zip(&r.levels)
+            .zip(&mut iterations)
+            .zip(&mut handed)
+        {
             acc.push(l.seconds);
             *it = (*it).max(l.iterations);
+            *h += u32::from(l.active_set_failure.is_some());
         }
         whole.push(r.seconds);
         t += 0.002;
@@ -138,16 +151,18 @@ fn warm_up(name: &str, spg: &mut SetPointGenerator) -> f64 {
         whole[steps * 99 / 100] * 1e6,
         whole[steps - 1] * 1e6
     );
-    for ((l, times), it) in spg
+    for (((l, times), it), h) in spg
         .report()
         .levels
         .iter()
         .zip(&mut per_level)
         .zip(&iterations)
+        .zip(&handed)
     {
         times.sort_by(f64::total_cmp);
         eprintln!(
-            "  {:<16} median {:>6.1} µs, at most {it} iterations",
+            "  {:<16} median {:>6.1} µs, at most {it} iterations, {h} of {steps} handed to \
+             Clarabel",
             l.name,
             times[times.len() / 2] * 1e6,
         );
@@ -157,11 +172,23 @@ fn warm_up(name: &str, spg: &mut SetPointGenerator) -> f64 {
 
 fn spg_step(c: &mut Criterion) {
     let mut group = c.benchmark_group("spg_step");
-    for (name, solver) in [
-        ("table1_c", SolverKind::ActiveSet),
-        ("table1_c_clarabel", SolverKind::Clarabel),
+    for (name, solver, previous) in [
+        ("table1_c", SolverKind::ActiveSet, false),
+        ("table1_c_previous_solver", SolverKind::ActiveSet, true),
+        ("table1_c_clarabel", SolverKind::Clarabel, false),
     ] {
         let mut spg = table1_c(solver);
+        if previous {
+            let config = spg.config().solver.clone();
+            spg.replace_primary_solvers(|shape| {
+                Box::new(PreviousActiveSet::new(
+                    shape.joints,
+                    shape.own_rows,
+                    shape.held_rows,
+                    &config,
+                ))
+            });
+        }
         let mut t = warm_up(name, &mut spg);
         group.bench_function(name, |b| {
             b.iter(|| {

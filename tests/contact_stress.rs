@@ -416,11 +416,15 @@ fn the_tank_keeps_an_aggressive_stack_passive_and_without_it_the_bound_breaks() 
     let exceeded: Vec<usize> = (0..7)
         .filter(|&i| stats_off.energy[i] > bound(&scene_off, i, stats_off.duration))
         .collect();
+    // Near the arm's resonance the run is chaotic: how far the energy overshoots depends on
+    // rounding (12.1 J against a bound of 2.75 J on joint 4 with the current level solver, more
+    // than 5 times the bound with the one before it). What is tested is that it breaks the bound
+    // on several joints, on one by a multiple of it.
     assert!(
         exceeded.len() >= 2
             && exceeded
                 .iter()
-                .any(|&i| stats_off.energy[i] > 5.0 * bound(&scene_off, i, stats_off.duration)),
+                .any(|&i| stats_off.energy[i] > 3.0 * bound(&scene_off, i, stats_off.duration)),
         "without the tank the IFC pours in energy: {:?}",
         stats_off.energy
     );

@@ -59,22 +59,30 @@ fn a_level_problem_has_the_size_of_its_rows_and_the_cost_of_eq_10() {
 fn the_largest_kkt_residual_is_the_certificates_measure() {
     let mut r = KktResiduals::default();
     assert_eq!(r.max(), 0.0);
-    for (k, field) in ["stationarity", "primal", "dual", "complementarity"]
-        .iter()
-        .enumerate()
+    for (k, field) in [
+        "stationarity",
+        "primal",
+        "dual",
+        "complementarity",
+        "conditioning",
+    ]
+    .iter()
+    .enumerate()
     {
         r = KktResiduals {
             stationarity: 1e-12,
             primal: 2e-12,
             dual: 3e-12,
             complementarity: 4e-12,
+            conditioning: 5e-12,
         };
         let worst = 1e-6;
         match k {
             0 => r.stationarity = worst,
             1 => r.primal = worst,
             2 => r.dual = worst,
-            _ => r.complementarity = worst,
+            3 => r.complementarity = worst,
+            _ => r.conditioning = worst,
         }
         assert_eq!(r.max(), worst, "{field}");
     }
@@ -142,23 +150,72 @@ fn the_active_set_method_names_non_finite_data_and_crossed_bounds() {
 }
 
 #[test]
-fn clarabel_refuses_non_finite_data_too() {
+fn clarabel_refuses_what_the_active_set_refuses() {
     let config = SolverConfig::default();
     for spoil in 0..3 {
-        let (mut rows, mut bounds) = two_joint_level();
-        match spoil {
-            0 => rows.a[(1, 1)] = f64::NAN,
-            1 => rows.upper[0] = f64::INFINITY,
-            _ => bounds[0].lower = f64::NEG_INFINITY,
-        }
+        let (mut rows, bounds) = two_joint_level();
+        let expected = match spoil {
+            0 => {
+                rows.a[(1, 1)] = f64::NAN;
+                SolveFailure::NonFinite
+            }
+            1 => {
+                rows.lower[1] = f64::INFINITY;
+                SolveFailure::NonFinite
+            }
+            _ => {
+                (rows.lower[1], rows.upper[1]) = (1.0, 0.5);
+                SolveFailure::CrossedBounds
+            }
+        };
         let p = LevelProblem::new(&rows, 1..2, 0.01, config.hold_tolerance, &bounds);
         let mut x = vec![0.0; 2];
         let r = ClarabelSolver::new(&rows.kinds, 1..2, 2, &config).solve(&p, &[0.0; 2], &mut x);
-        assert_eq!(
-            r.status,
-            SolveStatus::Failed(SolveFailure::NonFinite),
-            "case {spoil}"
-        );
+        assert_eq!(r.status, SolveStatus::Failed(expected), "case {spoil}");
+        let r = ActiveSetSolver::new(2, 1, 1, &config).solve(&p, &[0.0; 2], &mut x);
+        assert_eq!(r.status, SolveStatus::Failed(expected), "case {spoil}");
+    }
+}
+
+#[test]
+fn clarabel_accepts_what_the_active_set_accepts_and_agrees_with_it() {
+    // Infinite sides (a held range row without its upper side, a joint without its lower one)
+    // and collapsed intervals (an own range row, a joint), one at a time and all together, on
+    // one Clarabel solver object whose cones never change: both solvers solve, within
+    // Clarabel's accuracy of each other.
+    let config = SolverConfig {
+        clarabel_tolerance: 1e-9,
+        clarabel_refinement: true,
+        ..SolverConfig::default()
+    };
+    let (rows0, _) = two_joint_level();
+    let mut clarabel = ClarabelSolver::new(&rows0.kinds, 1..2, 2, &config);
+    for case in 0..6 {
+        let (mut rows, mut bounds) = two_joint_level();
+        if case == 1 || case == 5 {
+            rows.upper[0] = f64::INFINITY;
+        }
+        if case == 2 || case == 5 {
+            bounds[1].lower = f64::NEG_INFINITY;
+        }
+        if case == 3 || case == 5 {
+            (rows.lower[1], rows.upper[1]) = (0.6, 0.6);
+        }
+        if case == 4 || case == 5 {
+            bounds[0] = interval(0.25, 0.25);
+        }
+        let p = LevelProblem::new(&rows, 1..2, 0.01, config.hold_tolerance, &bounds);
+        let (mut x, mut y) = (vec![0.0; 2], vec![0.0; 2]);
+        let a = ActiveSetSolver::new(2, 1, 1, &config).solve(&p, &[0.0; 2], &mut x);
+        let c = clarabel.solve(&p, &[0.0; 2], &mut y);
+        assert_eq!(a.status, SolveStatus::Solved, "case {case}");
+        assert!(c.status.is_solved(), "case {case}: {c:?}");
+        for j in 0..2 {
+            assert!((x[j] - y[j]).abs() < 1e-6, "case {case}: {x:?} vs {y:?}");
+        }
+        if case >= 4 {
+            assert_eq!(x[0], 0.25, "the collapsed joint, case {case}");
+        }
     }
 }
 
@@ -233,15 +290,58 @@ fn a_relaxed_retry_holds_the_levels_above_within_the_wider_band() {
         outcome.relaxed && outcome.active_set_failure.is_some(),
         "{outcome:?}"
     );
-    assert_eq!(outcome.solver, SolverKind::Clarabel);
+    // The active set is tried on the relaxed problem before Clarabel, and solves it exactly.
+    assert_eq!(outcome.solver, SolverKind::ActiveSet);
     let edge = RELAXED_HOLD_FACTOR * band;
     let x = level.solution[0];
     assert!(
-        (x - edge).abs() <= 1e-3 * edge,
+        (x - edge).abs() <= 1e-12 * edge,
         "q̇ = {x}, the relaxed band ends at {edge}"
     );
     // The own row's slack is written back for the levels below: what q̇ achieved, minus 1.
     assert!((rows.slack[1] - (x - 1.0)).abs() < 1e-15);
+    // The levels below hold the row above with the band this level was solved with, so that
+    // this level's answer is a feasible start for them.
+    assert_eq!(rows.hold[0], edge);
+    assert_eq!(rows.hold[1], 0.0);
+    let below = LevelProblem::new(&rows, 2..2, 0.01, band, &bounds);
+    let (lo, hi) = below.held_bounds(0);
+    assert!(lo <= x && x <= hi, "{x} outside [{lo}, {hi}]");
+}
+
+#[test]
+fn a_relaxed_level_passes_its_band_to_the_levels_below() {
+    // Three one-joint levels: the first holds q̇ = 0, the second (q̇ = 1) can only be solved
+    // with the relaxed band (its joint bound asks q̇ ≥ 2·band), the third (q̇ = 1 again) starts
+    // from the second's answer. Before, it held the first level's row at the normal band, found
+    // its start infeasible and went through every solver; now it solves at once, hot or cold.
+    let config = SolverConfig::default();
+    let band = config.hold_tolerance;
+    let mut rows = rows(
+        &[RowKind::Equality, RowKind::Equality, RowKind::Equality],
+        &[&[1.0], &[1.0], &[1.0]],
+        &[(0.0, 0.0), (1.0, 1.0), (1.0, 1.0)],
+    );
+    let bounds = [interval(2.0 * band, 10.0)];
+    let mut second = LevelQp::new(&rows, 1..2, &config);
+    let mut third = LevelQp::new(&rows, 2..3, &config);
+    for step in 0..3 {
+        // The first level's own solve (q̇ = 0, not repeated here) resets its row's band.
+        rows.hold[0] = 0.0;
+        let outcome = second.solve(&mut rows, 0.01, &bounds, &[0.0]);
+        assert!(outcome.relaxed, "step {step}: {outcome:?}");
+        let start = second.solution.clone();
+        let outcome = third.solve(&mut rows, 0.01, &bounds, &start);
+        assert_eq!(
+            outcome.status,
+            SolveStatus::Solved,
+            "step {step}: {outcome:?}"
+        );
+        assert_eq!(outcome.solver, SolverKind::ActiveSet, "step {step}");
+        assert_eq!(outcome.active_set_failure, None, "step {step}");
+        assert!(!outcome.relaxed, "step {step}");
+        assert!((third.solution[0] - start[0]).abs() <= 1e-15, "step {step}");
+    }
 }
 
 #[test]

@@ -10,9 +10,10 @@
 //! rows of higher levels at what a known feasible point achieves (with slacks). Clarabel is the
 //! reference at a tolerance of 1e-10 with iterative refinement. Fixed seed: deterministic.
 //! Every active-set answer must also pass its own KKT certificate. These problems are harsher
-//! than the SPG's levels (Clarabel itself fails on 18 % of them): the active set leaves about 4 %
-//! uncertified, which the SPG would hand to Clarabel; on the scenes' real levels it leaves none
-//! (`tests/solver_equivalence.rs` at the workspace root).
+//! than the SPG's levels (Clarabel itself fails on 20 % of them): the active set leaves 0.1 %
+//! uncertified (2 of 2100, printed by the test), which the SPG would hand to Clarabel; on the
+//! scenes' real levels it leaves none (`tests/solver_equivalence.rs` at the workspace root). The
+//! active set's own accuracy is tested against an exact reference in `exact_reference.rs`.
 
 mod common;
 
@@ -22,7 +23,6 @@ use spg_core::limits::{BoundSource, Interval, UNBOUNDED};
 use spg_core::qp::active_set::ActiveSetSolver;
 use spg_core::qp::clarabel::ClarabelSolver;
 use spg_core::qp::{LevelProblem, LevelSolver, Rows, SolveStatus};
-use spg_core::task::RowKind;
 
 /// One random level: its rows, the joint bounds and a point feasible for the hard constraints.
 struct Case {
@@ -30,15 +30,6 @@ struct Case {
     own: std::ops::Range<usize>,
     bounds: Vec<Interval>,
     feasible: Vec<f64>,
-}
-
-fn kind(rng: &mut Rng) -> RowKind {
-    [
-        RowKind::Equality,
-        RowKind::Range,
-        RowKind::LowerOnly,
-        RowKind::UpperOnly,
-    ][rng.below(4)]
 }
 
 fn random_row(rng: &mut Rng, n: usize, previous: &[Vec<f64>]) -> Vec<f64> {
@@ -74,7 +65,7 @@ fn random_case(rng: &mut Rng) -> Case {
     let m = 1 + rng.below(8);
     let mut kinds = Vec::new();
     for _ in 0..h + m {
-        kinds.push(kind(rng));
+        kinds.push(common::row_kind(rng));
     }
     let mut rows = Rows::new(kinds, n);
     let mut a_rows: Vec<Vec<f64>> = Vec::new();
@@ -108,63 +99,8 @@ fn random_case(rng: &mut Rng) -> Case {
         })
         .collect();
     // Held rows: at what the feasible point achieves, some with slack (their level missed them).
-    for r in 0..h {
-        let v = rows.value(r, &feasible);
-        let slack = if rng.chance(0.4) {
-            rng.range(-1.0, 1.0) * (1.0 + v.abs())
-        } else {
-            0.0
-        };
-        let width = rng.range(0.0, 1.0) * (1.0 + v.abs());
-        let (lower, upper) = match rows.kinds[r] {
-            RowKind::Equality => (v - slack, v - slack),
-            RowKind::Range if slack > 0.0 => (v - slack - width, v - slack),
-            RowKind::Range if slack < 0.0 => (v - slack, v - slack + width),
-            RowKind::Range => (v - width, v + width),
-            // A missed one-sided row lies beyond its bound; a met one inside it.
-            RowKind::LowerOnly if slack < 0.0 => (v - slack, f64::INFINITY),
-            RowKind::LowerOnly => (v - width, f64::INFINITY),
-            RowKind::UpperOnly if slack > 0.0 => (f64::NEG_INFINITY, v - slack),
-            RowKind::UpperOnly => (f64::NEG_INFINITY, v + width),
-        };
-        rows.lower[r] = if rows.kinds[r].has_lower() {
-            lower
-        } else {
-            f64::NEG_INFINITY
-        };
-        rows.upper[r] = if rows.kinds[r].has_upper() {
-            upper
-        } else {
-            f64::INFINITY
-        };
-        let clamped = v.max(rows.lower[r]).min(rows.upper[r]);
-        rows.slack[r] = v - clamped;
-        rows.scale[r] = 1.0 + v.abs();
-    }
-    // Own rows: targets anywhere (often unreachable), some duplicated with another target.
-    for r in h..h + m {
-        if r > h && rng.chance(0.15) {
-            // Contradicts the row before it.
-            for j in 0..n {
-                rows.a[(r, j)] = rows.a[(r - 1, j)];
-            }
-        }
-        let norm: f64 = (0..n).map(|j| rows.a[(r, j)].abs()).sum::<f64>().max(1.0);
-        let centre = norm * rng.range(-2.0, 2.0);
-        let width = if rng.chance(0.2) {
-            0.0
-        } else {
-            norm * rng.range(0.0, 1.0)
-        };
-        let (lower, upper) = match rows.kinds[r] {
-            RowKind::Equality => (centre, centre),
-            RowKind::Range => (centre - width, centre + width),
-            RowKind::LowerOnly => (centre, f64::INFINITY),
-            RowKind::UpperOnly => (f64::NEG_INFINITY, centre),
-        };
-        rows.lower[r] = lower;
-        rows.upper[r] = upper;
-    }
+    common::hold_rows_around(rng, &mut rows, h, &feasible);
+    common::own_row_bounds(rng, &mut rows, h..h + m);
     Case {
         rows,
         own: h..h + m,
@@ -175,19 +111,7 @@ fn random_case(rng: &mut Rng) -> Case {
 
 /// Moves the own rows' data a little, as one SPG step to the next does.
 fn drift(rng: &mut Rng, case: &mut Case) {
-    let n = case.rows.a.ncols();
-    for r in case.own.clone() {
-        for j in 0..n {
-            case.rows.a[(r, j)] *= 1.0 + 1e-3 * rng.range(-1.0, 1.0);
-        }
-        let shift = 1e-2 * rng.range(-1.0, 1.0) * (1.0 + case.rows.lower[r].abs().min(1e3));
-        if case.rows.lower[r].is_finite() {
-            case.rows.lower[r] += shift;
-        }
-        if case.rows.upper[r].is_finite() {
-            case.rows.upper[r] += shift;
-        }
-    }
+    common::drift_own_rows(rng, &mut case.rows, case.own.clone());
 }
 
 /// The largest violation of a held row's band or a joint bound at `x`, relative to `1 + |v|`.
@@ -304,13 +228,14 @@ fn active_set_and_clarabel_agree_on_random_level_problems() {
          {:.1e}, worst cost difference {:.1e}",
         worst.0, worst.1
     );
-    // Measured with this seed: 2100 problems, 80 not certified (75 numerically singular working
-    // sets, 3 failed certificates, 2 at the iteration cap: the SPG hands those to Clarabel),
-    // 378 that Clarabel does not solve, 187 where its answer leaves a hard constraint by more than
-    // 1e-9; 1642 compared. The bounds below leave room for a change of platform, not of method.
+    // Measured with this seed: 2100 problems, 2 not certified (their measured error just above
+    // the tolerance: the SPG hands those to Clarabel), 416 that Clarabel does not solve, 219
+    // where its answer leaves a hard constraint by more than 1e-9; 1682 compared. (The solver
+    // before the slack-eliminated factorisation left 80 uncertified, 75 of them "singular".) The
+    // bounds below leave room for a change of platform, not of method.
     assert!(problems >= 2000);
     assert!(
-        not_certified * 20 <= problems,
+        not_certified * 200 <= problems,
         "{not_certified} of {problems} not certified"
     );
     assert!(compared >= 1500, "only {compared} compared");

@@ -1,11 +1,13 @@
 //! The level QP in Clarabel's standard form, solved in place step after step: the reference
 //! solver, and the fallback of the active-set method.
 //!
-//! Unknowns `(q̇_v, s)`. Own equality rows (`β_m = β_M`) go into Clarabel's zero cone;
-//! everything else is a row of the non-negative cone `Gx ≤ h`. The sparsity pattern is fixed
-//! when the level is built. The solver is created on the level's first solve (so its
-//! equilibration sees real data) and then only updated in place (`update_A`, `update_b`):
-//! Clarabel has no warm start, but reuses its factorisation structure.
+//! Unknowns `(q̇_v, s)`. Own equality rows (`β_m = β_M`), and the rows and joints whose interval
+//! has collapsed this step, go into Clarabel's zero cone; everything else is a row of the
+//! non-negative cone `Gx ≤ h`. The sparsity pattern and the cones are fixed when the level is
+//! built. The solver is created on the level's first step, whichever solver answers it (so its
+//! equilibration sees real data, and a later hand-off neither allocates nor runs a symbolic
+//! analysis), and then only updated in place (`update_A`, `update_b`): Clarabel has no warm
+//! start, but reuses its factorisation structure.
 //!
 //! Solver settings (defaults in [`SolverConfig`]): presolve off (it would forbid in-place
 //! updates), iterative refinement off and gap/feasibility tolerances of 1e-7 — on the five-level
@@ -24,27 +26,51 @@ use super::{LevelProblem, LevelSolver, SolveFailure, SolveResult, SolveStatus};
 use crate::config::SolverConfig;
 use crate::task::RowKind;
 
-#[derive(Clone, Copy, Debug)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
 enum Constraint {
+    /// An own equality row (zero cone).
     OwnEq(usize),
+    /// An own range row whose interval has collapsed this step (zero cone; `0 = 0` otherwise).
+    OwnFixed(usize),
     OwnUpper(usize),
     OwnLower(usize),
     HeldUpper(usize),
     HeldLower(usize),
+    /// A joint whose bounds have collapsed this step (zero cone; `0 = 0` otherwise).
+    JointFixed(usize),
     JointUpper(usize),
     JointLower(usize),
 }
 
+impl Constraint {
+    fn in_zero_cone(self) -> bool {
+        matches!(
+            self,
+            Constraint::OwnEq(_) | Constraint::OwnFixed(_) | Constraint::JointFixed(_)
+        )
+    }
+}
+
 /// Clarabel's interior-point method on one level.
+///
+/// Every constraint the active set accepts is accepted here too, without changing the sparsity
+/// pattern or the cones from step to step: a side at ±∞ becomes the vacuous row `0 ≤ 1`; an
+/// interval that has collapsed (`β_m = β_M` of a range row, a joint pinned by the tank) has no
+/// interior for the two inequalities, so they become vacuous and the row's slot in the zero
+/// cone (`0 = 0` while the interval is open) holds it as an equality.
 pub struct ClarabelSolver {
     n: usize,
     m: usize,
+    /// Held rows.
+    h: usize,
     constraints: Vec<Constraint>,
     num_eq: usize,
     colptr: Vec<usize>,
     entries: Vec<usize>,
     nzval: Vec<f64>,
     b: Vec<f64>,
+    /// Whether each constraint takes part this step (false: a vacuous row).
+    active: Vec<bool>,
     rho: f64,
     settings: DefaultSettings<f64>,
     solver: Option<DefaultSolver<f64>>,
@@ -56,9 +82,14 @@ impl ClarabelSolver {
         let (offset, m) = (own.start, own.len());
         let mut constraints = Vec::new();
         for r in 0..m {
-            if kinds[offset + r] == RowKind::Equality {
-                constraints.push(Constraint::OwnEq(r));
+            match kinds[offset + r] {
+                RowKind::Equality => constraints.push(Constraint::OwnEq(r)),
+                RowKind::Range => constraints.push(Constraint::OwnFixed(r)),
+                _ => {}
             }
+        }
+        for j in 0..n {
+            constraints.push(Constraint::JointFixed(j));
         }
         let num_eq = constraints.len();
         for r in 0..m {
@@ -91,11 +122,14 @@ impl ClarabelSolver {
         for col in 0..n + m {
             for (c, con) in constraints.iter().enumerate() {
                 let touches = match *con {
-                    Constraint::OwnEq(r) | Constraint::OwnUpper(r) | Constraint::OwnLower(r) => {
-                        col < n || col - n == r
-                    }
+                    Constraint::OwnEq(r)
+                    | Constraint::OwnFixed(r)
+                    | Constraint::OwnUpper(r)
+                    | Constraint::OwnLower(r) => col < n || col - n == r,
                     Constraint::HeldUpper(_) | Constraint::HeldLower(_) => col < n,
-                    Constraint::JointUpper(j) | Constraint::JointLower(j) => col == j,
+                    Constraint::JointFixed(j)
+                    | Constraint::JointUpper(j)
+                    | Constraint::JointLower(j) => col == j,
                 };
                 if touches {
                     entries.push(c);
@@ -116,8 +150,10 @@ impl ClarabelSolver {
         ClarabelSolver {
             n,
             m,
+            h: offset,
             nzval: vec![0.0; entries.len()],
             b: vec![0.0; constraints.len()],
+            active: vec![true; constraints.len()],
             constraints,
             num_eq,
             colptr,
@@ -128,44 +164,98 @@ impl ClarabelSolver {
         }
     }
 
-    /// Writes the problem into Clarabel's `A` values and `b`; false if a value is not finite.
-    fn fill(&mut self, problem: &LevelProblem<'_>) -> bool {
+    /// Which constraints take part this step and their right-hand sides; fails as the active set
+    /// does on non-finite data and crossed own bounds.
+    fn classify(&mut self, problem: &LevelProblem<'_>) -> Result<(), SolveFailure> {
+        let off = problem.own_rows().start;
+        let joints = problem.joint_bounds();
+        for (c, con) in self.constraints.iter().enumerate() {
+            let (lo, hi) = match *con {
+                Constraint::OwnEq(r)
+                | Constraint::OwnFixed(r)
+                | Constraint::OwnUpper(r)
+                | Constraint::OwnLower(r) => problem.own_bounds(off + r),
+                Constraint::HeldUpper(r) | Constraint::HeldLower(r) => problem.held_bounds(r),
+                Constraint::JointFixed(j)
+                | Constraint::JointUpper(j)
+                | Constraint::JointLower(j) => (joints[j].lower, joints[j].upper),
+            };
+            if lo.is_nan() || hi.is_nan() || lo == f64::INFINITY || hi == f64::NEG_INFINITY {
+                return Err(SolveFailure::NonFinite);
+            }
+            let collapsed = lo == hi;
+            let (active, b) = match *con {
+                // An own equality row is held at β_m, as the active set holds it.
+                Constraint::OwnEq(_) => (true, lo),
+                Constraint::OwnFixed(_) | Constraint::JointFixed(_) => (collapsed, lo),
+                Constraint::OwnUpper(_) | Constraint::HeldUpper(_) | Constraint::JointUpper(_) => {
+                    (!collapsed && hi.is_finite(), hi)
+                }
+                Constraint::OwnLower(_) | Constraint::HeldLower(_) | Constraint::JointLower(_) => {
+                    (!collapsed && lo.is_finite(), -lo)
+                }
+            };
+            if matches!(*con, Constraint::OwnUpper(_)) && lo > hi {
+                return Err(SolveFailure::CrossedBounds);
+            }
+            self.active[c] = active;
+            // A vacuous row: `0 = 0` in the zero cone, `0 ≤ 1` in the non-negative cone.
+            self.b[c] = match (active, con.in_zero_cone()) {
+                (true, _) => b,
+                (false, true) => 0.0,
+                (false, false) => 1.0,
+            };
+        }
+        Ok(())
+    }
+
+    /// Writes the problem into Clarabel's `A` values (each constraint's coefficients, or zeros
+    /// where it does not take part; all of them with `nominal`); false if a value is not finite.
+    fn fill(&mut self, problem: &LevelProblem<'_>, nominal: bool) -> bool {
         let (n, off) = (self.n, problem.own_rows().start);
         for col in 0..n + self.m {
             for k in self.colptr[col]..self.colptr[col + 1] {
-                let con = self.constraints[self.entries[k]];
-                self.nzval[k] = match con {
-                    Constraint::OwnEq(r) | Constraint::OwnUpper(r) if col < n => {
+                let c = self.entries[k];
+                let con = self.constraints[c];
+                let value = match con {
+                    Constraint::OwnEq(r) | Constraint::OwnFixed(r) | Constraint::OwnUpper(r)
+                        if col < n =>
+                    {
                         problem.a(off + r, col)
                     }
                     Constraint::OwnLower(r) if col < n => -problem.a(off + r, col),
-                    Constraint::OwnEq(_) | Constraint::OwnUpper(_) => -1.0,
+                    Constraint::OwnEq(_) | Constraint::OwnFixed(_) | Constraint::OwnUpper(_) => {
+                        -1.0
+                    }
                     Constraint::OwnLower(_) => 1.0,
                     Constraint::HeldUpper(r) => problem.a(r, col),
                     Constraint::HeldLower(r) => -problem.a(r, col),
-                    Constraint::JointUpper(_) => 1.0,
+                    Constraint::JointFixed(_) | Constraint::JointUpper(_) => 1.0,
                     Constraint::JointLower(_) => -1.0,
                 };
+                self.nzval[k] = if nominal || self.active[c] {
+                    value
+                } else {
+                    0.0
+                };
             }
-        }
-        let bounds = problem.joint_bounds();
-        for (b, con) in self.b.iter_mut().zip(&self.constraints) {
-            *b = match *con {
-                Constraint::OwnEq(r) | Constraint::OwnUpper(r) => problem.own_bounds(off + r).1,
-                Constraint::OwnLower(r) => -problem.own_bounds(off + r).0,
-                Constraint::HeldUpper(r) => problem.held_bounds(r).1,
-                Constraint::HeldLower(r) => -problem.held_bounds(r).0,
-                Constraint::JointUpper(j) => bounds[j].upper,
-                Constraint::JointLower(j) => -bounds[j].lower,
-            };
         }
         self.nzval.iter().chain(&self.b).all(|v| v.is_finite())
     }
 
-    /// Creates the Clarabel solver from the data [`ClarabelSolver::fill`] wrote: on the level's
-    /// first solve (the only one on which this solver allocates beyond one buffer per solve),
-    /// and again should ρ change.
-    fn create(&mut self, rho: f64) {
+    /// Creates the Clarabel solver for `problem`'s structure, with every constraint's
+    /// coefficients in place so that its equilibration sees them all: the SPG does this on a
+    /// level's first step (the only one on which this solver allocates beyond one buffer per
+    /// solve), whether or not the active set hands the level over, and again should ρ change.
+    /// Returns whether the data were usable.
+    pub fn prepare(&mut self, problem: &LevelProblem<'_>) -> bool {
+        if self.solver.is_some() && self.rho == problem.rho() {
+            return true;
+        }
+        if self.classify(problem).is_err() || !self.fill(problem, true) {
+            return false;
+        }
+        let rho = problem.rho();
         self.rho = rho;
         let (n, m) = (self.n, self.m);
         let diag: Vec<f64> = (0..n + m).map(|i| if i < n { rho } else { 1.0 }).collect();
@@ -189,6 +279,7 @@ impl ClarabelSolver {
         ];
         let q = vec![0.0; n + m];
         self.solver = DefaultSolver::new(&p, &q, &a, &self.b, &cones, self.settings.clone()).ok();
+        self.solver.is_some()
     }
 }
 
@@ -199,24 +290,32 @@ impl LevelSolver for ClarabelSolver {
         _start: &[f64],
         qdot_v: &mut [f64],
     ) -> SolveResult {
-        if !self.fill(problem) {
+        if !(problem.rho().is_finite() && problem.rho() > 0.0) {
             return SolveResult::failed(SolveFailure::NonFinite);
         }
-        match &mut self.solver {
-            Some(solver) if self.rho == problem.rho() => {
-                let updated =
-                    solver.update_A(&self.nzval).is_ok() && solver.update_b(&self.b).is_ok();
-                if !updated {
-                    return SolveResult::failed(SolveFailure::Clarabel(
-                        SolverStatus::NumericalError,
-                    ));
-                }
-            }
-            _ => self.create(problem.rho()),
+        if problem.n() != self.n
+            || problem.own_rows().len() != self.m
+            || problem.held_rows().len() != self.h
+            || problem.joint_bounds().len() != self.n
+        {
+            return SolveResult::failed(SolveFailure::ProblemSize);
+        }
+        if let Err(failure) = self.classify(problem) {
+            return SolveResult::failed(failure);
+        }
+        if !self.prepare(problem) {
+            return SolveResult::failed(SolveFailure::NonFinite);
+        }
+        if !self.fill(problem, false) {
+            return SolveResult::failed(SolveFailure::NonFinite);
         }
         let Some(solver) = &mut self.solver else {
             return SolveResult::failed(SolveFailure::Clarabel(SolverStatus::NumericalError));
         };
+        let updated = solver.update_A(&self.nzval).is_ok() && solver.update_b(&self.b).is_ok();
+        if !updated {
+            return SolveResult::failed(SolveFailure::Clarabel(SolverStatus::NumericalError));
+        }
         solver.solve();
         let sol = &solver.solution;
         let finite = sol.x.iter().all(|v| v.is_finite());

@@ -22,8 +22,9 @@
 //!   fallback where the active-set method cannot certify its answer.
 //!
 //! [`LevelQp`] holds both for one level and applies the policy: active set, then Clarabel, then
-//! (for a level with held rows) Clarabel again with the hold band [`RELAXED_HOLD_FACTOR`] times
-//! wider; whatever solves the level, its slacks are written back for the levels below.
+//! (for a level with held rows) both again with the hold band [`RELAXED_HOLD_FACTOR`] times
+//! wider; whatever solves the level, its slacks are written back for the levels below, and the
+//! levels below hold the rows above with the band the level was solved with ([`Rows::hold`]).
 
 pub mod active_set;
 pub mod clarabel;
@@ -56,6 +57,11 @@ pub struct Rows {
     pub slack: Vec<f64>,
     /// `1 + |A q̇*|` of each solved row: the hold band is relative to it.
     pub scale: Vec<f64>,
+    /// The least half-width of each solved row's hold band for the levels below: 0 after its own
+    /// level, widened when a level below it was solved only with a looser hold (the relaxed
+    /// retry, or an answer of Clarabel's that leaves the band), so that the levels further down
+    /// hold it with the band that level was solved with.
+    pub hold: Vec<f64>,
 }
 
 impl Rows {
@@ -69,6 +75,7 @@ impl Rows {
             kinds,
             slack: vec![0.0; m],
             scale: vec![1.0; m],
+            hold: vec![0.0; m],
         }
     }
 
@@ -144,10 +151,11 @@ impl<'a> LevelProblem<'a> {
     }
 
     /// The interval a held row is kept in: what its level achieved, widened by the hold band
-    /// (eq. 12; ±∞ on a missing side).
+    /// (eq. 12; ±∞ on a missing side) — `hold_tolerance · (1 + |A q̇*|)`, or the row's
+    /// [`Rows::hold`] where a level between has widened it.
     pub fn held_bounds(&self, r: usize) -> (f64, f64) {
         let rows = self.rows;
-        let band = self.hold_tolerance * rows.scale[r];
+        let band = (self.hold_tolerance * rows.scale[r]).max(rows.hold[r]);
         (
             rows.lower[r] + rows.slack[r] - band,
             rows.upper[r] + rows.slack[r] + band,
@@ -189,6 +197,11 @@ pub enum SolveFailure {
     SingularWorkingSet,
     /// The active-set method's answer failed the KKT check.
     NotCertified,
+    /// The active-set method's answer passed the KKT check, but the rounding of the problem's
+    /// data alone could move the optimum by more than the certificate's tolerance.
+    IllConditioned,
+    /// The problem's sizes are not the ones the solver was built for.
+    ProblemSize,
     /// Clarabel did not solve the level; its status.
     Clarabel(::clarabel::solver::SolverStatus),
 }
@@ -262,7 +275,8 @@ pub struct LevelOutcome {
     pub solver: SolverKind,
     /// Why the active-set method handed the level to Clarabel, if it did.
     pub active_set_failure: Option<SolveFailure>,
-    /// Whether Clarabel succeeded only with the hold band widened by [`RELAXED_HOLD_FACTOR`].
+    /// Whether the level was solved only with the hold band widened by [`RELAXED_HOLD_FACTOR`]
+    /// (false when the relaxed retry failed too).
     pub relaxed: bool,
     /// Iterations of every attempt.
     pub iterations: u32,
@@ -274,11 +288,24 @@ pub struct LevelOutcome {
     pub seconds: f64,
 }
 
+/// The shape of one level's QP: what a solver for it is built for.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct LevelShape {
+    /// Joints n.
+    pub joints: usize,
+    /// The level's own rows.
+    pub own_rows: usize,
+    /// The held rows of the levels above.
+    pub held_rows: usize,
+}
+
 /// One level's QP with its solvers and the policy between them.
 pub struct LevelQp {
     own: Range<usize>,
     config: SolverConfig,
-    active_set: ActiveSetSolver,
+    /// The solver tried first ([`ActiveSetSolver`] unless replaced, see
+    /// [`LevelQp::replace_primary`]).
+    active_set: Box<dyn LevelSolver + Send>,
     clarabel: ClarabelSolver,
     /// The level's `q̇_v`, valid after a successful solve.
     pub solution: Vec<f64>,
@@ -289,12 +316,30 @@ impl LevelQp {
     pub fn new(rows: &Rows, own: Range<usize>, config: &SolverConfig) -> LevelQp {
         let n = rows.a.ncols();
         LevelQp {
-            active_set: ActiveSetSolver::new(n, own.len(), own.start, config),
+            active_set: Box::new(ActiveSetSolver::new(n, own.len(), own.start, config)),
             clarabel: ClarabelSolver::new(&rows.kinds, own.clone(), n, config),
             own,
             config: config.clone(),
             solution: vec![0.0; n],
         }
+    }
+
+    /// The level's shape.
+    pub fn shape(&self) -> LevelShape {
+        LevelShape {
+            joints: self.solution.len(),
+            own_rows: self.own.len(),
+            held_rows: self.own.start,
+        }
+    }
+
+    /// Puts `solver` in the active set's place: it is tried first on every step (where the
+    /// configuration does not ask for Clarabel on every level), with Clarabel and the relaxed
+    /// retry behind it as before, and the report names it as the active set. For comparing level
+    /// solvers inside whole SPG steps (the `spg_step` bench times the previous active-set method
+    /// so); a solver must be built for [`LevelQp::shape`].
+    pub fn replace_primary(&mut self, solver: Box<dyn LevelSolver + Send>) {
+        self.active_set = solver;
     }
 
     /// The level's problem as its first attempt sees it.
@@ -314,8 +359,13 @@ impl LevelQp {
     }
 
     /// Solves the level for this step's rows and joint bounds, starting from `start` (the level
-    /// above's `q̇_v`). On success the level's `q̇_v` is in [`LevelQp::solution`] and its rows'
-    /// optimal slacks are written into `rows.slack`.
+    /// above's `q̇_v`). On success the level's `q̇_v` is in [`LevelQp::solution`], its rows'
+    /// optimal slacks are written into `rows.slack`, and the held rows' bands are widened where
+    /// the answer needed more (see [`Rows::hold`]).
+    ///
+    /// The attempts, until one solves the level: the active set (unless Clarabel is configured
+    /// for every level), Clarabel; then, for a level with held rows, both again with the hold
+    /// band [`RELAXED_HOLD_FACTOR`] times wider.
     pub fn solve(
         &mut self,
         rows: &mut Rows,
@@ -325,7 +375,7 @@ impl LevelQp {
     ) -> LevelOutcome {
         let clock = Instant::now();
         let mut outcome = LevelOutcome {
-            status: SolveStatus::Failed(SolveFailure::NonFinite),
+            status: SolveStatus::Failed(SolveFailure::ProblemSize),
             solver: self.config.kind,
             active_set_failure: None,
             relaxed: false,
@@ -334,18 +384,20 @@ impl LevelQp {
             working_set: 0,
             seconds: 0.0,
         };
-        let problem = self.problem(rows, rho, joint_bounds);
-        if self.config.kind == SolverKind::ActiveSet {
-            let r = self.active_set.solve(&problem, start, &mut self.solution);
-            outcome.absorb(&r, SolverKind::ActiveSet);
-            if let SolveStatus::Failed(why) = r.status {
-                outcome.active_set_failure = Some(why);
-            }
+        let n = self.solution.len();
+        if rows.a.ncols() != n
+            || rows.a.nrows() < self.own.end
+            || joint_bounds.len() != n
+            || start.len() != n
+        {
+            outcome.seconds = clock.elapsed().as_secs_f64();
+            return outcome;
         }
-        if !outcome.status.is_solved() {
-            let r = self.clarabel.solve(&problem, start, &mut self.solution);
-            outcome.absorb(&r, SolverKind::Clarabel);
-        }
+        let normal = self.problem(rows, rho, joint_bounds);
+        // Clarabel is built on the level's first step, so that a hand-off later allocates
+        // nothing and analyses nothing.
+        self.clarabel.prepare(&normal);
+        self.attempt(&normal, start, &mut outcome);
         // Only a level with held rows above it can be relaxed.
         if !outcome.status.is_solved() && self.own.start > 0 {
             let relaxed = LevelProblem::new(
@@ -355,15 +407,57 @@ impl LevelQp {
                 RELAXED_HOLD_FACTOR * self.config.hold_tolerance,
                 joint_bounds,
             );
-            let r = self.clarabel.solve(&relaxed, start, &mut self.solution);
-            outcome.absorb(&r, SolverKind::Clarabel);
-            outcome.relaxed = true;
+            self.attempt(&relaxed, start, &mut outcome);
+            outcome.relaxed = outcome.status.is_solved();
         }
         if outcome.status.is_solved() {
+            let band = if outcome.relaxed {
+                RELAXED_HOLD_FACTOR * self.config.hold_tolerance
+            } else {
+                self.config.hold_tolerance
+            };
+            self.widen_holds(rows, band);
             self.write_slacks(rows);
         }
         outcome.seconds = clock.elapsed().as_secs_f64();
         outcome
+    }
+
+    /// The active set (where configured), then Clarabel, on one problem.
+    fn attempt(&mut self, problem: &LevelProblem<'_>, start: &[f64], outcome: &mut LevelOutcome) {
+        if self.config.kind == SolverKind::ActiveSet {
+            let r = self.active_set.solve(problem, start, &mut self.solution);
+            outcome.absorb(&r, SolverKind::ActiveSet);
+            if let SolveStatus::Failed(why) = r.status {
+                outcome.active_set_failure.get_or_insert(why);
+            }
+        }
+        if !outcome.status.is_solved() {
+            let r = self.clarabel.solve(problem, start, &mut self.solution);
+            outcome.absorb(&r, SolverKind::Clarabel);
+        }
+    }
+
+    /// After a solve with the hold band `hold_tolerance`, the held rows' bands for the levels
+    /// below: at least that band, and wide enough to contain what the solution achieves (a
+    /// solver's answer may leave the band by its own tolerance), so that the level below starts
+    /// from a feasible point.
+    fn widen_holds(&self, rows: &mut Rows, hold_tolerance: f64) {
+        for r in 0..self.own.start {
+            let mut hold = rows.hold[r].max(hold_tolerance * rows.scale[r]);
+            let achieved = rows.value(r, &self.solution);
+            let (lo, hi) = (rows.lower[r] + rows.slack[r], rows.upper[r] + rows.slack[r]);
+            if achieved < lo - hold {
+                hold = lo - achieved;
+            } else if achieved > hi + hold {
+                hold = achieved - hi;
+            }
+            rows.hold[r] = if hold > self.config.hold_tolerance * rows.scale[r] {
+                hold
+            } else {
+                0.0
+            };
+        }
     }
 
     /// The optimal slack as the solution actually achieves it, `s* = A q̇* − clamp(A q̇*, β_m,
@@ -376,6 +470,7 @@ impl LevelQp {
             // max/min rather than f64::clamp, which panics on crossed bounds.
             rows.slack[r] = achieved - achieved.max(lo).min(hi);
             rows.scale[r] = 1.0 + achieved.abs();
+            rows.hold[r] = 0.0;
         }
     }
 }

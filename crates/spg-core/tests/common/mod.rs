@@ -1,6 +1,8 @@
 //! Test robots and stacks for the SPG tests.
 #![allow(dead_code)]
 
+use spg_core::qp::Rows;
+use spg_core::task::RowKind;
 use spg_core::task::spec::{Axis, JointRows};
 use spg_core::task::{cartesian_pose, wrench};
 use spg_core::{
@@ -174,5 +176,99 @@ impl Rng {
     }
     pub fn chance(&mut self, p: f64) -> bool {
         self.unit() < p
+    }
+}
+
+/// A random row kind, each of the four equally likely.
+pub fn row_kind(rng: &mut Rng) -> RowKind {
+    [
+        RowKind::Equality,
+        RowKind::Range,
+        RowKind::LowerOnly,
+        RowKind::UpperOnly,
+    ][rng.below(4)]
+}
+
+/// Bounds for the held rows `0..h` of a random level: at what `feasible` achieves, some with a
+/// slack (their level missed them), as a solved level leaves them.
+pub fn hold_rows_around(rng: &mut Rng, rows: &mut Rows, h: usize, feasible: &[f64]) {
+    for r in 0..h {
+        let v = rows.value(r, feasible);
+        let slack = if rng.chance(0.4) {
+            rng.range(-1.0, 1.0) * (1.0 + v.abs())
+        } else {
+            0.0
+        };
+        let width = rng.range(0.0, 1.0) * (1.0 + v.abs());
+        let (lower, upper) = match rows.kinds[r] {
+            RowKind::Equality => (v - slack, v - slack),
+            RowKind::Range if slack > 0.0 => (v - slack - width, v - slack),
+            RowKind::Range if slack < 0.0 => (v - slack, v - slack + width),
+            RowKind::Range => (v - width, v + width),
+            // A missed one-sided row lies beyond its bound; a met one inside it.
+            RowKind::LowerOnly if slack < 0.0 => (v - slack, f64::INFINITY),
+            RowKind::LowerOnly => (v - width, f64::INFINITY),
+            RowKind::UpperOnly if slack > 0.0 => (f64::NEG_INFINITY, v - slack),
+            RowKind::UpperOnly => (f64::NEG_INFINITY, v + width),
+        };
+        rows.lower[r] = if rows.kinds[r].has_lower() {
+            lower
+        } else {
+            f64::NEG_INFINITY
+        };
+        rows.upper[r] = if rows.kinds[r].has_upper() {
+            upper
+        } else {
+            f64::INFINITY
+        };
+        let clamped = v.max(rows.lower[r]).min(rows.upper[r]);
+        rows.slack[r] = v - clamped;
+        rows.scale[r] = 1.0 + v.abs();
+    }
+}
+
+/// Bounds for the own rows of a random level: targets anywhere (often unreachable), some rows
+/// duplicated with another target.
+pub fn own_row_bounds(rng: &mut Rng, rows: &mut Rows, own: std::ops::Range<usize>) {
+    let n = rows.a.ncols();
+    for r in own.clone() {
+        if r > own.start && rng.chance(0.15) {
+            // Contradicts the row before it.
+            for j in 0..n {
+                rows.a[(r, j)] = rows.a[(r - 1, j)];
+            }
+        }
+        let norm: f64 = (0..n).map(|j| rows.a[(r, j)].abs()).sum::<f64>().max(1.0);
+        let centre = norm * rng.range(-2.0, 2.0);
+        let width = if rng.chance(0.2) {
+            0.0
+        } else {
+            norm * rng.range(0.0, 1.0)
+        };
+        let (lower, upper) = match rows.kinds[r] {
+            RowKind::Equality => (centre, centre),
+            RowKind::Range => (centre - width, centre + width),
+            RowKind::LowerOnly => (centre, f64::INFINITY),
+            RowKind::UpperOnly => (f64::NEG_INFINITY, centre),
+        };
+        rows.lower[r] = lower;
+        rows.upper[r] = upper;
+    }
+}
+
+/// Moves the own rows' data a little, as one SPG step to the next does.
+pub fn drift_own_rows(rng: &mut Rng, rows: &mut Rows, own: std::ops::Range<usize>) {
+    let n = rows.a.ncols();
+    for r in own {
+        for j in 0..n {
+            rows.a[(r, j)] *= 1.0 + 1e-3 * rng.range(-1.0, 1.0);
+        }
+        let shift = 1e-2 * rng.range(-1.0, 1.0) * (1.0 + rows.lower[r].abs().min(1e3));
+        if rows.lower[r].is_finite() {
+            rows.lower[r] += shift;
+        }
+        if rows.upper[r].is_finite() {
+            rows.upper[r] += shift;
+        }
     }
 }
