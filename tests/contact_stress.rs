@@ -63,7 +63,7 @@ impl Observer for Invariants {
                 .max(q - self.upper[i])
                 .max(self.lower[i] - q);
         }
-        self.impulse_z.push((s.t, s.readout.tool_impulse.z));
+        self.impulse_z.push((s.t, s.readout.tool_wrench_impulse[2]));
         if let Some((cx, cy, radius, f, t0)) = self.circle {
             let th = 2.0 * std::f64::consts::PI * f * (s.t - t0).max(0.0);
             let (dx, dy) = (cx - radius * th.sin(), cy + radius * th.cos());

@@ -27,7 +27,7 @@ impl Observer for Clearance {
         let tool = self.model.frame_id("tool").unwrap();
         let d = self.distance.closest(self.data.frame_pose(tool)).distance;
         self.min_physical = self.min_physical.min(d);
-        let f = s.readout.tool_wrench_from(self.obstacle);
+        let f = s.contact_from[self.obstacle];
         self.max_obstacle_force = self.max_obstacle_force.max(f.fixed_rows::<3>(0).norm());
         self.obstacle_contacts += s
             .readout

@@ -272,8 +272,10 @@ struct Truth {
     q: Vec<Vec<f64>>,
     q_v_start: Vec<Vec<f64>>,
     tank: Vec<Vec<f64>>,
-    /// The simulator's wrench on the tool (force part).
-    tool_force: Vec<[f64; 3]>,
+    /// The simulator's time and accumulated wrench impulse on the tool (force part) at each
+    /// sample: the recorded contact force is their mean over each SPG period.
+    sim_time: Vec<f64>,
+    tool_impulse: Vec<[f64; 3]>,
 }
 
 struct Both {
@@ -284,12 +286,13 @@ struct Both {
 impl Observer for Both {
     fn observe(&mut self, s: &Sample<'_>) {
         self.recorder.observe(s);
-        let w = s.readout.tool_wrench();
+        let i = s.readout.tool_wrench_impulse;
         self.truth.t.push(s.t);
         self.truth.q.push(s.readout.q.clone());
         self.truth.q_v_start.push(s.report.q_v_start.clone());
         self.truth.tank.push(s.report.tank_energy.clone());
-        self.truth.tool_force.push([w[0], w[1], w[2]]);
+        self.truth.sim_time.push(s.readout.time);
+        self.truth.tool_impulse.push([i[0], i[1], i[2]]);
     }
 }
 
@@ -375,12 +378,24 @@ fn recorded_values_match_independent_computations() {
                 "virtual tip at {step}"
             );
         }
-        // The contact force the tool exerts = minus the simulator's wrench on the tool.
+        // The contact force the tool exerts = minus the simulator's wrench on the tool, its mean
+        // over the SPG period before the sample: the impulse's change over the period's time.
         let contact = row("/plots/contact_force");
-        for (recorded, on_tool) in contact.iter().zip(truth.tool_force[step]) {
-            assert_eq!(*recorded, -on_tool);
+        let expected: [f64; 3] = if step == 0 {
+            [0.0; 3]
+        } else {
+            let period = truth.sim_time[step] - truth.sim_time[step - 1];
+            std::array::from_fn(|i| {
+                -(truth.tool_impulse[step][i] - truth.tool_impulse[step - 1][i]) / period
+            })
+        };
+        for (recorded, mean) in contact.iter().zip(expected) {
+            assert!(
+                close(*recorded, mean, 1e-12),
+                "contact at step {step}: {recorded} vs {mean}"
+            );
         }
-        contact_steps += usize::from(truth.tool_force[step][2].abs() > 1.0);
+        contact_steps += usize::from(expected[2].abs() > 1.0);
         // Link poses at the pose rate, both robots.
         if step % spg_workbench::record::POSE_EVERY == 0 {
             let k = step / spg_workbench::record::POSE_EVERY;
@@ -444,6 +459,42 @@ fn recorded_values_match_independent_computations() {
         );
         assert_eq!(summary.max_abs_h_s[i], max_abs("/plots/h_s_base", i));
     }
+    // The contact metrics, from the recorded contact force and h_s: the run starts above the
+    // table (an approach out of contact), so taking every step instead of the steps in contact
+    // changes them.
+    let contact_series = &series["/plots/contact_force"].rows;
+    let h_series = &series["/plots/h_s_base"].rows;
+    let in_contact: Vec<usize> = (0..n)
+        .filter(|&k| {
+            let f = &contact_series[k];
+            (f[0] * f[0] + f[1] * f[1] + f[2] * f[2]).sqrt() > spg_workbench::summary::CONTACT_FORCE
+        })
+        .collect();
+    assert!(
+        in_contact.len() < n - 20 && in_contact.len() > n / 2,
+        "an approach, then contact: {} of {n} steps in contact",
+        in_contact.len()
+    );
+    let dt = scene.spg.dt;
+    assert!(close(
+        summary.contact_seconds,
+        in_contact.len() as f64 * dt,
+        1e-12
+    ));
+    let squares: f64 = in_contact
+        .iter()
+        .map(|&k| {
+            (0..3)
+                .map(|i| (h_series[k][i] - contact_series[k][i]).powi(2))
+                .sum::<f64>()
+        })
+        .sum();
+    let rms = (squares / in_contact.len() as f64).sqrt();
+    assert!(
+        close(summary.estimate_error_rms, rms, 1e-9),
+        "estimate error {} vs {rms} recomputed over the steps in contact",
+        summary.estimate_error_rms
+    );
     // The wrench task's RMS bound violation, from its recorded values and bounds (constant
     // here: 10 N on row 0, ±10 N on rows 1 and 2).
     let wrench = &series["/plots/h_s/wrench"];

@@ -4,7 +4,7 @@
 //! iterations) against the one before it (motor-driven joints, 4 substeps of 1 iteration).
 //!
 //! An impact is read as an impulse: the simulator accumulates the tool's contact impulse over
-//! every physics step (`Readout::tool_impulse`), and the summary reports the largest impulse
+//! every physics step (`Readout::tool_wrench_impulse`), and the summary reports the largest impulse
 //! over 10 ms (`peak_contact_impulse`, and its mean force `peak_contact_force`). The per-step
 //! force of the touchdown (one physics step's impulse over its `dt`) is not compared: it grows
 //! as `dt` shrinks, and the SPG's 2 ms samples do not even see the step that carries it.

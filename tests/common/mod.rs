@@ -29,10 +29,15 @@ pub fn temp_dir(name: &str) -> PathBuf {
 /// The text of a scene in `scenes/`, its URDF path made absolute.
 pub fn scene_text(name: &str) -> String {
     let text = std::fs::read_to_string(root().join("scenes").join(name)).unwrap();
-    let urdf = root().join("assets/lbr4/lbr4.urdf");
+    let lbr4 = root().join("assets/lbr4/lbr4.urdf");
+    let fr3 = root().join("assets/fr3/fr3.urdf");
     text.replace(
         "urdf = \"../assets/lbr4/lbr4.urdf\"",
-        &format!("urdf = \"{}\"", urdf.display()),
+        &format!("urdf = \"{}\"", lbr4.display()),
+    )
+    .replace(
+        "urdf = \"../../assets/fr3/fr3.urdf\"",
+        &format!("urdf = \"{}\"", fr3.display()),
     )
 }
 

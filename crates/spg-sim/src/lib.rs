@@ -44,8 +44,20 @@
 //! (`tests/table1.rs` checks that the run ends stalled at the obstacle with the tank empty).
 //! Halving the step changes the contact forces by less than 1.3 % (`tests/stepping.rs`).
 //! Contact forces are readings of impulses: a step's force is its impulse over `dt`, exact for
-//! sustained contact; an impact is read as the accumulated [`Readout::tool_impulse`] over a
-//! window, which does not depend on `dt`.
+//! sustained contact; an impact is read as the accumulated [`Readout::tool_wrench_impulse`] over a
+//! window, which does not depend on `dt`, and so is every force reported between two samples of
+//! a slower loop (the SPG's period): the mean [`Readout::mean_tool_wrench_since`], which a contact
+//! the engine resolves on alternate steps does not alias.
+//!
+//! **Step-rate chatter.** On a second arm (the FR3, `assets/fr3/`), pressing 10 N and sliding,
+//! one solver substep let the wrist joints' velocities alternate from step to step and the tool
+//! leave the table on every other step (the count: [`Readout::tool_contact_steps`]). Measured
+//! against rapier's parameters: two substeps remove it, and so do switching warm starting off
+//! or the stabilization pass off — but those two let the contact solver add energy (the tank's
+//! passivity bound broke in `tests/contact_stress.rs`) and harden impacts (a table raised into
+//! the tool: 55 N over 10 ms against 30 N allowed); contact softness (15–240 Hz, ζ 1–10), 8
+//! PGS iterations, the prediction distance and the corrective velocity change nothing. The FR3
+//! scenes step with two substeps; the LBR-IV, whose wrist is heavier, does not chatter with one.
 //!
 //! Not changed: contacts are recomputed every step (`contact_recycling` off, for exact
 //! readouts); every robot link's colliders take part (self-contacts off) — with the tool alone

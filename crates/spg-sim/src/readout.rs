@@ -37,12 +37,23 @@ pub struct Readout {
     pub energy: Vec<f64>,
     /// Every touching (link, obstacle) pair.
     pub contacts: Vec<ContactReading>,
-    /// The force impulse the environment has exerted on the tool since the start, `∫ f dt`
-    /// over every physics step, world axes (N·s). Its change over a window is the window's mean
-    /// force times its length whatever the physics step: an impact is an impulse, and this is
-    /// how to read it (the per-step force of an impact is that step's impulse over `dt`, which
-    /// grows as `dt` shrinks).
-    pub tool_impulse: Vector3<f64>,
+    /// The wrench impulse the environment has exerted on the tool since the start, `∫ w dt`
+    /// over every physics step, at the task frame's origin in world axes: force (N·s) then
+    /// moment (N·m·s) rows. Its change over a window, divided by the window, is the window's mean
+    /// wrench whatever the physics step ([`Readout::mean_tool_wrench_since`]): what the
+    /// workbench reports between SPG samples, so that a contact the engine resolves on
+    /// alternate steps reads as its mean, not as the phase a sample lands on. An impact is an
+    /// impulse, and this is how to read it too (the per-step force of an impact is that step's
+    /// impulse over `dt`, which grows as `dt` shrinks).
+    pub tool_wrench_impulse: Vector6<f64>,
+    /// The same per obstacle (index into [`crate::SimConfig::obstacles`]).
+    pub tool_wrench_impulse_from: Vec<Vector6<f64>>,
+    /// Physics steps taken since the start.
+    pub steps: u64,
+    /// Physics steps since the start after which the tool touched something: over a window,
+    /// the change of `steps` minus the change of this counts the steps the tool spent out of
+    /// contact (a contact that chatters at the step rate shows here, not in a mean).
+    pub tool_contact_steps: u64,
 }
 
 impl Readout {
@@ -71,12 +82,42 @@ impl Readout {
         w
     }
 
+    /// The mean wrench the environment exerted on the tool since the readout that had time
+    /// `time` and tool impulse `impulse` (see [`Readout::tool_wrench_impulse`]); zero when no
+    /// time has passed.
+    pub fn mean_tool_wrench_since(&self, time: f64, impulse: &Vector6<f64>) -> Vector6<f64> {
+        mean_over(self.time - time, &self.tool_wrench_impulse, impulse)
+    }
+
+    /// [`Readout::mean_tool_wrench_since`] for the wrench from one obstacle.
+    pub fn mean_tool_wrench_from_since(
+        &self,
+        obstacle: usize,
+        time: f64,
+        impulse: &Vector6<f64>,
+    ) -> Vector6<f64> {
+        mean_over(
+            self.time - time,
+            &self.tool_wrench_impulse_from[obstacle],
+            impulse,
+        )
+    }
+
     /// The deepest penetration of any contact (m).
     pub fn max_penetration(&self) -> f64 {
         self.contacts
             .iter()
             .map(|c| c.penetration)
             .fold(0.0, f64::max)
+    }
+}
+
+/// `(now − then) / period`, zero for an empty period.
+fn mean_over(period: f64, now: &Vector6<f64>, then: &Vector6<f64>) -> Vector6<f64> {
+    if period > 0.0 {
+        (now - then) / period
+    } else {
+        Vector6::zeros()
     }
 }
 

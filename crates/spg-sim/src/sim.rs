@@ -1,6 +1,6 @@
 //! The simulated IFC robot: loading, set-points, stepping, readouts.
 
-use nalgebra::{Isometry3, Translation3, UnitQuaternion, Vector3};
+use nalgebra::{Isometry3, Translation3, UnitQuaternion, Vector3, Vector6};
 use rapier3d::prelude::*;
 use rapier3d::utils::OrthonormalBasis;
 use rapier3d_urdf::{UrdfLoaderOptions, UrdfMultibodyOptions, UrdfRobot};
@@ -207,7 +207,10 @@ impl Simulation {
                 tau: vec![0.0; n],
                 energy: vec![0.0; n],
                 contacts: Vec::new(),
-                tool_impulse: Vector3::zeros(),
+                tool_wrench_impulse: Vector6::zeros(),
+                tool_wrench_impulse_from: vec![Vector6::zeros(); config.obstacles.len()],
+                steps: 0,
+                tool_contact_steps: 0,
             },
             config,
             joints,
@@ -337,8 +340,16 @@ impl Simulation {
             self.readout.energy[i] += self.readout.tau[i] * self.readout.qdot[i] * dt;
         }
         self.read_contacts();
-        let force = self.readout.tool_wrench().fixed_rows::<3>(0).into_owned();
-        self.readout.tool_impulse += force * dt;
+        let r = &mut self.readout;
+        r.steps += 1;
+        r.tool_contact_steps += u64::from(r.contacts.iter().any(|c| c.on_tool));
+        for c in r.contacts.iter().filter(|c| c.on_tool) {
+            let mut w = Vector6::zeros();
+            w.fixed_rows_mut::<3>(0).copy_from(&(c.force * dt));
+            w.fixed_rows_mut::<3>(3).copy_from(&(c.moment_at_tip * dt));
+            r.tool_wrench_impulse += w;
+            r.tool_wrench_impulse_from[c.obstacle] += w;
+        }
         &self.readout
     }
 

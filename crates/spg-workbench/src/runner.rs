@@ -28,9 +28,13 @@ pub struct Sample<'a> {
     /// The static wrench estimate `h_s = J(q)⁺ᵀ K (q_v − q)` at the tip, base axes, as the SPG
     /// computed it (`report.tip_wrench`): force and moment the springs exert on the environment.
     pub h_s: Vector6<f64>,
-    /// The contact wrench the robot's tool exerts on the environment (minus the readout's
-    /// wrench on the tool), at the tip, base axes.
+    /// The contact wrench the robot's tool exerts on the environment, at the tip, base axes:
+    /// its mean over the SPG period before this sample (minus the change of the readout's
+    /// [`spg_sim::Readout::tool_wrench_impulse`] over the period, divided by it; zero at the
+    /// first sample). The last physics step's wrench alone is `-readout.tool_wrench()`.
     pub contact: Vector6<f64>,
+    /// [`Sample::contact`] per obstacle (index into the scene's obstacles).
+    pub contact_from: &'a [Vector6<f64>],
     /// Tip of the physical robot.
     pub tip_physical: Isometry3<f64>,
     /// Tip of the virtual robot (at the q_v the step started from).
@@ -119,6 +123,9 @@ pub fn run_until(
     events.sort_by(|a, b| a.t.total_cmp(&b.t));
     let mut next_event = 0;
     let start = Instant::now();
+    // The readout's impulses at the last sample: the period means are taken from them.
+    let mut mark = PeriodMark::new(sim.readout());
+    let mut contact_from = vec![Vector6::zeros(); scene.sim.obstacles.len()];
     for step in 0..steps {
         if stop.load(Ordering::SeqCst) {
             stats.interrupted = true;
@@ -170,6 +177,7 @@ pub fn run_until(
                     .get_or_insert_with(|| format!("t = {t:.3} s: set-point held: {reason}"));
             }
         }
+        let contact = -mark.mean(sim.readout(), &mut contact_from);
         let sample = Sample {
             step,
             t,
@@ -178,7 +186,8 @@ pub fn run_until(
             physical_data: spg.physical_data(),
             readout: sim.readout(),
             h_s: Vector6::from(report.tip_wrench),
-            contact: -sim.readout().tool_wrench(),
+            contact,
+            contact_from: &contact_from,
             tip_physical: sim.tip_pose(),
             tip_virtual: *spg.virtual_data().frame_pose(model.tip_frame()),
             sim: &sim,
@@ -186,6 +195,7 @@ pub fn run_until(
         for o in observers.iter_mut() {
             o.observe(&sample);
         }
+        mark.set(sim.readout());
         let q_v = spg.q_v().to_vec();
         sim.set_setpoint(&q_v)
             .map_err(|e| SceneError::new(&scene.path, "", e.to_string()))?;
@@ -198,6 +208,38 @@ pub fn run_until(
     stats.wall_seconds = start.elapsed().as_secs_f64();
     stats.energy = sim.readout().energy.clone();
     Ok(stats)
+}
+
+/// The time and the tool's wrench impulses of the readout at the last sample.
+struct PeriodMark {
+    time: f64,
+    tool: Vector6<f64>,
+    from: Vec<Vector6<f64>>,
+}
+
+impl PeriodMark {
+    fn new(r: &Readout) -> PeriodMark {
+        PeriodMark {
+            time: r.time,
+            tool: r.tool_wrench_impulse,
+            from: r.tool_wrench_impulse_from.clone(),
+        }
+    }
+
+    fn set(&mut self, r: &Readout) {
+        self.time = r.time;
+        self.tool = r.tool_wrench_impulse;
+        self.from.copy_from_slice(&r.tool_wrench_impulse_from);
+    }
+
+    /// The mean wrench on the tool since the mark, and per obstacle into `from` (each negated:
+    /// what the tool exerts on the environment).
+    fn mean(&self, r: &Readout, from: &mut [Vector6<f64>]) -> Vector6<f64> {
+        for (k, f) in from.iter_mut().enumerate() {
+            *f = -r.mean_tool_wrench_from_since(k, self.time, &self.from[k]);
+        }
+        r.mean_tool_wrench_since(self.time, &self.tool)
+    }
 }
 
 /// Position of an isometry as a vector.

@@ -235,7 +235,11 @@ impl Observer for SummaryObserver {
         for (m, e) in self.tank.iter_mut().zip(&r.tank_energy) {
             *m = m.min(*e);
         }
-        let impulse = s.readout.tool_impulse;
+        let impulse = s
+            .readout
+            .tool_wrench_impulse
+            .fixed_rows::<3>(0)
+            .into_owned();
         while self
             .impulses
             .front()

@@ -192,7 +192,7 @@ pub fn format_summary(s: &Summary) -> String {
         fmt_vec(&s.max_abs_contact, 2)
     );
     out += &format!(
-        "  peak contact         {:.2} N mean, {:.4} N·s over {:.0} ms ending at t = {:.3} s (step-size independent; the line above is per step)\n",
+        "  peak contact         {:.2} N mean, {:.4} N·s over {:.0} ms ending at t = {:.3} s (step-size independent; the line above is per SPG period)\n",
         s.peak_contact_force,
         s.peak_contact_impulse,
         crate::summary::CONTACT_WINDOW * 1e3,

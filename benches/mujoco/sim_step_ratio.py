@@ -1,0 +1,250 @@
+#!/usr/bin/env python3
+"""`sim_step/contact` against MuJoCo on the same scene, in one run: the ratio in one command.
+
+    pip install mujoco          # 4.1 measured
+    python3 benches/mujoco/sim_step_ratio.py [--steps N] [--no-cargo]
+
+The scene is the one `benches/sim_step.rs` steps: the LBR-IV of `assets/lbr4/lbr4.urdf`
+(its links, inertials, joint axes and limits, collision primitives, read from the URDF by this
+script), gravity compensated, every joint the IFC's spring-damper `K(q_v − q) − D q̇` with
+K = 200 Nm/rad and D from ζ = 0.7 at the stretched arm (`D_i = 2ζ√(K M_ii(0))`, as the
+workbench computes it), the tool pressed on a table (friction 0.3) and sliding: A2 and A4 bent
+0.05 rad into the table, A1 swinging between ±0.15 rad at 0.1 rad/s. 1 ms steps. MuJoCo's set-point
+(the joints' spring reference) is moved every 10 steps, `mj_step(nstep=10)` running the steps in
+its own C loop; the Python side of that loop is timed on an empty model and printed (well under
+a microsecond per step).
+
+First the Rust bench runs (`cargo bench --bench sim_step -- 'sim_step/contact$'`, its median
+parsed from criterion's output), then MuJoCo, one right after the other on the same machine.
+"""
+
+import argparse
+import math
+import os
+import re
+import subprocess
+import sys
+import time
+import xml.etree.ElementTree as ET
+
+ROOT = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
+URDF = os.path.join(ROOT, "assets", "lbr4", "lbr4.urdf")
+Q_DOWN = [0.0, 0.6, 0.0, -1.6, 0.0, 0.9416, 0.0]
+STIFFNESS = 200.0
+ZETA = 0.7
+
+
+def floats(text, default="0 0 0"):
+    return [float(v) for v in (text or default).split()]
+
+
+def urdf_to_mjcf(path):
+    """An MJCF of the URDF's chain from `base_link`, bodies gravity compensated, with a table
+    added by `add_table`. Returns the MJCF text and the joint names in chain order."""
+    robot = ET.parse(path).getroot()
+    links = {l.get("name"): l for l in robot.findall("link")}
+    joints = {j.find("child").get("link"): j for j in robot.findall("joint")}
+    children = {}
+    for j in robot.findall("joint"):
+        children.setdefault(j.find("parent").get("link"), []).append(j)
+    names = []
+
+    def origin(e):
+        o = e.find("origin") if e is not None else None
+        xyz = floats(o.get("xyz")) if o is not None else [0, 0, 0]
+        rpy = floats(o.get("rpy")) if o is not None else [0, 0, 0]
+        return xyz, rpy
+
+    def geoms(link):
+        out = []
+        for c in link.findall("collision"):
+            xyz, rpy = origin(c)
+            g = c.find("geometry")[0]
+            pose = f'pos="{xyz[0]} {xyz[1]} {xyz[2]}" euler="{rpy[0]} {rpy[1]} {rpy[2]}"'
+            if g.tag == "cylinder":
+                size = f'{g.get("radius")} {float(g.get("length")) / 2}'
+                kind = "cylinder"
+            elif g.tag == "capsule":
+                size = f'{g.get("radius")} {float(g.get("length")) / 2}'
+                kind = "capsule"
+            elif g.tag == "sphere":
+                size, kind = g.get("radius"), "sphere"
+            elif g.tag == "box":
+                s = floats(g.get("size"))
+                size, kind = f"{s[0] / 2} {s[1] / 2} {s[2] / 2}", "box"
+            else:
+                continue
+            out.append(
+                f'<geom type="{kind}" size="{size}" {pose} contype="1" conaffinity="0" '
+                f'condim="3" friction="0.3 0.005 0.0001" mass="0"/>'
+            )
+        return out
+
+    def inertial(link):
+        i = link.find("inertial")
+        if i is None:
+            return ""
+        xyz, _ = origin(i)
+        m = float(i.find("mass").get("value"))
+        t = i.find("inertia")
+        full = " ".join(
+            t.get(k) for k in ("ixx", "iyy", "izz", "ixy", "ixz", "iyz")
+        )
+        return (
+            f'<inertial pos="{xyz[0]} {xyz[1]} {xyz[2]}" mass="{m}" fullinertia="{full}"/>'
+        )
+
+    def body(name, joint, depth):
+        link = links[name]
+        xyz, rpy = origin(joint) if joint is not None else ([0, 0, 0], [0, 0, 0])
+        pad = "  " * depth
+        lines = [
+            f'{pad}<body name="{name}" pos="{xyz[0]} {xyz[1]} {xyz[2]}" '
+            f'euler="{rpy[0]} {rpy[1]} {rpy[2]}" gravcomp="1">'
+        ]
+        if joint is not None and joint.get("type") == "revolute":
+            axis = floats(joint.find("axis").get("xyz"))
+            limit = joint.find("limit")
+            jname = joint.get("name")
+            names.append(jname)
+            lines.append(
+                f'{pad}  <joint name="{jname}" type="hinge" axis="{axis[0]} {axis[1]} {axis[2]}" '
+                f'range="{limit.get("lower")} {limit.get("upper")}" limited="true"/>'
+            )
+        inert = inertial(link)
+        if inert:
+            lines.append(pad + "  " + inert)
+        lines += [pad + "  " + g for g in geoms(link)]
+        for j in children.get(name, []):
+            lines += body(j.find("child").get("link"), j, depth + 1)
+        lines.append(f"{pad}</body>")
+        return lines
+
+    assert "base_link" not in joints
+    return body("base_link", None, 2), names
+
+
+def build(table_top, tip_xy, joints_text):
+    import mujoco  # noqa: F401
+
+    x, y = tip_xy
+    return f"""
+<mujoco model="lbr4_contact">
+  <compiler angle="radian" eulerseq="XYZ" autolimits="true"/>
+  <option timestep="0.001" integrator="implicitfast" gravity="0 0 -9.81"/>
+  <worldbody>
+    <geom name="table" type="box" size="0.3 0.4 0.05" pos="{x} {y} {table_top - 0.05}"
+          contype="0" conaffinity="1" condim="3" friction="0.3 0.005 0.0001"/>
+{chr(10).join(joints_text)}
+  </worldbody>
+</mujoco>
+"""
+
+
+def mujoco_step_seconds(steps, chunk):
+    import mujoco
+    import numpy as np
+
+    bodies, names = urdf_to_mjcf(URDF)
+    # The tip at Q_DOWN, for the table's place: from a model without the table.
+    probe = mujoco.MjModel.from_xml_string(build(-10.0, (0.0, 0.0), bodies))
+    data = mujoco.MjData(probe)
+    data.qpos[:] = Q_DOWN
+    mujoco.mj_forward(probe, data)
+    tip = data.xpos[mujoco.mj_name2id(probe, mujoco.mjtObj.mjOBJ_BODY, "tool")].copy()
+    tool = probe.body("tool")
+    # The tool tip sits 0.1 m along the tool body's z axis (assets/lbr4/README.md, "Tool").
+    rot = data.xmat[tool.id].reshape(3, 3)
+    tip = tip + rot[:, 2] * 0.1
+    # The inertia at q = 0 for the damping, as the workbench computes it.
+    data.qpos[:] = 0.0
+    mujoco.mj_forward(probe, data)
+    full = np.zeros((probe.nv, probe.nv))
+    mujoco.mj_fullM(probe, data, full)
+    damping = [2 * ZETA * math.sqrt(STIFFNESS * full[i, i]) for i in range(probe.nv)]
+
+    model = mujoco.MjModel.from_xml_string(build(tip[2] - 0.015, (tip[0], tip[1]), bodies))
+    for i in range(model.njnt):
+        model.jnt_stiffness[i] = STIFFNESS
+        model.dof_damping[i] = damping[i]
+    data = mujoco.MjData(model)
+    data.qpos[:] = Q_DOWN
+    q_v = list(Q_DOWN)
+    q_v[1] += 0.05
+    q_v[3] -= 0.05
+    k = 0
+
+    def swing():
+        nonlocal k
+        k += chunk
+        phase = (k % 6000) * 1e-4
+        return phase - 0.15 if phase < 0.3 else 0.45 - phase
+
+    def advance(n):
+        for _ in range(n // chunk):
+            q_v[0] = swing()
+            model.qpos_spring[:] = q_v
+            mujoco.mj_step(model, data, nstep=chunk)
+
+    advance(500)
+    # In contact: the mean normal force over the next 100 steps (MuJoCo's contact, at its
+    # default margin of 0, also comes and goes from step to step here).
+    table = model.geom("table").id
+    force = np.zeros(6)
+    normal = 0.0
+    for _ in range(100):
+        mujoco.mj_step(model, data)
+        for c in range(data.ncon):
+            if table in (data.contact[c].geom1, data.contact[c].geom2):
+                mujoco.mj_contactForce(model, data, c, force)
+                normal += force[0] / 100
+    assert normal > 1.0, f"the tool is not pressing on the table ({normal} N)"
+    start = time.perf_counter()
+    advance(steps)
+    elapsed = time.perf_counter() - start
+    # The chunked loop on a model with nothing to step: Python's share, and MuJoCo's fixed cost.
+    empty = mujoco.MjModel.from_xml_string("<mujoco/>")
+    empty_data = mujoco.MjData(empty)
+    start = time.perf_counter()
+    for _ in range(steps // chunk):
+        empty.qpos_spring[:] = []
+        mujoco.mj_step(empty, empty_data, nstep=chunk)
+    overhead = time.perf_counter() - start
+    return elapsed / steps, overhead / steps, normal, mujoco.__version__
+
+
+def rust_step_seconds():
+    out = subprocess.run(
+        ["cargo", "bench", "--bench", "sim_step", "--", "sim_step/contact$"],
+        cwd=ROOT,
+        capture_output=True,
+        text=True,
+        check=True,
+    ).stdout
+    m = re.search(r"sim_step/contact\s+time:\s+\[\S+ \S+ (\S+) (\S+) \S+ \S+\]", out)
+    if m is None:
+        sys.exit("could not read criterion's median of sim_step/contact:\n" + out)
+    value, unit = float(m.group(1)), m.group(2)
+    return value * {"ns": 1e-9, "µs": 1e-6, "us": 1e-6, "ms": 1e-3}[unit]
+
+
+def main():
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--steps", type=int, default=20000)
+    parser.add_argument(
+        "--chunk", type=int, default=10, help="steps per set-point update (C loop length)"
+    )
+    parser.add_argument("--no-cargo", action="store_true", help="time MuJoCo only")
+    args = parser.parse_args()
+    rust = None if args.no_cargo else rust_step_seconds()
+    step, overhead, normal, version = mujoco_step_seconds(args.steps, args.chunk)
+    print(f"MuJoCo {version}: {step * 1e6:.2f} µs per 1 ms step, set-point moved every "
+          f"{args.chunk} steps (the same loop on an empty model: {overhead * 1e6:.2f} µs per "
+          f"step), pressing {normal:.1f} N on average after 0.5 s")
+    if rust is not None:
+        print(f"sim_step/contact (criterion median): {rust * 1e6:.2f} µs")
+        print(f"ratio: {rust / step:.2f}x MuJoCo's step")
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,229 @@
+//! Contact forces a user can trust, on two arms.
+//!
+//! - No step-rate chatter: while the SPG presses the tool on the table and slides it, the tool
+//!   stays in contact on every physics step — on the LBR-IV (Table I c) and on the FR3
+//!   (`scenes/fr3/press_circle.toml`), at the scenes' stepping and at 0.5 ms physics steps
+//!   (counted with the readout's `steps` and `tool_contact_steps`, which see every physics step
+//!   however rarely the SPG samples).
+//! - On the FR3, pressing and sliding in both directions of the circle at both physics steps, the
+//!   period-mean contact force is the static estimate h_s less the damper's share J⁺ᵀ D q̇.
+
+mod common;
+
+use common::*;
+use spg_workbench::runner::{self, Observer, Sample};
+use spg_workbench::scene::Scene;
+
+/// Physics steps of the sliding phase, and those after which the tool touched nothing, counted
+/// over the SPG periods in which the SPG pressed (its static estimate's normal force above
+/// `pressing` N) after `from` seconds.
+struct Chatter {
+    from: f64,
+    pressing: f64,
+    /// The table normal in base axes the estimate is read along (the force the tool exerts).
+    normal: [f64; 3],
+    last: Option<(u64, u64)>,
+    steps: u64,
+    out_of_contact: u64,
+    pressed_periods: usize,
+}
+
+impl Observer for Chatter {
+    fn observe(&mut self, s: &Sample<'_>) {
+        let now = (s.readout.steps, s.readout.tool_contact_steps);
+        let pressing: f64 = (0..3).map(|i| s.h_s[i] * self.normal[i]).sum();
+        if let Some((steps, touching)) = self.last
+            && s.t >= self.from
+            && pressing > self.pressing
+        {
+            let period = now.0 - steps;
+            self.steps += period;
+            self.out_of_contact += period - (now.1 - touching);
+            self.pressed_periods += 1;
+        }
+        self.last = Some(now);
+    }
+}
+
+fn chatter(scene_file: &str, duration: f64, physics_dt: Option<f64>) -> Chatter {
+    let dir = temp_dir(&format!(
+        "chatter-{}-{}",
+        scene_file.replace('/', "-"),
+        physics_dt.map_or(0.0, |d| d * 1e4)
+    ));
+    let mut text = with_duration(&scene_text(scene_file), duration);
+    if let Some(dt) = physics_dt {
+        text = text.edit("physics_dt = 0.001", &format!("physics_dt = {dt}"));
+    }
+    let path = write_scene(&dir, "scene.toml", &text);
+    let scene = Scene::load(&path).unwrap();
+    let mut observer = Chatter {
+        from: 3.0,
+        pressing: 5.0,
+        normal: [0.0, 0.0, -1.0],
+        last: None,
+        steps: 0,
+        out_of_contact: 0,
+        pressed_periods: 0,
+    };
+    runner::run(&scene, None, &mut [&mut observer], |_, _| {}).unwrap();
+    std::fs::remove_dir_all(&dir).unwrap();
+    eprintln!(
+        "{scene_file} (physics dt {physics_dt:?}): {} of {} physics steps out of contact over {} \
+         pressed SPG periods",
+        observer.out_of_contact, observer.steps, observer.pressed_periods
+    );
+    observer
+}
+
+fn check(c: &Chatter, what: &str) {
+    // Pressing and sliding for most of the run: the count covers real contact.
+    assert!(
+        c.pressed_periods > 1000,
+        "{what}: {} periods",
+        c.pressed_periods
+    );
+    assert_eq!(
+        c.out_of_contact, 0,
+        "{what}: {} of {} physics steps out of contact while pressing",
+        c.out_of_contact, c.steps
+    );
+}
+
+#[test]
+fn the_lbr4_stays_in_contact_while_sliding() {
+    check(&chatter("table1_c.toml", 10.0, None), "LBR-IV");
+}
+
+#[test]
+fn the_lbr4_stays_in_contact_while_sliding_at_half_millisecond_steps() {
+    check(
+        &chatter("table1_c.toml", 10.0, Some(0.0005)),
+        "LBR-IV, 0.5 ms",
+    );
+}
+
+#[test]
+fn the_fr3_stays_in_contact_while_sliding() {
+    check(&chatter("fr3/press_circle.toml", 22.0, None), "FR3");
+}
+
+#[test]
+fn the_fr3_stays_in_contact_while_sliding_at_half_millisecond_steps() {
+    check(
+        &chatter("fr3/press_circle.toml", 22.0, Some(0.0005)),
+        "FR3, 0.5 ms",
+    );
+}
+
+/// The mean over the sliding phase of |f − (h_s − J⁺ᵀ D q̇)| (N): the period-mean contact force
+/// `f` the tool exerts against the static estimate with the damper's torque taken out of it —
+/// what h_s leaves out by definition (`τ = K(q_v − q) − D q̇` is what the joints exert; h_s maps
+/// the spring part alone). Also the largest normal-force gap, and the mean normal force.
+struct Estimate {
+    model: spg_robot::RobotModel,
+    data: spg_robot::RobotData,
+    jacobian: spg_robot::Jacobian,
+    damping: Vec<f64>,
+    from: f64,
+    samples: usize,
+    sum_gap: f64,
+    max_normal_gap: f64,
+    sum_normal: f64,
+}
+
+impl Observer for Estimate {
+    fn observe(&mut self, s: &Sample<'_>) {
+        if s.t < self.from {
+            return;
+        }
+        let q = &s.readout.q;
+        spg_robot::forward_kinematics(&self.model, &mut self.data, q).unwrap();
+        spg_robot::frame_jacobian(
+            &self.model,
+            &self.data,
+            self.model.tip_frame(),
+            &mut self.jacobian,
+        )
+        .unwrap();
+        let damper = nalgebra::DVector::from_iterator(
+            q.len(),
+            (0..q.len()).map(|i| self.damping[i] * s.readout.qdot[i]),
+        );
+        let wrench = self.jacobian.transpose().pseudo_inverse(1e-9).unwrap() * damper;
+        let expected: Vec<f64> = (0..3).map(|i| s.h_s[i] - wrench[i]).collect();
+        let gap = (0..3)
+            .map(|i| (s.contact[i] - expected[i]).powi(2))
+            .sum::<f64>()
+            .sqrt();
+        self.samples += 1;
+        self.sum_gap += gap;
+        self.max_normal_gap = self.max_normal_gap.max((s.contact[2] - expected[2]).abs());
+        self.sum_normal += -s.contact[2];
+    }
+}
+
+/// Measured (both directions, 1 ms and 0.5 ms physics steps): mean gap 0.049–0.052 N, largest
+/// normal gap 0.035–0.061 N. What is left is the arm's own dynamics (h_s is static) and the
+/// half-period between a period's mean and the sample after it; the bounds leave four times the
+/// measured room for a change of platform.
+const GAP_MEAN: f64 = 0.2;
+const GAP_MAX: f64 = 0.25;
+
+fn estimate(direction: f64, physics_dt: f64) -> Estimate {
+    let dir = temp_dir(&format!("estimate-{direction}-{}", physics_dt * 1e4));
+    let text = scene_text("fr3/press_circle.toml")
+        .edit("v = [0.0, -1.0]", &format!("v = [0.0, {:.1}]", -direction))
+        .edit("physics_dt = 0.001", &format!("physics_dt = {physics_dt}"));
+    let scene = Scene::load(write_scene(&dir, "scene.toml", &text)).unwrap();
+    let model = scene.model.clone();
+    let mut observer = Estimate {
+        data: spg_robot::RobotData::new(&model),
+        jacobian: spg_robot::Jacobian::zeros(model.dof()),
+        model,
+        damping: scene.spg.damping.clone(),
+        from: 3.0,
+        samples: 0,
+        sum_gap: 0.0,
+        max_normal_gap: 0.0,
+        sum_normal: 0.0,
+    };
+    runner::run(&scene, None, &mut [&mut observer], |_, _| {}).unwrap();
+    std::fs::remove_dir_all(&dir).unwrap();
+    eprintln!(
+        "FR3, circle direction {direction}, physics dt {physics_dt}: mean |f − (h_s − J⁺ᵀDq̇)| \
+         {:.3} N, largest normal gap {:.3} N, mean normal force {:.3} N over {} samples",
+        observer.sum_gap / observer.samples as f64,
+        observer.max_normal_gap,
+        observer.sum_normal / observer.samples as f64,
+        observer.samples
+    );
+    observer
+}
+
+#[test]
+fn the_fr3_period_mean_contact_force_is_the_static_estimate_less_the_damper() {
+    for direction in [1.0, -1.0] {
+        for physics_dt in [0.001, 0.0005] {
+            let e = estimate(direction, physics_dt);
+            let what = format!("direction {direction}, physics dt {physics_dt}");
+            let n = e.samples as f64;
+            assert!(e.samples > 9000, "{what}");
+            // Pressing 10 N: the wrench task holds h_s's normal row at 10 N.
+            assert!(
+                (e.sum_normal / n - 10.0).abs() < 0.5,
+                "{what}: mean normal force"
+            );
+            assert!(
+                e.sum_gap / n < GAP_MEAN,
+                "{what}: mean gap {}",
+                e.sum_gap / n
+            );
+            assert!(
+                e.max_normal_gap < GAP_MAX,
+                "{what}: normal gap {}",
+                e.max_normal_gap
+            );
+        }
+    }
+}
