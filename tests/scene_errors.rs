@@ -59,7 +59,7 @@ fn unknown_keys_are_refused() {
     fails(
         "unknown_task_key",
         |s| s.edit("gain = 0.5", "gain = 0.5\nweight = 2"),
-        &["levels[4].tasks[0]", "unknown field `weight`"],
+        &["levels[4].tasks[0].weight", "unknown key `weight`"],
     );
 }
 
@@ -178,14 +178,17 @@ fn task_parameters_belong_to_their_type() {
             )
         },
         &[
-            "levels[4].tasks[0]",
-            "unknown field `axes`, expected `joints` or `subspace`",
+            "levels[4].tasks[0].axes",
+            "`axes` is not a key of a `joint_position` task, which takes `joints`, `subspace`",
         ],
     );
     fails(
         "unknown_type",
         |s| s.edit("type = \"joint_position\"", "type = \"joint_velocity\""),
-        &["levels[4].tasks[0]", "unknown variant `joint_velocity`"],
+        &[
+            "levels[4].tasks[0].type",
+            "unknown variant `joint_velocity`",
+        ],
     );
     fails(
         "unknown_obstacle",
@@ -205,6 +208,265 @@ fn task_parameters_belong_to_their_type() {
                 "type = \"wrench\"\npseudoinverse = \"khatib\"",
             )
         },
-        &["levels[2].tasks[0]", "unknown variant `khatib`"],
+        &[
+            "levels[2].tasks[0].pseudoinverse",
+            "unknown variant `khatib`",
+        ],
     );
+}
+
+/// A scene whose last level holds one task of each type, each reached at `levels[4].tasks[K]`.
+fn one_task_of_each_type(s: String) -> String {
+    s.edit(
+        "name = \"posture\"\ntype = \"joint_position\"",
+        "name = \"torque_rows\"\ntype = \"joint_torque\"\nupper = [50.0, 50.0, 50.0, 50.0, 50.0, 50.0, 50.0]\n\n\
+         [[levels.tasks]]\nname = \"pose\"\ntype = \"cartesian_pose\"\naxes = [\"x\"]\n\
+         target = [0.5]\n\n\
+         [[levels.tasks]]\nname = \"push\"\ntype = \"wrench\"\nupper = [20.0, 20.0, 20.0, 20.0, 20.0, 20.0]\n\n\
+         [[levels.tasks]]\nname = \"clearance\"\ntype = \"distance\"\nframe = \"tool\"\nobstacle = \"obstacle\"\n\
+         lower = [0.001]\n\n\
+         [[levels.tasks]]\nname = \"posture\"\ntype = \"joint_position\"",
+    )
+}
+
+#[test]
+fn every_task_key_error_names_its_full_path() {
+    // (task, its index in the last level, a key line added right after its `type`, the path the
+    // error must name, a fragment of the reason). Per task type: a wrong type, a wrong length, an
+    // unknown variant, an unknown key, a key of another task type.
+    let cases: &[(&str, usize, &str, &str, &str)] = &[
+        (
+            "torque_rows",
+            0,
+            "joints = \"all\"",
+            "levels[4].tasks[0].joints",
+            "invalid type",
+        ),
+        (
+            "torque_rows",
+            0,
+            "subspace = [1.0]",
+            "levels[4].tasks[0].subspace",
+            "invalid type",
+        ),
+        (
+            "torque_rows",
+            0,
+            "frame = \"tool\"",
+            "levels[4].tasks[0].frame",
+            "not a key of a `joint_torque` task",
+        ),
+        (
+            "pose",
+            1,
+            "task_frame_rpy_deg = [0.0, 90.0]",
+            "levels[4].tasks[1].task_frame_rpy_deg",
+            "invalid length 2",
+        ),
+        (
+            "pose",
+            1,
+            "frame = 7",
+            "levels[4].tasks[1].frame",
+            "invalid type",
+        ),
+        (
+            "pose",
+            1,
+            "orientation = [0.0, 0.0, 1.0]",
+            "levels[4].tasks[1].orientation",
+            "invalid length 3",
+        ),
+        (
+            "pose",
+            1,
+            "orientation = [0.0, 0.0, 0.0, 1.0, 0.0]",
+            "levels[4].tasks[1].orientation",
+            "invalid length 5",
+        ),
+        (
+            "pose",
+            1,
+            "colour = \"red\"",
+            "levels[4].tasks[1].colour",
+            "unknown key `colour`",
+        ),
+        (
+            "pose",
+            1,
+            "pseudoinverse = \"moore_penrose\"",
+            "levels[4].tasks[1].pseudoinverse",
+            "not a key of a `cartesian_pose` task",
+        ),
+        (
+            "push",
+            2,
+            "pseudoinverse = \"khatib\"",
+            "levels[4].tasks[2].pseudoinverse",
+            "unknown variant `khatib`",
+        ),
+        (
+            "push",
+            2,
+            "task_frame_rpy_deg = [0.0, 90.0, 0.0, 1.0]",
+            "levels[4].tasks[2].task_frame_rpy_deg",
+            "invalid length 4",
+        ),
+        (
+            "push",
+            2,
+            "axes = [\"w\"]",
+            "levels[4].tasks[2].axes",
+            "unknown variant `w`",
+        ),
+        (
+            "push",
+            2,
+            "obstacle = \"table\"",
+            "levels[4].tasks[2].obstacle",
+            "not a key of a `wrench` task",
+        ),
+        (
+            "clearance",
+            3,
+            "robot = \"both\"",
+            "levels[4].tasks[3].robot",
+            "unknown variant `both`",
+        ),
+        (
+            "clearance",
+            3,
+            "robot = 7",
+            "levels[4].tasks[3].robot",
+            "wanted string",
+        ),
+        (
+            "clearance",
+            3,
+            "axes = [\"x\"]",
+            "levels[4].tasks[3].axes",
+            "not a key of a `distance` task",
+        ),
+        (
+            "posture",
+            4,
+            "joints = [0, 1.5]",
+            "levels[4].tasks[4].joints",
+            "invalid type",
+        ),
+        (
+            "torque_rows",
+            0,
+            "gain = \"high\"",
+            "levels[4].tasks[0].gain",
+            "a number, or a list",
+        ),
+        (
+            "posture",
+            4,
+            "feed_forward = 1",
+            "levels[4].tasks[4].feed_forward",
+            "invalid type",
+        ),
+        (
+            "posture",
+            4,
+            "type2 = 1",
+            "levels[4].tasks[4].type2",
+            "unknown key `type2`",
+        ),
+    ];
+    for &(task, _, line, path, reason) in cases {
+        let name = format!("key_{}", path.replace(['[', ']', '.'], "_"));
+        let type_line = match task {
+            "torque_rows" => "type = \"joint_torque\"",
+            "pose" => "type = \"cartesian_pose\"",
+            "push" => "type = \"wrench\"",
+            "clearance" => "type = \"distance\"",
+            _ => "type = \"joint_position\"",
+        };
+        let anchor = format!("name = \"{task}\"\n{type_line}");
+        fails(
+            &name,
+            |s| {
+                let s = one_task_of_each_type(s);
+                let with = anchor.replacen(type_line, &format!("{type_line}\n{line}"), 1);
+                s.edit(&anchor, &with)
+            },
+            &[path, reason],
+        );
+    }
+}
+
+#[test]
+fn every_bound_key_error_names_its_full_path() {
+    // The circle of Table I c's position task (levels[3].tasks[0]).
+    let circle = "u = [1.0, 0.0]";
+    for (from, to, path, reason) in [
+        (
+            circle,
+            "u = \"x\"",
+            "levels[3].tasks[0].target.circle.u",
+            "invalid type",
+        ),
+        (
+            circle,
+            "u = [1.0, 0.0], w = [1.0]",
+            "levels[3].tasks[0].target.circle.w",
+            "unknown field `w`",
+        ),
+        (
+            "radius = 0.08",
+            "radius = [0.08]",
+            "levels[3].tasks[0].target.circle.radius",
+            "invalid type",
+        ),
+        (
+            "circle = {",
+            "spiral = {",
+            "levels[3].tasks[0].target.spiral",
+            "unknown trajectory `spiral`",
+        ),
+        (
+            "gain = 10.0\n\n# 5",
+            "gain = [10.0, \"x\"]\n\n# 5",
+            "levels[3].tasks[0].gain[1]",
+            "invalid type",
+        ),
+    ] {
+        let name = format!("bound_{}", path.replace(['[', ']', '.'], "_"));
+        fails(&name, |s| s.edit(from, to), &[path, reason]);
+    }
+    // A ramp and waypoints on the torque limits' lower bound (levels[0].tasks[0]).
+    let lower = "lower = [-50.0, -50.0, -50.0, -50.0, -50.0, -50.0, -50.0]";
+    for (to, path, reason) in [
+        (
+            "lower = { ramp = { from = [0.0], to = [1.0], t0 = 0.0 } }",
+            "levels[0].tasks[0].lower.ramp",
+            "missing field `t1`",
+        ),
+        (
+            "lower = { ramp = { from = \"a\", to = [1.0], t0 = 0.0, t1 = 1.0 } }",
+            "levels[0].tasks[0].lower.ramp.from",
+            "invalid type",
+        ),
+        (
+            "lower = { waypoints = { times = [0.0], points = [[1.0], \"p\"] } }",
+            "levels[0].tasks[0].lower.waypoints.points[1]",
+            "invalid type",
+        ),
+        (
+            "lower = \"start\"",
+            "levels[0].tasks[0].lower",
+            "unknown bound 'start'",
+        ),
+        (
+            "lower = [-50.0, \"a\"]",
+            "levels[0].tasks[0].lower[1]",
+            "invalid type",
+        ),
+    ] {
+        let name = format!("bound_{}", path.replace(['[', ']', '.'], "_"));
+        fails(&name, |s| s.edit(lower, to), &[path, reason]);
+    }
 }

@@ -7,11 +7,6 @@ use std::f64::consts::TAU;
 /// With the `serde` feature it reads as a list (a constant) or a one-key table
 /// `{ ramp = {…} }`, `{ circle = {…} }` (the phase in degrees, `phase_deg`), `{ waypoints = {…} }`.
 #[derive(Clone, Debug, PartialEq)]
-#[cfg_attr(
-    feature = "serde",
-    derive(serde::Deserialize),
-    serde(rename_all = "snake_case", deny_unknown_fields)
-)]
 pub enum Trajectory {
     /// A linear ramp from `from` at `t0` to `to` at `t1`, constant before and after.
     Ramp {
@@ -37,13 +32,8 @@ pub enum Trajectory {
         /// Revolutions per second (negative: the other way round).
         frequency: f64,
         /// Angle at `t0` (rad; `phase_deg` in degrees in a scene file, default 0).
-        #[cfg_attr(
-            feature = "serde",
-            serde(rename = "phase_deg", default, deserialize_with = "degrees")
-        )]
         phase: f64,
         /// Time at which the motion starts (s, default 0).
-        #[cfg_attr(feature = "serde", serde(default))]
         t0: f64,
     },
     /// Piecewise-linear interpolation between `points` at increasing `times`; constant before
@@ -55,13 +45,7 @@ pub enum Trajectory {
         points: Vec<Vec<f64>>,
     },
     /// A constant value (derivative 0).
-    #[cfg_attr(feature = "serde", serde(untagged))]
     Constant(Vec<f64>),
-}
-
-#[cfg(feature = "serde")]
-fn degrees<'de, D: serde::Deserializer<'de>>(d: D) -> Result<f64, D::Error> {
-    <f64 as serde::Deserialize>::deserialize(d).map(f64::to_radians)
 }
 
 impl Trajectory {

@@ -448,30 +448,12 @@ struct Case {
     rho: f64,
 }
 
+/// A row of a random level: linearly dependent and nearly parallel (1e-6 … 1e-3 apart) rows
+/// 12 % of the time each.
 fn random_row(rng: &mut Rng, n: usize, previous: &[Vec<f64>]) -> Vec<f64> {
-    let scale = [1.0, 200.0, 600.0][rng.below(3)];
-    if !previous.is_empty() && rng.chance(0.12) {
-        // Linearly dependent: a combination of earlier rows.
-        let a = &previous[rng.below(previous.len())];
-        let b = &previous[rng.below(previous.len())];
-        let (x, y) = (rng.range(-1.0, 1.0), rng.range(-1.0, 1.0));
-        return (0..n).map(|j| x * a[j] + y * b[j]).collect();
-    }
-    if !previous.is_empty() && rng.chance(0.12) {
-        // Nearly parallel to an earlier row (1e-6 … 1e-3 apart).
-        let a = &previous[rng.below(previous.len())];
-        let e = 10f64.powf(rng.range(-6.0, -3.0));
-        return a
-            .iter()
-            .map(|v| v * (1.0 + e * rng.range(-1.0, 1.0)))
-            .collect();
-    }
-    if rng.chance(0.2) {
-        let mut r = vec![0.0; n];
-        r[rng.below(n)] = scale;
-        return r;
-    }
-    (0..n).map(|_| scale * rng.range(-1.0, 1.0)).collect()
+    common::random_row(rng, n, previous, 0.12, |rng| {
+        10f64.powf(rng.range(-6.0, -3.0))
+    })
 }
 
 fn interval(lower: f64, upper: f64) -> Interval {

@@ -32,31 +32,10 @@ struct Case {
     feasible: Vec<f64>,
 }
 
+/// A row of a random level: rank-deficient and nearly parallel (1e-4 apart) rows 15 % of the
+/// time each.
 fn random_row(rng: &mut Rng, n: usize, previous: &[Vec<f64>]) -> Vec<f64> {
-    // Jacobian-like rows with a scale: joint rows, torque rows (K = 200), wrench rows (J⁺ᵀK).
-    let scale = [1.0, 200.0, 600.0][rng.below(3)];
-    if !previous.is_empty() && rng.chance(0.15) {
-        // Rank-deficient: a combination of earlier rows.
-        let a = &previous[rng.below(previous.len())];
-        let b = &previous[rng.below(previous.len())];
-        let (x, y) = (rng.range(-1.0, 1.0), rng.range(-1.0, 1.0));
-        return (0..n).map(|j| x * a[j] + y * b[j]).collect();
-    }
-    if !previous.is_empty() && rng.chance(0.15) {
-        // Nearly parallel to an earlier row.
-        let a = &previous[rng.below(previous.len())];
-        return a
-            .iter()
-            .map(|v| v * (1.0 + 1e-4 * rng.range(-1.0, 1.0)))
-            .collect();
-    }
-    if rng.chance(0.2) {
-        // A joint row (posture or joint-torque task).
-        let mut r = vec![0.0; n];
-        r[rng.below(n)] = scale;
-        return r;
-    }
-    (0..n).map(|_| scale * rng.range(-1.0, 1.0)).collect()
+    common::random_row(rng, n, previous, 0.15, |_| 1e-4)
 }
 
 fn random_case(rng: &mut Rng) -> Case {

@@ -38,7 +38,6 @@ pub struct Spec {
 
 /// The reference orientation as specified.
 #[derive(Clone, Debug, PartialEq)]
-#[cfg_attr(feature = "serde", derive(serde::Deserialize), serde(untagged))]
 pub enum OrientationSpec {
     /// `"initial"`.
     Named(String),

@@ -14,6 +14,8 @@
 //! one module (its parameters, its `build`, its [`TaskFunction`]) and one variant.
 
 pub mod cartesian_pose;
+#[cfg(feature = "serde")]
+mod de;
 pub mod distance;
 pub mod joint_position;
 pub mod joint_torque;

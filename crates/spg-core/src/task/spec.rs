@@ -44,35 +44,24 @@ impl Level {
     }
 }
 
-/// One task: its function and its dynamics (TVM's split).
+/// One task: its function and its dynamics (TVM's split). With the `serde` feature it reads from
+/// a task table (`task::de`).
 #[derive(Clone, Debug, PartialEq)]
-#[cfg_attr(feature = "serde", derive(serde::Deserialize))]
 pub struct TaskSpec {
     /// A name unique in the stack.
     pub name: String,
     /// What `σ` is: the task type and its parameters.
-    #[cfg_attr(feature = "serde", serde(flatten))]
     pub function: FunctionSpec,
     /// Equality bound `σ_d` (`σ_m = σ_M`) …
-    #[cfg_attr(feature = "serde", serde(default))]
     pub target: Option<Bound>,
     /// … or a lower bound `σ_m` …
-    #[cfg_attr(feature = "serde", serde(default))]
     pub lower: Option<Bound>,
     /// … and/or an upper bound `σ_M`.
-    #[cfg_attr(feature = "serde", serde(default))]
     pub upper: Option<Bound>,
     /// The gain `Λ` (1/s): one value for every row or one per row.
-    #[cfg_attr(feature = "serde", serde(default = "Gain::one"))]
     pub gain: Gain,
     /// Whether the bounds' time derivative is fed forward (default true).
-    #[cfg_attr(feature = "serde", serde(default = "yes"))]
     pub feed_forward: bool,
-}
-
-#[cfg(feature = "serde")]
-fn yes() -> bool {
-    true
 }
 
 impl TaskSpec {
@@ -173,31 +162,8 @@ pub enum Bound {
     Given(Trajectory),
 }
 
-#[cfg(feature = "serde")]
-impl<'de> serde::Deserialize<'de> for Bound {
-    fn deserialize<D: serde::Deserializer<'de>>(d: D) -> Result<Bound, D::Error> {
-        #[derive(serde::Deserialize)]
-        #[serde(
-            untagged,
-            expecting = "a list (one value per row), \"initial\", or a ramp, circle or waypoints table"
-        )]
-        enum Form {
-            Keyword(String),
-            Given(Trajectory),
-        }
-        match Form::deserialize(d)? {
-            Form::Keyword(k) if k == "initial" => Ok(Bound::Initial),
-            Form::Keyword(k) => Err(serde::de::Error::custom(format!(
-                "unknown bound '{k}' (a list, \"initial\", or a ramp, circle or waypoints table)"
-            ))),
-            Form::Given(t) => Ok(Bound::Given(t)),
-        }
-    }
-}
-
 /// The gain `Λ`: one value for every row, or one per row.
 #[derive(Clone, Debug, PartialEq)]
-#[cfg_attr(feature = "serde", derive(serde::Deserialize), serde(untagged))]
 pub enum Gain {
     /// The same gain on every row.
     All(f64),

@@ -272,3 +272,37 @@ pub fn drift_own_rows(rng: &mut Rng, rows: &mut Rows, own: std::ops::Range<usize
         }
     }
 }
+
+/// A Jacobian-like row of a random level, scaled like a joint (×1), a torque (×200, K) or a
+/// wrench row (×600, J⁺ᵀK): with probability `odd` each a combination of earlier rows
+/// (rank-deficient) or an earlier row perturbed by the relative amount `apart` draws (nearly
+/// parallel); else a single joint 20 % of the time, or dense.
+pub fn random_row(
+    rng: &mut Rng,
+    n: usize,
+    previous: &[Vec<f64>],
+    odd: f64,
+    apart: impl Fn(&mut Rng) -> f64,
+) -> Vec<f64> {
+    let scale = [1.0, 200.0, 600.0][rng.below(3)];
+    if !previous.is_empty() && rng.chance(odd) {
+        let a = &previous[rng.below(previous.len())];
+        let b = &previous[rng.below(previous.len())];
+        let (x, y) = (rng.range(-1.0, 1.0), rng.range(-1.0, 1.0));
+        return (0..n).map(|j| x * a[j] + y * b[j]).collect();
+    }
+    if !previous.is_empty() && rng.chance(odd) {
+        let a = &previous[rng.below(previous.len())];
+        let e = apart(rng);
+        return a
+            .iter()
+            .map(|v| v * (1.0 + e * rng.range(-1.0, 1.0)))
+            .collect();
+    }
+    if rng.chance(0.2) {
+        let mut r = vec![0.0; n];
+        r[rng.below(n)] = scale;
+        return r;
+    }
+    (0..n).map(|_| scale * rng.range(-1.0, 1.0)).collect()
+}
