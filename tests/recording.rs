@@ -516,3 +516,28 @@ fn recorded_values_match_independent_computations() {
     }
     std::fs::remove_dir_all(&dir).unwrap();
 }
+
+#[test]
+fn capsule_links_are_drawn() {
+    // The FR3's upper arm, forearm and wrist are capsules: each robot's link carries them.
+    let dir = temp_dir("recording-capsules");
+    let path = write_scene(
+        &dir,
+        "fr3.toml",
+        &with_duration(&scene_text("fr3/press_circle.toml"), 0.1),
+    );
+    let o = spg(&["run", &path, "--out", dir.to_str().unwrap(), "--quiet"]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let contents = spg_record::read_contents(&dir.join("fr3.rrd")).unwrap();
+    for robot in ["physical", "virtual"] {
+        for link in ["link2", "link4", "link5", "link6"] {
+            let e = format!("/world/robot/{robot}/{link}/capsules");
+            assert!(
+                contents.get(&e).is_some_and(|c| c.has_static),
+                "no {e} in {:?}",
+                contents.keys().collect::<Vec<_>>()
+            );
+        }
+    }
+    std::fs::remove_dir_all(&dir).unwrap();
+}

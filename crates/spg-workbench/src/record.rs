@@ -176,6 +176,8 @@ impl RunRecorder {
                 (Vec::new(), Vec::new(), Vec::new(), Vec::new());
             let (mut sph_r, mut sph_c) = (Vec::new(), Vec::new());
             let (mut box_h, mut box_c, mut box_q) = (Vec::new(), Vec::new(), Vec::new());
+            let (mut cap_len, mut cap_r, mut cap_t, mut cap_q) =
+                (Vec::new(), Vec::new(), Vec::new(), Vec::new());
             for v in &link.visual {
                 let [x, y, z] = v.origin.xyz.0;
                 let [r, p, yw] = v.origin.rpy.0;
@@ -203,10 +205,20 @@ impl RunRecorder {
                         box_c.push(c);
                         box_q.push(rq);
                     }
-                    _ => {} // meshes and capsules are not drawn
+                    urdf_rs::Geometry::Capsule { radius, length } => {
+                        // A rerun capsule starts at its translation and runs along its +z; the
+                        // URDF's is centred on its origin.
+                        let start = nalgebra::Vector3::new(x, y, z)
+                            - q * nalgebra::Vector3::new(0.0, 0.0, length / 2.0);
+                        cap_len.push(length as f32);
+                        cap_r.push(radius as f32);
+                        cap_t.push([start.x as f32, start.y as f32, start.z as f32]);
+                        cap_q.push(rq);
+                    }
+                    _ => {} // meshes are not drawn
                 }
             }
-            if cyl_len.is_empty() && sph_r.is_empty() && box_h.is_empty() {
+            if cyl_len.is_empty() && sph_r.is_empty() && box_h.is_empty() && cap_len.is_empty() {
                 continue;
             }
             for (robot_kind, rgba) in [("physical", PHYSICAL), ("virtual", VIRTUAL)] {
@@ -232,6 +244,13 @@ impl RunRecorder {
                         .with_colors([color(rgba)])
                         .with_fill_mode(fill);
                     recorder.log_static(&format!("{base}/boxes"), &a)?;
+                }
+                if !cap_len.is_empty() {
+                    let a = Capsules3D::from_lengths_and_radii(cap_len.clone(), cap_r.clone())
+                        .with_translations(cap_t.clone())
+                        .with_quaternions(cap_q.clone())
+                        .with_colors([color(rgba)]);
+                    recorder.log_static(&format!("{base}/capsules"), &a)?;
                 }
             }
             links.push((frame.index(), link.name.clone()));
