@@ -183,7 +183,7 @@ struct Factors {
     /// `R_B` of `[A_W Z; √ρ I] = Q_B [R_B; 0]` (upper triangle of its first n − k rows), and its
     /// working space.
     b: Vec<f64>,
-    /// `R_B⁻¹` (upper triangle).
+    /// Scratch for the triangular inverses of the error bound (of `R`, then of `R_B`).
     b_inv: Vec<f64>,
     /// The least-squares right-hand side, then `Q_Bᵀ` times it.
     rhs: Vec<f64>,

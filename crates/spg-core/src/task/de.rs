@@ -73,15 +73,8 @@ const COMMON: &[&str] = &[
     "feed_forward",
 ];
 
-/// Every key a task table may hold.
-const ALL: &[&str] = &[
-    "name",
-    "type",
-    "target",
-    "lower",
-    "upper",
-    "gain",
-    "feed_forward",
+/// The function keys of every task type (each type takes some of them, [`TaskType::keys`]).
+const FUNCTION: &[&str] = &[
     "frame",
     "axes",
     "task_frame_rpy_deg",
@@ -144,10 +137,11 @@ impl<'de> Visitor<'de> for TaskVisitor {
         let mut feed_forward: Option<bool> = None;
         let mut keys = FunctionKeys::default();
         while let Some(key) = map.next_key::<String>()? {
-            let Some(&known) = ALL.iter().find(|k| **k == key) else {
+            let Some(&known) = COMMON.iter().chain(FUNCTION).find(|k| **k == key) else {
                 map.next_value_seed(Refuse(format!(
-                    "unknown key `{key}` in a task table, expected one of {}",
-                    list(ALL)
+                    "unknown key `{key}` in a task table, expected one of {}, {}",
+                    list(COMMON),
+                    list(FUNCTION)
                 )))?;
                 continue;
             };
