@@ -1,16 +1,14 @@
-//! `spg run --connect`: the recording streamed to a real rerun gRPC server — the `rerun` CLI of
-//! the pip package `rerun-sdk==0.36.3` (`rerun --save FILE --port N` accepts SDK connections
-//! and writes what arrives to FILE) — holds the same entities and rows as the file; a viewer
-//! that is absent or goes away neither stops nor changes the run.
-//!
-//! The CLI must be on `PATH` (or named by `SPG_RERUN_CLI`): `.ci/run` installs it. Without it
-//! these tests fail and say so.
+//! `spg run --connect`: the recording streamed to a real rerun gRPC server — `spg serve`, which
+//! runs rerun's own server crate (the server the `rerun --save FILE --port N` CLI runs, same
+//! version) and writes what arrives to FILE — holds the same entities and rows as the file; a
+//! viewer that is absent or goes away neither stops nor changes the run. Nothing outside the
+//! workspace is needed (`.ci/run` also checks the saved file with the rerun CLI).
 
 mod common;
 
 use std::collections::BTreeMap;
-use std::net::{TcpListener, TcpStream};
-use std::os::unix::process::CommandExt as _;
+use std::io::{BufRead as _, BufReader};
+use std::net::TcpListener;
 use std::path::Path;
 use std::process::{Child, Command, Stdio};
 use std::time::{Duration, Instant};
@@ -25,77 +23,55 @@ fn one_at_a_time() -> std::sync::MutexGuard<'static, ()> {
     ONE_AT_A_TIME.lock().unwrap_or_else(|e| e.into_inner())
 }
 
-/// A `rerun --save` server in its own process group (the pip `rerun` is a Python launcher
-/// with the viewer binary as its child), stopped with the group when dropped.
+/// An `spg serve --save FILE --port 0` server, stopped when dropped.
 struct Server {
     child: Child,
-    port: u16,
+    url: String,
+    /// Its standard output, kept open until it exits.
+    _stdout: BufReader<std::process::ChildStdout>,
 }
 
-/// The rerun CLI.
-fn cli() -> String {
-    std::env::var("SPG_RERUN_CLI").unwrap_or_else(|_| "rerun".into())
-}
-
-/// `rerun rrd verify` on a recording: rerun 0.36.3 loads and interprets every chunk. Footers are
-/// not checked: the workbench writes a stream without the optional random-access footer
-/// (its byte order is not reproducible), as rerun's own SDK streams are.
+/// A recording rerun reads back whole: every message decodes and every chunk is interpreted
+/// (the workbench writes a stream without the optional random-access footer, as rerun's own
+/// SDK streams are).
 fn verify(path: &Path) {
-    let o = Command::new(cli())
-        .args(["rrd", "verify", "--check-footers", "false"])
-        .arg(path)
-        .output()
-        .unwrap();
-    assert!(
-        o.status.success(),
-        "{}: {}{}",
-        path.display(),
-        String::from_utf8_lossy(&o.stdout),
-        String::from_utf8_lossy(&o.stderr)
-    );
+    if let Err(e) = spg_record::read_contents(path) {
+        panic!("{}: {e}", path.display());
+    }
 }
 
 impl Server {
     fn start(save: &Path) -> Server {
-        let cli = cli();
-        let port = free_port();
-        let child = Command::new(&cli)
-            .args([
-                "--save",
-                save.to_str().unwrap(),
-                "--port",
-                &port.to_string(),
-            ])
-            .stdout(Stdio::null())
-            .stderr(Stdio::null())
-            .process_group(0)
+        let mut child = Command::new(env!("CARGO_BIN_EXE_spg"))
+            .args(["serve", "--save", save.to_str().unwrap(), "--port", "0"])
+            .stdout(Stdio::piped())
+            .stderr(Stdio::inherit())
             .spawn()
-            .unwrap_or_else(|e| {
-                panic!(
-                    "cannot start `{cli}` ({e}): the live-viewer tests need the rerun CLI of \
-                     `pip install rerun-sdk==0.36.3` on PATH (or SPG_RERUN_CLI)"
-                )
-            });
-        let server = Server { child, port };
-        let deadline = Instant::now() + Duration::from_secs(60);
-        while TcpStream::connect(("127.0.0.1", port)).is_err() {
-            assert!(Instant::now() < deadline, "the rerun server never listened");
-            std::thread::sleep(Duration::from_millis(50));
+            .unwrap();
+        // Its first line names the address it listens on.
+        let mut line = String::new();
+        let mut stdout = BufReader::new(child.stdout.take().unwrap());
+        stdout.read_line(&mut line).unwrap();
+        let url = line
+            .split_whitespace()
+            .find(|w| w.starts_with("rerun+http://"))
+            .unwrap_or_else(|| panic!("spg serve did not say where it listens: {line:?}"))
+            .to_string();
+        Server {
+            child,
+            url,
+            _stdout: stdout,
         }
-        server
     }
 
     fn url(&self) -> String {
-        format!("rerun+http://127.0.0.1:{}/proxy", self.port)
+        self.url.clone()
     }
 
-    /// Stops the server (the whole process group).
+    /// Stops the server (SIGTERM: it closes its file and exits).
     fn stop(&mut self) {
-        let _ = Command::new("sh")
-            .args([
-                "-c",
-                &format!("kill -TERM -{} 2>/dev/null", self.child.id()),
-            ])
+        let _ = Command::new("kill")
+            .args(["-TERM", &self.child.id().to_string()])
             .status();
         let _ = self.child.wait();
     }

@@ -23,6 +23,11 @@
 //! stack deserialises from any serde format — so that it can drive a real robot. It must not
 //! depend on rapier, rerun or the workbench.
 
+/// The example on the repository's front page (`README.md`), compiled and run as a doctest.
+#[cfg(doctest)]
+#[doc = include_str!("../../../README.md")]
+pub struct ReadmeExample;
+
 mod config;
 mod environment;
 mod error;

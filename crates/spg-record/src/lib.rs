@@ -17,8 +17,10 @@
 //! plain numbers.
 
 mod live;
+mod serve;
 
 pub use live::{DEFAULT_URL, LiveReport, LiveStream, viewer_address};
+pub use serve::SaveServer;
 
 use std::collections::BTreeMap;
 use std::io::Write;

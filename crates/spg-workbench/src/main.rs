@@ -26,6 +26,8 @@ enum Command {
     Step(commands::step::StepArgs),
     /// Parameter studies: run a sweep's points (or one shard), merge, plot, write a Slurm array.
     Sweep(commands::sweep::SweepArgs),
+    /// Receive a live recording: a headless rerun gRPC server saving what arrives to a file.
+    Serve(commands::serve::ServeArgs),
 }
 
 fn main() -> ExitCode {
@@ -46,6 +48,7 @@ fn run(cli: Cli) -> Result<()> {
         Some(Command::Check(args)) => commands::check::run(&args),
         Some(Command::Step(args)) => commands::step::run(&args),
         Some(Command::Sweep(args)) => commands::sweep::run(&args),
+        Some(Command::Serve(args)) => commands::serve::run(&args),
         // Without a subcommand: the paper's experiment, specification c, recorded.
         None => commands::run::run(&commands::run::RunArgs {
             scenes: vec![spg_workbench::DEFAULT_SCENE.into()],

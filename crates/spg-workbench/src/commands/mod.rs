@@ -3,5 +3,6 @@
 pub mod check;
 pub mod model;
 pub mod run;
+pub mod serve;
 pub mod step;
 pub mod sweep;
