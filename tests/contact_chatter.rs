@@ -30,7 +30,7 @@ struct Chatter {
 
 impl Observer for Chatter {
     fn observe(&mut self, s: &Sample<'_>) {
-        let now = (s.readout.steps, s.readout.tool_contact_steps);
+        let now = (readout(s).steps, readout(s).tool_contact_steps);
         let pressing: f64 = (0..3).map(|i| s.h_s[i] * self.normal[i]).sum();
         if let Some((steps, touching)) = self.last
             && s.t >= self.from
@@ -137,7 +137,7 @@ impl Observer for Estimate {
         if s.t < self.from {
             return;
         }
-        let q = &s.readout.q;
+        let q = &readout(s).q;
         spg_robot::forward_kinematics(&self.model, &mut self.data, q).unwrap();
         spg_robot::frame_jacobian(
             &self.model,
@@ -148,7 +148,7 @@ impl Observer for Estimate {
         .unwrap();
         let damper = nalgebra::DVector::from_iterator(
             q.len(),
-            (0..q.len()).map(|i| self.damping[i] * s.readout.qdot[i]),
+            (0..q.len()).map(|i| self.damping[i] * readout(s).qdot[i]),
         );
         let wrench = self.jacobian.transpose().pseudo_inverse(1e-9).unwrap() * damper;
         let expected: Vec<f64> = (0..3).map(|i| s.h_s[i] - wrench[i]).collect();

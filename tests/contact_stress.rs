@@ -47,23 +47,24 @@ impl Observer for Invariants {
     fn observe(&mut self, s: &Sample<'_>) {
         let r = s.report;
         let finite = |v: &[f64]| v.iter().all(|x| x.is_finite());
-        self.all_finite &= finite(&s.readout.q)
-            && finite(&s.readout.qdot)
+        self.all_finite &= finite(&readout(s).q)
+            && finite(&readout(s).qdot)
             && finite(&r.q_v)
             && finite(&r.tank_energy)
             && finite(s.h_s.as_slice());
         self.min_tank = r.tank_energy.iter().copied().fold(self.min_tank, f64::min);
         self.min_tip_y = self.min_tip_y.min(s.tip_physical.translation.y);
         self.obstacle_contact_steps +=
-            usize::from(s.readout.contacts.iter().any(|c| c.obstacle == 1));
+            usize::from(readout(s).contacts.iter().any(|c| c.obstacle == 1));
         self.max_tau_s = r.tau_s.iter().fold(self.max_tau_s, |m, t| m.max(t.abs()));
-        for (i, q) in s.readout.q.iter().enumerate() {
+        for (i, q) in readout(s).q.iter().enumerate() {
             self.limit_violation = self
                 .limit_violation
                 .max(q - self.upper[i])
                 .max(self.lower[i] - q);
         }
-        self.impulse_z.push((s.t, s.readout.tool_wrench_impulse[2]));
+        self.impulse_z
+            .push((s.t, readout(s).tool_wrench_impulse[2]));
         if let Some((cx, cy, radius, f, t0)) = self.circle {
             let th = 2.0 * std::f64::consts::PI * f * (s.t - t0).max(0.0);
             let (dx, dy) = (cx - radius * th.sin(), cy + radius * th.cos());

@@ -2,6 +2,10 @@
 //! distance task (≥ 1 cm) above the position task. The physical tool keeps its clearance and
 //! never touches the obstacle, while the force task still presses on the table.
 
+mod common;
+
+use common::readout;
+
 use spg_core::task::distance::Distance;
 use spg_robot::{RobotData, forward_kinematics};
 use spg_workbench::runner::{self, Observer, Sample};
@@ -23,14 +27,13 @@ struct Clearance {
 
 impl Observer for Clearance {
     fn observe(&mut self, s: &Sample<'_>) {
-        forward_kinematics(&self.model, &mut self.data, &s.readout.q).unwrap();
+        forward_kinematics(&self.model, &mut self.data, &readout(s).q).unwrap();
         let tool = self.model.frame_id("tool").unwrap();
         let d = self.distance.closest(self.data.frame_pose(tool)).distance;
         self.min_physical = self.min_physical.min(d);
         let f = s.contact_from[self.obstacle];
         self.max_obstacle_force = self.max_obstacle_force.max(f.fixed_rows::<3>(0).norm());
-        self.obstacle_contacts += s
-            .readout
+        self.obstacle_contacts += readout(s)
             .contacts
             .iter()
             .filter(|c| c.obstacle == self.obstacle)

@@ -286,12 +286,12 @@ struct Both {
 impl Observer for Both {
     fn observe(&mut self, s: &Sample<'_>) {
         self.recorder.observe(s);
-        let i = s.readout.tool_wrench_impulse;
+        let i = readout(s).tool_wrench_impulse;
         self.truth.t.push(s.t);
-        self.truth.q.push(s.readout.q.clone());
+        self.truth.q.push(readout(s).q.clone());
         self.truth.q_v_start.push(s.report.q_v_start.clone());
         self.truth.tank.push(s.report.tank_energy.clone());
-        self.truth.sim_time.push(s.readout.time);
+        self.truth.sim_time.push(readout(s).time);
         self.truth.tool_impulse.push([i[0], i[1], i[2]]);
     }
 }

@@ -1,5 +1,9 @@
 //! Every scene in `scenes/` loads, and the user scenes do what their descriptions say.
 
+mod common;
+
+use common::readout;
+
 use spg_workbench::runner::{self, Observer, Sample};
 use spg_workbench::scene::Scene;
 
@@ -36,7 +40,7 @@ impl Observer for Trace {
             .fold(f64::INFINITY, f64::min);
         self.rows.push(Row {
             t: s.t,
-            q: s.readout.q.clone(),
+            q: readout(s).q.clone(),
             normal_force: -s.contact[2],
             tip: s.tip_physical.translation.vector,
             min_tank: tank,

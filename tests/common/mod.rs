@@ -70,3 +70,8 @@ pub fn with_duration(text: &str, seconds: f64) -> String {
         .expect("the scene has a run duration");
     text.replace(line, &format!("duration = {seconds:?}"))
 }
+
+/// The simulator's readout behind a sample of a simulated run.
+pub fn readout<'a>(s: &'a spg_workbench::runner::Sample<'_>) -> &'a spg_sim::Readout {
+    s.details().expect("a simulated robot reports its readout")
+}

@@ -5,8 +5,11 @@
 //! (held between SPG steps) and returns the joint state, the applied torques, the contact
 //! wrenches on the tool and the energy the IFC delivered.
 //!
-//! Depends on rapier3d, rapier3d-urdf, parry3d and the robot model; it must not depend on the
-//! set-point generator or the recorder.
+//! Behind the robot interface ([`SimRobot`], an [`spg_ifc::IfcRobot`]) it is the closed loop's
+//! robot like any other: it steps its physics for one control period after each set-point.
+//!
+//! Depends on rapier3d, rapier3d-urdf, parry3d, the robot model and the robot interface; it
+//! must not depend on the set-point generator or the recorder.
 //!
 //! # Stepping: what a setting buys and costs
 //! The scenes step 1 ms with one substep of 4 contact-solver iterations, the joints driven by
@@ -67,10 +70,12 @@ mod config;
 mod environment;
 mod error;
 mod readout;
+mod robot;
 mod sim;
 
 pub use config::{JointDrive, SimConfig};
 pub use environment::{Obstacle, Shape};
 pub use error::SimError;
 pub use readout::{ContactReading, Readout};
+pub use robot::{ObstacleEvent, SimRobot};
 pub use sim::Simulation;

@@ -1,13 +1,15 @@
-//! The closed loop of Fig. 2: the SPG reads the simulated robot's joint state every ΔT and
-//! commands a new set-point, which the IFC holds while the physics steps.
+//! The closed loop of Fig. 2: every ΔT the robot hands its joint state to the SPG, which
+//! commands a new set-point that the robot's IFC holds until the next period. The loop runs
+//! against any robot behind [`spg_ifc::IfcRobot`] — the simulation, or a real one — and hands
+//! every step to the observers (recorder, summary, tests), which read what the SPG computed.
 
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::Instant;
 
 use nalgebra::{Isometry3, Vector3, Vector6};
 use spg_core::{SetPointGenerator, StepOutcome, StepReport};
-use spg_robot::RobotData;
-use spg_sim::{Readout, Simulation};
+use spg_ifc::{Controller, Flow, IfcRobot, LoopReport, RobotError, RobotState};
+use spg_robot::{RobotData, RobotModel};
 
 use crate::scene::{Scene, SceneError};
 
@@ -23,29 +25,37 @@ pub struct Sample<'a> {
     pub virtual_data: &'a RobotData,
     /// … and at the measured `q` (physical robot).
     pub physical_data: &'a RobotData,
-    /// The simulator's state the SPG read.
-    pub readout: &'a Readout,
+    /// The robot's state the SPG read.
+    pub state: &'a RobotState<'a>,
     /// The static wrench estimate `h_s = J(q)⁺ᵀ K (q_v − q)` at the tip, base axes, as the SPG
     /// computed it (`report.tip_wrench`): force and moment the springs exert on the environment.
     pub h_s: Vector6<f64>,
-    /// The contact wrench the robot's tool exerts on the environment, at the tip, base axes:
-    /// its mean over the SPG period before this sample (minus the change of the readout's
-    /// [`spg_sim::Readout::tool_wrench_impulse`] over the period, divided by it; zero at the
-    /// first sample). The last physics step's wrench alone is `-readout.tool_wrench()`.
+    /// The contact wrench the robot's tool exerted on the environment, at the tip, base axes:
+    /// its mean over the SPG period before this sample, as the robot measured it
+    /// ([`spg_ifc::ContactMeasure`]); zero at the first sample, and where the robot cannot
+    /// measure it ([`Sample::contact_measured`]).
     pub contact: Vector6<f64>,
     /// [`Sample::contact`] per obstacle (index into the scene's obstacles).
     pub contact_from: &'a [Vector6<f64>],
-    /// Tip of the physical robot.
+    /// Whether the robot measures its contact wrench.
+    pub contact_measured: bool,
+    /// Tip of the physical robot (the model's kinematics at the measured `q`).
     pub tip_physical: Isometry3<f64>,
     /// Tip of the virtual robot (at the q_v the step started from).
     pub tip_virtual: Isometry3<f64>,
-    /// The simulation (for link poses).
-    pub sim: &'a Simulation,
+}
+
+impl Sample<'_> {
+    /// What the robot reports beyond its state, as the type the caller knows it to be (the
+    /// simulator's [`spg_sim::Readout`] in a simulated run); `None` if it is not that.
+    pub fn details<T: 'static>(&self) -> Option<&T> {
+        self.state.details?.downcast_ref()
+    }
 }
 
 /// Something that watches a run step by step.
 pub trait Observer {
-    /// Called after every SPG step, before the physics advances.
+    /// Called after every SPG step, before the robot holds the new set-point.
     fn observe(&mut self, sample: &Sample<'_>);
 }
 
@@ -54,7 +64,7 @@ pub trait Observer {
 pub struct RunStats {
     /// SPG steps taken.
     pub steps: usize,
-    /// Simulated time (s).
+    /// The run's time (s): SPG steps × ΔT.
     pub duration: f64,
     /// Wall time of the whole loop (s).
     pub wall_seconds: f64,
@@ -66,16 +76,23 @@ pub struct RunStats {
     pub relaxed: usize,
     /// The first message of an unusual step, if any.
     pub first_problem: Option<String>,
-    /// Energy the IFC delivered per joint over the run (J).
+    /// Energy the IFC delivered per joint over the run (J), where the robot knows it (else
+    /// empty).
     pub energy: Vec<f64>,
-    /// Deepest contact penetration seen in any physics step (m).
+    /// Deepest contact penetration the robot saw (m; 0 where it cannot know).
     pub max_penetration: f64,
     /// Whether the run was stopped before its end ([`run_until`]); `steps` and `duration` are
     /// then what it reached.
     pub interrupted: bool,
+    /// What the robot's loop reported at its end.
+    pub robot: LoopReport,
+    /// The robot's error that ended the run early, if one did: the observers have seen every
+    /// step before it.
+    pub robot_error: Option<RobotError>,
 }
 
-/// Runs a scene for its duration (or `duration` if given), calling every observer each SPG step.
+/// Runs a scene on its simulated robot for its duration (or `duration` if given), calling
+/// every observer each SPG step.
 pub fn run(
     scene: &Scene,
     duration: Option<f64>,
@@ -97,148 +114,177 @@ pub fn run_until(
     scene: &Scene,
     duration: Option<f64>,
     observers: &mut [&mut dyn Observer],
+    progress: impl FnMut(usize, usize),
+    stop: &AtomicBool,
+) -> Result<RunStats, SceneError> {
+    let mut robot = scene.sim_robot()?;
+    let stats = run_robot(&mut robot, scene, duration, observers, progress, stop)?;
+    match &stats.robot_error {
+        // The simulation fails only on what the scene gave it.
+        Some(e) => Err(SceneError::new(&scene.path, "robot", e.to_string())),
+        None => Ok(stats),
+    }
+}
+
+/// The closed loop on any robot: the scene's SPG stepped every `spg.dt` for the scene's
+/// duration (or `duration`), every step handed to the observers, until the end, `stop`, or a
+/// robot error (reported in [`RunStats::robot_error`], the observers having seen every step
+/// before it). The robot must have the scene's joint count.
+pub fn run_robot(
+    robot: &mut dyn IfcRobot,
+    scene: &Scene,
+    duration: Option<f64>,
+    observers: &mut [&mut dyn Observer],
     mut progress: impl FnMut(usize, usize),
     stop: &AtomicBool,
 ) -> Result<RunStats, SceneError> {
-    let mut spg: SetPointGenerator = scene.spg_generator()?;
-    let mut sim = Simulation::from_robot(scene.sim.clone(), &scene.urdf)
-        .map_err(|e| SceneError::new(&scene.path, "robot", e.to_string()))?;
-    let model = &scene.model;
+    let n = scene.model.dof();
+    if robot.dof() != n {
+        return Err(SceneError::new(
+            &scene.path,
+            "robot",
+            format!(
+                "{}: the scene's robot has {n} joints, this robot {}",
+                robot.describe(),
+                robot.dof()
+            ),
+        ));
+    }
+    let spg = scene.spg_generator()?;
     let duration = duration.unwrap_or(scene.file.run.duration);
     let dt = scene.spg.dt;
     let steps = (duration / dt).round() as usize;
-    let mut stats = RunStats {
+    let q_v0 = spg.q_v().to_vec();
+    let mut closed = ClosedLoop {
+        model: &scene.model,
+        spg,
+        dt,
         steps,
-        duration: steps as f64 * dt,
-        wall_seconds: 0.0,
-        fallbacks: 0,
-        held: 0,
-        relaxed: 0,
-        first_problem: None,
-        energy: Vec::new(),
-        max_penetration: 0.0,
-        interrupted: false,
+        step: 0,
+        stop,
+        observers,
+        progress: &mut progress,
+        contact_from: vec![Vector6::zeros(); scene.sim.obstacles.len()],
+        stats: RunStats {
+            steps,
+            duration: steps as f64 * dt,
+            wall_seconds: 0.0,
+            fallbacks: 0,
+            held: 0,
+            relaxed: 0,
+            first_problem: None,
+            energy: Vec::new(),
+            max_penetration: 0.0,
+            interrupted: false,
+            robot: LoopReport::default(),
+            robot_error: None,
+        },
     };
-    let mut events: Vec<_> = scene.file.events.iter().collect();
-    events.sort_by(|a, b| a.t.total_cmp(&b.t));
-    let mut next_event = 0;
     let start = Instant::now();
-    // The readout's impulses at the last sample: the period means are taken from them.
-    let mut mark = PeriodMark::new(sim.readout());
-    let mut contact_from = vec![Vector6::zeros(); scene.sim.obstacles.len()];
-    for step in 0..steps {
-        if stop.load(Ordering::SeqCst) {
-            stats.interrupted = true;
-            stats.steps = step;
-            stats.duration = step as f64 * dt;
-            break;
-        }
-        let t = step as f64 * dt;
-        while next_event < events.len() && events[next_event].t <= t + 1e-12 {
-            let e = events[next_event];
-            let k = scene
-                .sim
-                .obstacles
-                .iter()
-                .position(|o| o.name == e.obstacle)
-                .expect("checked at load");
-            match e.position {
-                Some(p) => {
-                    sim.set_obstacle_pose(k, Vector3::from(p), scene.sim.obstacles[k].rotation)
-                }
-                None => sim.set_obstacle_enabled(k, false),
-            }
-            next_event += 1;
-        }
-        let (q, qdot) = {
-            let r = sim.readout();
-            (r.q.clone(), r.qdot.clone())
-        };
-        spg.step(t, &q, Some(&qdot));
-        let report = spg.report();
-        if report.levels.iter().any(|l| l.relaxed) {
-            stats.relaxed += 1;
-        }
-        match &report.outcome {
-            StepOutcome::Solved => {}
-            StepOutcome::Fallback { failed_level } => {
-                stats.fallbacks += 1;
-                stats.first_problem.get_or_insert_with(|| {
-                    format!(
-                        "t = {t:.3} s: level {failed_level} not solved ({:?}); fell back",
-                        report.levels[*failed_level].status
-                    )
-                });
-            }
-            StepOutcome::Held { reason } => {
-                stats.held += 1;
-                stats
-                    .first_problem
-                    .get_or_insert_with(|| format!("t = {t:.3} s: set-point held: {reason}"));
-            }
-        }
-        let contact = -mark.mean(sim.readout(), &mut contact_from);
-        let sample = Sample {
-            step,
-            t,
-            report,
-            virtual_data: spg.virtual_data(),
-            physical_data: spg.physical_data(),
-            readout: sim.readout(),
-            h_s: Vector6::from(report.tip_wrench),
-            contact,
-            contact_from: &contact_from,
-            tip_physical: sim.tip_pose(),
-            tip_virtual: *spg.virtual_data().frame_pose(model.tip_frame()),
-            sim: &sim,
-        };
-        for o in observers.iter_mut() {
-            o.observe(&sample);
-        }
-        mark.set(sim.readout());
-        let q_v = spg.q_v().to_vec();
-        sim.set_setpoint(&q_v)
-            .map_err(|e| SceneError::new(&scene.path, "", e.to_string()))?;
-        for _ in 0..scene.sim.steps_per_setpoint() {
-            let r = sim.step();
-            stats.max_penetration = stats.max_penetration.max(r.max_penetration());
-        }
-        progress(step + 1, steps);
-    }
+    let ended = robot.run(dt, &q_v0, &mut closed);
+    let mut stats = closed.stats;
     stats.wall_seconds = start.elapsed().as_secs_f64();
-    stats.energy = sim.readout().energy.clone();
+    match ended {
+        Ok(report) => stats.robot = report,
+        Err(e) => {
+            stats.steps = closed.step;
+            stats.duration = closed.step as f64 * dt;
+            stats.robot_error = Some(e);
+        }
+    }
     Ok(stats)
 }
 
-/// The time and the tool's wrench impulses of the readout at the last sample.
-struct PeriodMark {
-    time: f64,
-    tool: Vector6<f64>,
-    from: Vec<Vector6<f64>>,
+/// The loop's state between two control periods: the SPG, the observers and the counts.
+struct ClosedLoop<'a, 'o, 'p> {
+    model: &'a RobotModel,
+    spg: SetPointGenerator,
+    dt: f64,
+    steps: usize,
+    step: usize,
+    stop: &'a AtomicBool,
+    observers: &'a mut [&'o mut dyn Observer],
+    progress: &'p mut dyn FnMut(usize, usize),
+    contact_from: Vec<Vector6<f64>>,
+    stats: RunStats,
 }
 
-impl PeriodMark {
-    fn new(r: &Readout) -> PeriodMark {
-        PeriodMark {
-            time: r.time,
-            tool: r.tool_wrench_impulse,
-            from: r.tool_wrench_impulse_from.clone(),
+impl Controller for ClosedLoop<'_, '_, '_> {
+    fn control(&mut self, state: &RobotState<'_>, q_v: &mut [f64]) -> Flow {
+        // What the robot saw over the period that just ended.
+        if let Some(c) = state.contact {
+            self.stats.max_penetration = self.stats.max_penetration.max(c.max_penetration);
         }
-    }
-
-    fn set(&mut self, r: &Readout) {
-        self.time = r.time;
-        self.tool = r.tool_wrench_impulse;
-        self.from.copy_from_slice(&r.tool_wrench_impulse_from);
-    }
-
-    /// The mean wrench on the tool since the mark, and per obstacle into `from` (each negated:
-    /// what the tool exerts on the environment).
-    fn mean(&self, r: &Readout, from: &mut [Vector6<f64>]) -> Vector6<f64> {
-        for (k, f) in from.iter_mut().enumerate() {
-            *f = -r.mean_tool_wrench_from_since(k, self.time, &self.from[k]);
+        if let Some(e) = state.energy {
+            self.stats.energy.clear();
+            self.stats.energy.extend_from_slice(e);
         }
-        r.mean_tool_wrench_since(self.time, &self.tool)
+        if self.step == self.steps {
+            return Flow::Finish;
+        }
+        if self.stop.load(Ordering::SeqCst) {
+            self.stats.interrupted = true;
+            self.stats.steps = self.step;
+            self.stats.duration = self.step as f64 * self.dt;
+            return Flow::Finish;
+        }
+        let t = self.step as f64 * self.dt;
+        self.spg.step(t, state.q, Some(state.qdot));
+        let report = self.spg.report();
+        count_outcome(&mut self.stats, report, t);
+        let mut contact = Vector6::zeros();
+        if let Some(c) = state.contact {
+            contact = Vector6::from_column_slice(&c.tool);
+            for (to, from) in self.contact_from.iter_mut().zip(&c.from) {
+                *to = Vector6::from_column_slice(from);
+            }
+        }
+        let sample = Sample {
+            step: self.step,
+            t,
+            report,
+            virtual_data: self.spg.virtual_data(),
+            physical_data: self.spg.physical_data(),
+            state,
+            h_s: Vector6::from(report.tip_wrench),
+            contact,
+            contact_from: &self.contact_from,
+            contact_measured: state.contact.is_some(),
+            tip_physical: *self.spg.physical_data().frame_pose(self.model.tip_frame()),
+            tip_virtual: *self.spg.virtual_data().frame_pose(self.model.tip_frame()),
+        };
+        for o in self.observers.iter_mut() {
+            o.observe(&sample);
+        }
+        q_v.copy_from_slice(self.spg.q_v());
+        self.step += 1;
+        (self.progress)(self.step, self.steps);
+        Flow::Continue
+    }
+}
+
+/// Counts a step's outcome into the run's statistics.
+fn count_outcome(stats: &mut RunStats, report: &StepReport, t: f64) {
+    if report.levels.iter().any(|l| l.relaxed) {
+        stats.relaxed += 1;
+    }
+    match &report.outcome {
+        StepOutcome::Solved => {}
+        StepOutcome::Fallback { failed_level } => {
+            stats.fallbacks += 1;
+            stats.first_problem.get_or_insert_with(|| {
+                format!(
+                    "t = {t:.3} s: level {failed_level} not solved ({:?}); fell back",
+                    report.levels[*failed_level].status
+                )
+            });
+        }
+        StepOutcome::Held { reason } => {
+            stats.held += 1;
+            stats
+                .first_problem
+                .get_or_insert_with(|| format!("t = {t:.3} s: set-point held: {reason}"));
+        }
     }
 }
 

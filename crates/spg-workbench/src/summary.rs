@@ -138,6 +138,8 @@ pub struct SummaryObserver {
     impulses: std::collections::VecDeque<(f64, nalgebra::Vector3<f64>)>,
     peak_impulse: f64,
     peak_time: f64,
+    /// The tool's contact impulse since the start (N·s).
+    impulse: nalgebra::Vector3<f64>,
     tank_low: Vec<f64>,
     tank_limited: Vec<usize>,
     tank_low_steps: Vec<usize>,
@@ -167,6 +169,7 @@ impl SummaryObserver {
             impulses: Default::default(),
             peak_impulse: 0.0,
             peak_time: 0.0,
+            impulse: nalgebra::Vector3::zeros(),
             tank_low: tank_initial.iter().map(|e| TANK_LOW_FRACTION * e).collect(),
             tank_limited: vec![0; n],
             tank_low_steps: vec![0; n],
@@ -235,11 +238,10 @@ impl Observer for SummaryObserver {
         for (m, e) in self.tank.iter_mut().zip(&r.tank_energy) {
             *m = m.min(*e);
         }
-        let impulse = s
-            .readout
-            .tool_wrench_impulse
-            .fixed_rows::<3>(0)
-            .into_owned();
+        // The tool's accumulated contact impulse: the sum of the period means times the period
+        // (each mean is the period's impulse over its length).
+        self.impulse += s.contact.fixed_rows::<3>(0) * self.dt;
+        let impulse = self.impulse;
         while self
             .impulses
             .front()

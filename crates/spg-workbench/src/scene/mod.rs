@@ -9,9 +9,10 @@ pub mod format;
 
 use std::path::{Path, PathBuf};
 
+use nalgebra::Vector3;
 use spg_core::{Environment, SetPointGenerator, SpgConfig, SpgError, Stack};
 use spg_robot::RobotModel;
-use spg_sim::SimConfig;
+use spg_sim::{ObstacleEvent, SimConfig, SimRobot, Simulation};
 
 pub use error::SceneError;
 pub use format::SceneFile;
@@ -69,6 +70,33 @@ impl Scene {
             &self.file.robot.q0,
         )
         .map_err(|e| self.spg_error(e))
+    }
+
+    /// The scene's simulated robot, at `q0`, with the scene's obstacle events.
+    pub fn sim_robot(&self) -> Result<SimRobot, SceneError> {
+        let sim = Simulation::from_robot(self.sim.clone(), &self.urdf)
+            .map_err(|e| SceneError::new(&self.path, "robot", e.to_string()))?;
+        let events = self
+            .file
+            .events
+            .iter()
+            .map(|e| {
+                let k = self
+                    .sim
+                    .obstacles
+                    .iter()
+                    .position(|o| o.name == e.obstacle)
+                    .expect("checked at load");
+                ObstacleEvent {
+                    time: e.t,
+                    obstacle: k,
+                    pose: e
+                        .position
+                        .map(|p| (Vector3::from(p), self.sim.obstacles[k].rotation)),
+                }
+            })
+            .collect();
+        Ok(SimRobot::new(sim, events))
     }
 
     /// The recordings folder of this scene's run.

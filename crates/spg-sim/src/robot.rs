@@ -1,0 +1,161 @@
+//! The simulation as an IFC robot ([`spg_ifc::IfcRobot`]): the closed loop's robot, stepping
+//! its physics for one control period after each set-point, moving obstacles at their times,
+//! and reporting the tool's contact wrench as its mean over each period.
+
+use nalgebra::{UnitQuaternion, Vector3, Vector6};
+use spg_ifc::{ContactMeasure, Controller, Flow, IfcRobot, LoopReport, RobotError, RobotState};
+
+use crate::{Readout, Simulation};
+
+/// A change of the environment at a time of the run.
+#[derive(Clone, Debug, PartialEq)]
+pub struct ObstacleEvent {
+    /// When (s of simulated time): applied before the first control period at or after it.
+    pub time: f64,
+    /// The obstacle (index into [`crate::SimConfig::obstacles`]).
+    pub obstacle: usize,
+    /// Its new pose, or `None`: it is removed (no longer touches anything).
+    pub pose: Option<(Vector3<f64>, UnitQuaternion<f64>)>,
+}
+
+/// A [`Simulation`] behind the robot interface.
+pub struct SimRobot {
+    sim: Simulation,
+    events: Vec<ObstacleEvent>,
+    next_event: usize,
+    contact: ContactMeasure,
+    /// The readout's time and tool impulses at the last controller call.
+    mark_time: f64,
+    mark_tool: Vector6<f64>,
+    mark_from: Vec<Vector6<f64>>,
+}
+
+impl SimRobot {
+    /// The simulation as it is, with `events` to apply at their times (in time order; events
+    /// at one time in the order given).
+    pub fn new(sim: Simulation, mut events: Vec<ObstacleEvent>) -> SimRobot {
+        events.sort_by(|a, b| a.time.total_cmp(&b.time));
+        let r = sim.readout();
+        let obstacles = r.tool_wrench_impulse_from.len();
+        SimRobot {
+            mark_time: r.time,
+            mark_tool: r.tool_wrench_impulse,
+            mark_from: r.tool_wrench_impulse_from.clone(),
+            contact: ContactMeasure {
+                tool: [0.0; 6],
+                from: vec![[0.0; 6]; obstacles],
+                max_penetration: 0.0,
+            },
+            sim,
+            events,
+            next_event: 0,
+        }
+    }
+
+    /// The simulation.
+    pub fn simulation(&self) -> &Simulation {
+        &self.sim
+    }
+
+    /// Applies the events due at time `t`.
+    fn apply_events(&mut self, t: f64) {
+        while let Some(e) = self.events.get(self.next_event)
+            && e.time <= t + 1e-12
+        {
+            match e.pose {
+                Some((position, rotation)) => {
+                    self.sim.set_obstacle_pose(e.obstacle, position, rotation)
+                }
+                None => self.sim.set_obstacle_enabled(e.obstacle, false),
+            }
+            self.next_event += 1;
+        }
+    }
+
+    /// The tool's mean wrench since the mark (what it exerted: the negated reading), and the
+    /// mark moved to now.
+    fn take_period_mean(&mut self) {
+        let r = self.sim.readout();
+        let tool = -r.mean_tool_wrench_since(self.mark_time, &self.mark_tool);
+        self.contact.tool.copy_from_slice(tool.as_slice());
+        for (k, f) in self.contact.from.iter_mut().enumerate() {
+            let w = -r.mean_tool_wrench_from_since(k, self.mark_time, &self.mark_from[k]);
+            f.copy_from_slice(w.as_slice());
+        }
+        self.mark_time = r.time;
+        self.mark_tool = r.tool_wrench_impulse;
+        self.mark_from.copy_from_slice(&r.tool_wrench_impulse_from);
+    }
+}
+
+/// The robot state of a readout.
+fn state<'a>(r: &'a Readout, contact: &'a ContactMeasure) -> RobotState<'a> {
+    RobotState {
+        time: r.time,
+        q: &r.q,
+        qdot: &r.qdot,
+        tau: Some(&r.tau),
+        energy: Some(&r.energy),
+        contact: Some(contact),
+        details: Some(r),
+    }
+}
+
+impl IfcRobot for SimRobot {
+    fn describe(&self) -> String {
+        format!("rapier simulation of {}", self.sim.config().urdf.display())
+    }
+
+    fn dof(&self) -> usize {
+        self.sim.model().dof()
+    }
+
+    fn run(
+        &mut self,
+        period: f64,
+        q_v0: &[f64],
+        controller: &mut dyn Controller,
+    ) -> Result<LoopReport, RobotError> {
+        let dt = self.sim.config().dt;
+        let steps = (period / dt).round();
+        if !(steps >= 1.0 && (steps * dt - period).abs() <= 1e-9 * period) {
+            return Err(RobotError::Command {
+                robot: self.describe(),
+                message: format!(
+                    "a control period of {period} s is not a whole number of physics steps of \
+                     {dt} s"
+                ),
+            });
+        }
+        let refused = |robot: &SimRobot, e: crate::SimError| RobotError::SetPoint {
+            robot: robot.describe(),
+            reason: e.to_string(),
+        };
+        self.sim.set_setpoint(q_v0).map_err(|e| refused(self, e))?;
+        let mut q_v = q_v0.to_vec();
+        let mut periods = 0;
+        loop {
+            self.apply_events(self.sim.readout().time);
+            self.take_period_mean();
+            let flow = controller.control(&state(self.sim.readout(), &self.contact), &mut q_v);
+            if flow == Flow::Finish {
+                break;
+            }
+            periods += 1;
+            self.sim.set_setpoint(&q_v).map_err(|e| refused(self, e))?;
+            self.contact.max_penetration = 0.0;
+            for _ in 0..steps as usize {
+                let depth = self.sim.step().max_penetration();
+                self.contact.max_penetration = self.contact.max_penetration.max(depth);
+            }
+        }
+        let r = self.sim.readout();
+        Ok(LoopReport {
+            periods,
+            robot_time: r.time,
+            cycles: r.steps,
+            timing: None,
+            command_success_rate: None,
+        })
+    }
+}
