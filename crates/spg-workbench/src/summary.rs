@@ -150,8 +150,10 @@ pub struct SummaryObserver {
     h_s: [f64; 6],
     contact: [f64; 6],
     tank: Vec<f64>,
-    qp: Vec<f64>,
-    step: Vec<f64>,
+    /// QP and whole-step wall times (ns): fixed-size histograms, so a run of hours keeps the
+    /// memory of a run of seconds.
+    qp: Timing,
+    step: Timing,
     fallback_reasons: BTreeMap<String, usize>,
     active_set_solves: usize,
     hot_starts: usize,
@@ -179,8 +181,8 @@ impl SummaryObserver {
             h_s: [0.0; 6],
             contact: [0.0; 6],
             tank: Vec::new(),
-            qp: Vec::new(),
-            step: Vec::new(),
+            qp: Timing::new(),
+            step: Timing::new(),
             fallback_reasons: BTreeMap::new(),
             active_set_solves: 0,
             hot_starts: 0,
@@ -264,8 +266,8 @@ impl Observer for SummaryObserver {
             self.contact_steps += 1;
             self.estimate_error += (s.h_s.fixed_rows::<3>(0) - force).norm_squared();
         }
-        self.qp.push(r.qp_seconds());
-        self.step.push(r.seconds);
+        self.qp.record(r.qp_seconds());
+        self.step.record(r.seconds);
         for l in &r.levels {
             if let Some(why) = l.active_set_failure {
                 *self.fallback_reasons.entry(format!("{why:?}")).or_default() += 1;
@@ -284,23 +286,43 @@ pub fn violation(v: f64, lower: f64, upper: f64) -> f64 {
     (v - upper).max(lower - v).max(0.0)
 }
 
-fn percentile(sorted: &[f64], p: f64) -> f64 {
-    if sorted.is_empty() {
-        return 0.0;
+/// Durations in a fixed-size histogram: 3 significant digits from 1 ns to 1000 s (a value
+/// outside is counted at the nearest end).
+pub struct Timing(hdrhistogram::Histogram<u64>);
+
+impl Timing {
+    /// An empty histogram.
+    pub fn new() -> Timing {
+        Timing(
+            hdrhistogram::Histogram::new_with_bounds(1, 1_000_000_000_000, 3)
+                .expect("valid histogram bounds"),
+        )
     }
-    let i = ((sorted.len() - 1) as f64 * p).round() as usize;
-    sorted[i]
+
+    /// Counts a duration (s).
+    pub fn record(&mut self, seconds: f64) {
+        let ns = (seconds * 1e9).round().clamp(1.0, 1e12) as u64;
+        self.0.saturating_record(ns);
+    }
+
+    /// Median, 99th percentile and maximum (s; 0 for none), each within 0.1 %.
+    pub fn tail(&self) -> (f64, f64, f64) {
+        if self.0.is_empty() {
+            return (0.0, 0.0, 0.0);
+        }
+        let s = |ns: u64| ns as f64 * 1e-9;
+        (
+            s(self.0.value_at_quantile(0.5)),
+            s(self.0.value_at_quantile(0.99)),
+            s(self.0.max()),
+        )
+    }
 }
 
-/// Median, 99th percentile and maximum of `samples` (0 for none).
-fn tail(samples: &[f64]) -> (f64, f64, f64) {
-    let mut sorted = samples.to_vec();
-    sorted.sort_by(f64::total_cmp);
-    (
-        percentile(&sorted, 0.5),
-        percentile(&sorted, 0.99),
-        sorted.last().copied().unwrap_or(0.0),
-    )
+impl Default for Timing {
+    fn default() -> Timing {
+        Timing::new()
+    }
 }
 
 impl SummaryObserver {
@@ -313,8 +335,8 @@ impl SummaryObserver {
         output_bytes: u64,
     ) -> Summary {
         let n = self.samples.max(1) as f64;
-        let (qp_p50, qp_p99, qp_max) = tail(&self.qp);
-        let (step_p50, step_p99, step_max) = tail(&self.step);
+        let (qp_p50, qp_p99, qp_max) = self.qp.tail();
+        let (step_p50, step_p99, step_max) = self.step.tail();
         Summary {
             scene: scene.to_string(),
             duration: stats.duration,
@@ -364,5 +386,30 @@ impl SummaryObserver {
             peak_contact_impulse: self.peak_impulse,
             peak_contact_time: self.peak_time,
         }
+    }
+}
+
+#[cfg(test)]
+mod timing {
+    use super::Timing;
+
+    #[test]
+    fn percentiles_within_a_thousandth_and_nothing_kept_per_sample() {
+        let mut t = Timing::new();
+        assert_eq!(t.tail(), (0.0, 0.0, 0.0));
+        // 1 µs … 1000 µs, a million samples in all.
+        for _ in 0..1000 {
+            for k in 1..=1000 {
+                t.record(k as f64 * 1e-6);
+            }
+        }
+        let (p50, p99, max) = t.tail();
+        for (got, want) in [(p50, 500e-6), (p99, 990e-6), (max, 1000e-6)] {
+            assert!((got - want).abs() <= 1e-3 * want, "{got} against {want}");
+        }
+        // Out of range is counted at the ends, not lost or a panic.
+        t.record(0.0);
+        t.record(1e6);
+        assert!((t.tail().2 - 1000.0).abs() <= 1.0);
     }
 }
