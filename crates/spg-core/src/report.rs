@@ -29,7 +29,7 @@ impl From<SolveStatus> for LevelStatus {
 }
 
 /// One level's solve.
-#[derive(Clone, Debug, Default)]
+#[derive(Debug, Default)]
 pub struct LevelReport {
     /// The level's name.
     pub name: String,
@@ -85,7 +85,7 @@ impl LevelReport {
 }
 
 /// One task's value and bounds (in its subspace coordinates).
-#[derive(Clone, Debug)]
+#[derive(Debug)]
 pub struct TaskReport {
     /// The task's name.
     pub name: String,
@@ -131,7 +131,7 @@ pub struct JointBoundReport {
 }
 
 /// What the step did with the set-point.
-#[derive(Clone, Debug, PartialEq, Default)]
+#[derive(Debug, PartialEq, Default)]
 pub enum StepOutcome {
     /// Every level solved.
     #[default]
@@ -150,7 +150,7 @@ pub enum StepOutcome {
 }
 
 /// The report of one [`crate::SetPointGenerator::step`]. Its buffers are reused step after step.
-#[derive(Clone, Debug, Default)]
+#[derive(Debug, Default)]
 pub struct StepReport {
     /// Step time (s).
     pub t: f64,
@@ -192,5 +192,107 @@ impl StepReport {
             .iter()
             .filter(|l| l.active_set_failure.is_some())
             .count()
+    }
+}
+
+// Clones that reuse the target's buffers (`clone_from`): an observer that copies every step's
+// report into a buffer of its own (to hand it to another thread) allocates nothing once the
+// buffer has had one report of the same shape.
+
+impl Clone for LevelReport {
+    fn clone(&self) -> LevelReport {
+        let mut r = LevelReport::default();
+        r.clone_from(self);
+        r
+    }
+
+    fn clone_from(&mut self, s: &LevelReport) {
+        self.name.clone_from(&s.name);
+        self.status = s.status;
+        self.solver = s.solver;
+        self.active_set_failure = s.active_set_failure;
+        self.iterations = s.iterations;
+        self.hot_started = s.hot_started;
+        self.working_set = s.working_set;
+        self.relaxed = s.relaxed;
+        self.slack_norm = s.slack_norm;
+        self.seconds = s.seconds;
+        self.solution.clone_from(&s.solution);
+    }
+}
+
+impl Clone for TaskReport {
+    fn clone(&self) -> TaskReport {
+        TaskReport {
+            name: self.name.clone(),
+            kind: self.kind,
+            level: self.level,
+            subspace: self.subspace.clone(),
+            frame: self.frame.clone(),
+            sigma: self.sigma.clone(),
+            lower: self.lower.clone(),
+            upper: self.upper.clone(),
+            slack: self.slack.clone(),
+            crossed: self.crossed.clone(),
+        }
+    }
+
+    fn clone_from(&mut self, s: &TaskReport) {
+        self.name.clone_from(&s.name);
+        self.kind = s.kind;
+        self.level = s.level;
+        self.subspace.clone_from(&s.subspace);
+        self.frame.clone_from(&s.frame);
+        self.sigma.clone_from(&s.sigma);
+        self.lower.clone_from(&s.lower);
+        self.upper.clone_from(&s.upper);
+        self.slack.clone_from(&s.slack);
+        self.crossed.clone_from(&s.crossed);
+    }
+}
+
+impl Clone for StepOutcome {
+    fn clone(&self) -> StepOutcome {
+        match self {
+            StepOutcome::Solved => StepOutcome::Solved,
+            StepOutcome::Fallback { failed_level } => StepOutcome::Fallback {
+                failed_level: *failed_level,
+            },
+            StepOutcome::Held { reason } => StepOutcome::Held {
+                reason: reason.clone(),
+            },
+        }
+    }
+
+    fn clone_from(&mut self, s: &StepOutcome) {
+        match (self, s) {
+            (StepOutcome::Held { reason: to }, StepOutcome::Held { reason: from }) => {
+                to.clone_from(from)
+            }
+            (to, from) => *to = from.clone(),
+        }
+    }
+}
+
+impl Clone for StepReport {
+    fn clone(&self) -> StepReport {
+        let mut r = StepReport::default();
+        r.clone_from(self);
+        r
+    }
+
+    fn clone_from(&mut self, s: &StepReport) {
+        self.t = s.t;
+        self.outcome.clone_from(&s.outcome);
+        self.levels.clone_from(&s.levels);
+        self.tasks.clone_from(&s.tasks);
+        self.joint_bounds.clone_from(&s.joint_bounds);
+        self.qdot_v.clone_from(&s.qdot_v);
+        self.q_v_start.clone_from(&s.q_v_start);
+        self.q_v.clone_from(&s.q_v);
+        self.tau_s.clone_from(&s.tau_s);
+        self.tip_wrench = s.tip_wrench;
+        self.tank_energy.clone_from(&s.tank_energy);
+        self.seconds = s.seconds;
     }
 }

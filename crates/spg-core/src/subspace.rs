@@ -5,9 +5,26 @@ use nalgebra::{DMatrix, Rotation3};
 
 /// A subspace basis: a `dim × m` matrix with orthonormal columns (`dim` = 6 for Cartesian tasks,
 /// n for joint tasks).
-#[derive(Clone, Debug, PartialEq)]
+#[derive(Debug, PartialEq)]
 pub struct Subspace {
     matrix: DMatrix<f64>,
+}
+
+impl Clone for Subspace {
+    fn clone(&self) -> Subspace {
+        Subspace {
+            matrix: self.matrix.clone(),
+        }
+    }
+
+    /// Reuses the matrix when the shapes agree.
+    fn clone_from(&mut self, s: &Subspace) {
+        if self.matrix.shape() == s.matrix.shape() {
+            self.matrix.copy_from(&s.matrix);
+        } else {
+            self.matrix = s.matrix.clone();
+        }
+    }
 }
 
 /// How far `SᵀS` may be from the identity.

@@ -114,6 +114,41 @@ fn a_step_allocates_nothing() {
     let per_step = allocations as f64 / steps as f64;
     assert_eq!(per_step, 0.0, "{per_step} allocations per step");
     eprintln!("allocations per step: {per_step}");
+
+    // An observer's copy of every report (to hand it to another thread) allocates nothing once
+    // its buffer has held one report, and is the report.
+    let mut copy = spg.report().clone();
+    let ((), allocations) = allocations_during(|| {
+        for k in 10 + steps..10 + 2 * steps {
+            spg.step(k as f64 * 0.002, &Q0, Some(&[0.0; 7]));
+            copy.clone_from(spg.report());
+        }
+    });
+    assert_eq!(
+        allocations, 0,
+        "{allocations} allocations in {steps} copies"
+    );
+    let r = spg.report();
+    assert_eq!((copy.t, &copy.q_v, &copy.qdot_v), (r.t, &r.q_v, &r.qdot_v));
+    assert_eq!(copy.outcome, r.outcome);
+    for (a, b) in copy.tasks.iter().zip(&r.tasks) {
+        assert_eq!(
+            (&a.name, &a.sigma, &a.lower, &a.slack),
+            (&b.name, &b.sigma, &b.lower, &b.slack)
+        );
+        assert_eq!(a.subspace, b.subspace);
+    }
+    for (a, b) in copy.levels.iter().zip(&r.levels) {
+        assert_eq!(
+            (&a.name, a.status, &a.solution, a.seconds),
+            (&b.name, b.status, &b.solution, b.seconds)
+        );
+    }
+    assert_eq!(copy.joint_bounds, r.joint_bounds);
+    assert_eq!(
+        (copy.tau_s.clone(), copy.tank_energy.clone()),
+        (r.tau_s.clone(), r.tank_energy.clone())
+    );
 }
 
 #[test]

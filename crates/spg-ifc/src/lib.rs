@@ -41,7 +41,7 @@ pub struct RobotState<'a> {
 /// The contact wrench the robot's tool exerted on its environment, as its mean over the last
 /// control period (the accumulated impulse over the period, divided by it): force (N) then
 /// moment (Nm) about the tool tip, base axes.
-#[derive(Clone, Debug, Default, PartialEq)]
+#[derive(Debug, Default, PartialEq)]
 pub struct ContactMeasure {
     /// On everything the tool touched.
     pub tool: [f64; 6],
@@ -49,6 +49,23 @@ pub struct ContactMeasure {
     pub from: Vec<[f64; 6]>,
     /// The deepest penetration of any contact during the period (m), where it means something.
     pub max_penetration: f64,
+}
+
+impl Clone for ContactMeasure {
+    fn clone(&self) -> ContactMeasure {
+        ContactMeasure {
+            tool: self.tool,
+            from: self.from.clone(),
+            max_penetration: self.max_penetration,
+        }
+    }
+
+    /// Reuses the per-obstacle buffer (a copy per control period allocates nothing).
+    fn clone_from(&mut self, s: &ContactMeasure) {
+        self.tool = s.tool;
+        self.from.clone_from(&s.from);
+        self.max_penetration = s.max_penetration;
+    }
 }
 
 /// Whether the loop goes on after a control period.

@@ -4,6 +4,7 @@
 //! recorder); nothing depends on it.
 
 pub mod commands;
+pub mod deferred;
 pub mod plot;
 pub mod record;
 pub mod runner;

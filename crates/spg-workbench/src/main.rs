@@ -26,6 +26,8 @@ enum Command {
     Step(commands::step::StepArgs),
     /// Parameter studies: run a sweep's points (or one shard), merge, plot, write a Slurm array.
     Sweep(commands::sweep::SweepArgs),
+    /// Drive a real robot (a Franka arm over FCI) through a scene, recorded like a run.
+    Drive(commands::drive::DriveArgs),
     /// Receive a live recording: a headless rerun gRPC server saving what arrives to a file.
     Serve(commands::serve::ServeArgs),
 }
@@ -49,6 +51,7 @@ fn run(cli: Cli) -> Result<()> {
         Some(Command::Step(args)) => commands::step::run(&args),
         Some(Command::Sweep(args)) => commands::sweep::run(&args),
         Some(Command::Serve(args)) => commands::serve::run(&args),
+        Some(Command::Drive(args)) => commands::drive::run(&args),
         // Without a subcommand: the paper's experiment, specification c, recorded.
         None => commands::run::run(&commands::run::RunArgs {
             scenes: vec![spg_workbench::DEFAULT_SCENE.into()],

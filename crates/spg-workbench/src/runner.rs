@@ -84,6 +84,8 @@ pub struct RunStats {
     /// Whether the run was stopped before its end ([`run_until`]); `steps` and `duration` are
     /// then what it reached.
     pub interrupted: bool,
+    /// The robot driven ([`IfcRobot::describe`]).
+    pub robot_name: String,
     /// What the robot's loop reported at its end.
     pub robot: LoopReport,
     /// The robot's error that ended the run early, if one did: the observers have seen every
@@ -176,6 +178,7 @@ pub fn run_robot(
             energy: Vec::new(),
             max_penetration: 0.0,
             interrupted: false,
+            robot_name: robot.describe(),
             robot: LoopReport::default(),
             robot_error: None,
         },

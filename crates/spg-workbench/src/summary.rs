@@ -106,6 +106,27 @@ pub struct Summary {
     pub peak_contact_impulse: f64,
     /// When that window ended (s).
     pub peak_contact_time: f64,
+    /// The robot driven (`rapier simulation of …`, `franka://HOST`).
+    pub robot: String,
+    /// Whether the robot measures its contact wrench (the contact fields are zero where not).
+    pub contact_measured: bool,
+    /// The robot's error that ended the run early, if one did.
+    pub robot_error: Option<String>,
+    /// The robot's real-time cycle, where it has one: the work per cycle (controller and IFC
+    /// law, s) as median, 99th percentile and maximum, and the cycles over their period.
+    pub cycle_p50: Option<f64>,
+    /// 99th percentile.
+    pub cycle_p99: Option<f64>,
+    /// Maximum.
+    pub cycle_max: Option<f64>,
+    /// Cycles whose work overran the period.
+    pub cycle_overruns: Option<u64>,
+    /// The robot's command success rate at the end (the fraction of commands it received in
+    /// time), where it reports one.
+    pub command_success_rate: Option<f64>,
+    /// Samples the observers missed on a real robot (they fell behind its loop; 0 in
+    /// simulation).
+    pub dropped_samples: u64,
 }
 
 impl Summary {
@@ -140,6 +161,7 @@ pub struct SummaryObserver {
     peak_time: f64,
     /// The tool's contact impulse since the start (N·s).
     impulse: nalgebra::Vector3<f64>,
+    contact_measured: bool,
     tank_low: Vec<f64>,
     tank_limited: Vec<usize>,
     tank_low_steps: Vec<usize>,
@@ -172,6 +194,7 @@ impl SummaryObserver {
             peak_impulse: 0.0,
             peak_time: 0.0,
             impulse: nalgebra::Vector3::zeros(),
+            contact_measured: false,
             tank_low: tank_initial.iter().map(|e| TANK_LOW_FRACTION * e).collect(),
             tank_limited: vec![0; n],
             tank_low_steps: vec![0; n],
@@ -218,6 +241,7 @@ impl Observer for SummaryObserver {
             self.tank = vec![f64::INFINITY; r.tank_energy.len()];
         }
         self.samples += 1;
+        self.contact_measured |= s.contact_measured;
         for (acc, t) in self.tasks.iter_mut().zip(&r.tasks) {
             for i in 0..t.sigma.len() {
                 let e = violation(t.sigma[i], t.lower[i], t.upper[i]);
@@ -385,6 +409,15 @@ impl SummaryObserver {
             peak_contact_force: self.peak_impulse / CONTACT_WINDOW,
             peak_contact_impulse: self.peak_impulse,
             peak_contact_time: self.peak_time,
+            robot: stats.robot_name.clone(),
+            contact_measured: self.contact_measured,
+            robot_error: stats.robot_error.as_ref().map(|e| e.to_string()),
+            cycle_p50: stats.robot.timing.as_ref().map(|t| t.p50),
+            cycle_p99: stats.robot.timing.as_ref().map(|t| t.p99),
+            cycle_max: stats.robot.timing.as_ref().map(|t| t.max),
+            cycle_overruns: stats.robot.timing.as_ref().map(|t| t.overruns),
+            command_success_rate: stats.robot.command_success_rate,
+            dropped_samples: 0,
         }
     }
 }

@@ -1,6 +1,7 @@
 //! One module per `spg` subcommand.
 
 pub mod check;
+pub mod drive;
 pub mod model;
 pub mod run;
 pub mod serve;

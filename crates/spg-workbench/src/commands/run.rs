@@ -155,9 +155,15 @@ pub fn format_summary(s: &Summary) -> String {
     let _ = std::fmt::Write::write_fmt(
         &mut out,
         format_args!(
-            "scene {}: {:.1} s simulated in {:.1} s ({:.1}x real time), {} SPG steps, {} fallbacks, {} held, {} relaxed\n",
+            "scene {}: {:.1} s {} in {:.1} s ({:.1}x real time), {} SPG steps, {} fallbacks, {} held, {} relaxed\n",
             s.scene,
             s.duration,
+            // A robot with a real-time cycle runs in its own (real) time.
+            if s.cycle_p50.is_some() {
+                "on the robot"
+            } else {
+                "simulated"
+            },
             s.wall_seconds,
             s.real_time_factor,
             s.steps,
@@ -187,17 +193,22 @@ pub fn format_summary(s: &Summary) -> String {
     }
     out += &format!("  max |tau_s| (Nm)     {}\n", fmt_vec(&s.max_abs_tau_s, 2));
     out += &format!("  max |h_s| (N, Nm)    {}\n", fmt_vec(&s.max_abs_h_s, 2));
-    out += &format!(
-        "  max |contact| (N,Nm) {}\n",
-        fmt_vec(&s.max_abs_contact, 2)
-    );
-    out += &format!(
-        "  peak contact         {:.2} N mean, {:.4} N·s over {:.0} ms ending at t = {:.3} s (step-size independent; the line above is per SPG period)\n",
-        s.peak_contact_force,
-        s.peak_contact_impulse,
-        crate::summary::CONTACT_WINDOW * 1e3,
-        s.peak_contact_time
-    );
+    if s.contact_measured {
+        out += &format!(
+            "  max |contact| (N,Nm) {}\n",
+            fmt_vec(&s.max_abs_contact, 2)
+        );
+        out += &format!(
+            "  peak contact         {:.2} N mean, {:.4} N·s over {:.0} ms ending at t = {:.3} s (step-size independent; the line above is per SPG period)\n",
+            s.peak_contact_force,
+            s.peak_contact_impulse,
+            crate::summary::CONTACT_WINDOW * 1e3,
+            s.peak_contact_time
+        );
+    } else {
+        out +=
+            "  contact              not measured by this robot (h_s above is the SPG's estimate)\n";
+    }
     out += &format!(
         "  min tank energy (J)  {}\n",
         fmt_vec(&s.min_tank_energy, 3)
@@ -214,7 +225,9 @@ pub fn format_summary(s: &Summary) -> String {
         "  tank < 1 % (s)       {}\n",
         fmt_vec(&s.tank_low_seconds, 2)
     );
-    out += &format!("  IFC energy (J)       {}\n", fmt_vec(&s.ifc_energy, 3));
+    if !s.ifc_energy.is_empty() {
+        out += &format!("  IFC energy (J)       {}\n", fmt_vec(&s.ifc_energy, 3));
+    }
     out += &format!(
         "  SPG step ({}): p50 {:.0} us, p99 {:.0} us, max {:.0} us; of it QP: p50 {:.0} us, p99 {:.0} us, max {:.0} us\n",
         s.solver,
@@ -246,13 +259,35 @@ pub fn format_summary(s: &Summary) -> String {
     if let Some(p) = &s.first_problem {
         out += &format!("  first problem: {p}\n");
     }
+    if let (Some(p50), Some(p99), Some(max), Some(over)) =
+        (s.cycle_p50, s.cycle_p99, s.cycle_max, s.cycle_overruns)
+    {
+        out += &format!(
+            "  robot cycle (controller + IFC law): p50 {:.0} us, p99 {:.0} us, max {:.0} us; {over} overruns\n",
+            p50 * 1e6,
+            p99 * 1e6,
+            max * 1e6
+        );
+    }
+    if let Some(rate) = s.command_success_rate {
+        out += &format!("  command success rate {rate:.3}\n");
+    }
+    if s.dropped_samples > 0 {
+        out += &format!(
+            "  {} samples not observed (the recorder fell behind the robot)\n",
+            s.dropped_samples
+        );
+    }
+    if let Some(e) = &s.robot_error {
+        out += &format!("  robot error: {e}\n");
+    }
     out
 }
 
 /// The outputs of one run, written under temporary names in the output folder and renamed
 /// into place only when the run has finished them: a failing or interrupted run never touches
 /// the previous complete outputs. Dropped without [`Staged::commit`], it removes its files.
-struct Staged {
+pub(crate) struct Staged {
     dir: PathBuf,
     scene: String,
     /// Extensions (`rrd`, `summary.json`, …) of the files written so far.
@@ -260,7 +295,7 @@ struct Staged {
 }
 
 impl Staged {
-    fn new(dir: &Path, scene: &str) -> Staged {
+    pub(crate) fn new(dir: &Path, scene: &str) -> Staged {
         Staged {
             dir: dir.to_path_buf(),
             scene: scene.to_string(),
@@ -269,7 +304,7 @@ impl Staged {
     }
 
     /// The temporary path of the output with extension `ext`, now counted as written.
-    fn temp(&mut self, ext: &'static str) -> PathBuf {
+    pub(crate) fn temp(&mut self, ext: &'static str) -> PathBuf {
         self.written.push(ext);
         self.temp_path(ext)
     }
@@ -280,7 +315,7 @@ impl Staged {
     }
 
     /// Renames every written output into place.
-    fn commit(mut self, interrupted: bool) -> Result<Vec<PathBuf>> {
+    pub(crate) fn commit(mut self, interrupted: bool) -> Result<Vec<PathBuf>> {
         let mut done = Vec::new();
         for ext in std::mem::take(&mut self.written) {
             let from = self.temp_path(ext);
@@ -489,7 +524,7 @@ fn run_one(
 
 /// Where a run's output with extension `ext` ends up: `<scene>.<ext>`, or
 /// `<scene>.interrupted.<ext>` for an interrupted run (the previous complete outputs stay).
-fn final_path(dir: &Path, scene: &str, ext: &str, interrupted: bool) -> PathBuf {
+pub(crate) fn final_path(dir: &Path, scene: &str, ext: &str, interrupted: bool) -> PathBuf {
     let infix = if interrupted { ".interrupted" } else { "" };
     dir.join(format!("{scene}{infix}.{ext}"))
 }

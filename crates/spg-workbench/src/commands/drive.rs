@@ -1,0 +1,264 @@
+//! `spg drive`: a scene on a real robot — a Franka arm over FCI (`--robot franka://HOST[:PORT]`).
+//! The scene is checked against the robot before anything moves; the arm is brought to the
+//! scene's `q0` with a bounded-velocity joint move; then the scene runs in the robot's real
+//! time, the SPG stepped in the robot's 1 kHz callback, the recorder and the summary fed from
+//! another thread. Outputs as `spg run`'s; a run cut short (Ctrl-C, or a robot error) writes
+//! what it recorded as `<scene>.interrupted.*` and leaves the last complete outputs alone.
+
+use std::path::PathBuf;
+use std::time::Duration;
+
+use anyhow::{Context, Result, bail};
+use spg_franka::{Franka, FrankaOptions, JOINTS, Mode, Stall};
+use spg_ifc::{IfcRobot, RobotError};
+
+use super::run::{INTERRUPTED_EXIT_CODE, STOP, Staged, final_path, format_summary};
+use crate::deferred;
+use crate::record::RunRecorder;
+use crate::runner::{self, Observer};
+use crate::scene::Scene;
+use crate::summary::SummaryObserver;
+
+/// Arguments of `spg drive`.
+#[derive(Debug, clap::Args)]
+pub struct DriveArgs {
+    /// The scene (its robot must be the arm's: 7 joints, limits that hold the arm's state).
+    pub scene: PathBuf,
+    /// The robot: `franka://HOST[:PORT]` (FCI, port 1337 by default).
+    #[arg(long)]
+    pub robot: String,
+    /// How the IFC is realised: `torque` (τ = K(q_v − q) − D q̇ in the robot's callback with the
+    /// scene's K and D) or `position` (q_v as the robot's joint-position command).
+    #[arg(long, default_value = "torque")]
+    pub mode: String,
+    /// Output folder (default: the scene's `run.output`).
+    #[arg(long)]
+    pub out: Option<PathBuf>,
+    /// Run this long instead of the scene's duration (s).
+    #[arg(long)]
+    pub duration: Option<f64>,
+    /// Connect, check and print the plan, without moving the robot or writing anything.
+    #[arg(long)]
+    pub dry_run: bool,
+    /// The fastest joint's peak velocity on the move to `q0` (rad/s).
+    #[arg(long, default_value_t = 0.3)]
+    pub move_velocity: f64,
+    /// Ask for real-time scheduling (a PREEMPT_RT kernel and the permission to use it).
+    #[arg(long)]
+    pub realtime: bool,
+    /// Do not write a recording.
+    #[arg(long)]
+    pub no_record: bool,
+    /// Print only the summary.
+    #[arg(long)]
+    pub quiet: bool,
+    /// Test only: make the callback sleep once, at cycle N for MS milliseconds (`N:MS`), as a
+    /// client that misses cycles does.
+    #[arg(long, hide = true)]
+    pub test_stall: Option<String>,
+}
+
+/// The robot of a `--robot` address.
+fn franka_address(robot: &str) -> Result<String> {
+    let Some(address) = robot.strip_prefix("franka://") else {
+        bail!("--robot {robot}: expected franka://HOST[:PORT]");
+    };
+    let address = address.trim_end_matches('/');
+    if address.is_empty() {
+        bail!("--robot {robot}: no host");
+    }
+    Ok(address.to_string())
+}
+
+fn joints<const N: usize>(scene: &Scene, what: &str, v: &[f64]) -> Result<[f64; N]> {
+    <[f64; N]>::try_from(v).map_err(|_| {
+        anyhow::anyhow!(
+            "{}: {what} has {} values, the arm {N} joints",
+            scene.path.display(),
+            v.len()
+        )
+    })
+}
+
+/// Checks the scene against the robot's reported joint state: every joint inside the scene's
+/// URDF limits (a robot outside them is not the scene's robot, or is in a pose the scene
+/// cannot start from).
+fn check_state(scene: &Scene, robot: &str, q: &[f64; JOINTS]) -> Result<(), RobotError> {
+    for (i, (j, q)) in scene.model.joints().iter().zip(q).enumerate() {
+        let margin = 1e-3;
+        if *q < j.limits.lower - margin || *q > j.limits.upper + margin {
+            return Err(RobotError::Mismatch {
+                robot: robot.to_string(),
+                what: format!("joint {} ({}) position", i + 1, j.name),
+                expected: format!("within [{:.4}, {:.4}] rad", j.limits.lower, j.limits.upper),
+                found: format!("{q:.4} rad"),
+            });
+        }
+    }
+    Ok(())
+}
+
+/// Runs `spg drive`.
+pub fn run(args: &DriveArgs) -> Result<()> {
+    let scene = Scene::load(&args.scene)?;
+    let address = franka_address(&args.robot)?;
+    let mode = match args.mode.as_str() {
+        "torque" => Mode::Torque,
+        "position" => Mode::JointPosition,
+        other => bail!("--mode {other}: expected torque or position"),
+    };
+    if let Some(d) = args.duration {
+        anyhow::ensure!(
+            d.is_finite() && d > 0.0,
+            "--duration: must be positive, got {d}"
+        );
+    }
+    // The scene against the arm, before connecting: its joint count and its numbers.
+    let n = scene.model.dof();
+    if n != JOINTS {
+        return Err(RobotError::Mismatch {
+            robot: format!("franka://{address}"),
+            what: "joints".into(),
+            expected: format!("{n} (robot.urdf of {})", scene.path.display()),
+            found: JOINTS.to_string(),
+        }
+        .into());
+    }
+    let stall = match &args.test_stall {
+        None => None,
+        Some(s) => {
+            let (cycle, ms) = s
+                .split_once(':')
+                .and_then(|(c, m)| Some((c.parse().ok()?, m.parse().ok()?)))
+                .with_context(|| format!("--test-stall {s}: expected CYCLE:MS"))?;
+            Some(Stall {
+                cycle,
+                duration: Duration::from_millis(ms),
+            })
+        }
+    };
+    let options = FrankaOptions {
+        address: address.clone(),
+        mode,
+        stiffness: joints(&scene, "robot.stiffness", &scene.sim.stiffness)?,
+        damping: joints(&scene, "the robot's damping", &scene.sim.damping)?,
+        torque_limit: joints(
+            &scene,
+            "the URDF's effort limits",
+            &scene
+                .model
+                .joints()
+                .iter()
+                .map(|j| j.limits.effort)
+                .collect::<Vec<_>>(),
+        )?,
+        realtime: args.realtime,
+        stall,
+    };
+    let mut robot = Franka::connect(options)?;
+    let (q, _) = robot.read()?;
+    check_state(&scene, &robot.describe(), &q)?;
+    let q0 = &scene.file.robot.q0;
+    let distance = q0
+        .iter()
+        .zip(&q)
+        .map(|(a, b)| (a - b).abs())
+        .fold(0.0, f64::max);
+    if args.dry_run {
+        println!(
+            "dry run: {} ({} mode), {} joints; the arm is at q = {q:.4?}\n  would move to q0 = \
+             {q0:.4?} (largest joint change {distance:.3} rad, at most {} rad/s), then run {} \
+             for {:.1} s; nothing moved, nothing written",
+            robot.describe(),
+            args.mode,
+            JOINTS,
+            args.move_velocity,
+            scene.name,
+            args.duration.unwrap_or(scene.file.run.duration)
+        );
+        return Ok(());
+    }
+    let out = args.out.clone().unwrap_or_else(|| scene.output_dir());
+    std::fs::create_dir_all(&out)
+        .with_context(|| format!("{}: cannot create the output folder", out.display()))?;
+    super::run::install_interrupt_handler();
+    if !args.quiet {
+        println!(
+            "{}: moving to q0 ({distance:.3} rad at most, {} rad/s peak)",
+            robot.describe(),
+            args.move_velocity
+        );
+    }
+    robot.move_to(q0, args.move_velocity)?;
+    if !args.quiet {
+        println!("{}: running {} in real time", robot.describe(), scene.name);
+    }
+
+    let mut staged = Staged::new(&out, &scene.name);
+    let rrd = (!args.no_record).then(|| staged.temp("rrd"));
+    let mut recorder = match &rrd {
+        Some(rrd) => Some(RunRecorder::create(Some(rrd), None, &scene)?),
+        None => None,
+    };
+    let mut summary = SummaryObserver::new(scene.spg.dt, &scene.spg.tank.initial);
+    // Two seconds of samples in flight at 500 Hz.
+    let (mut forward, receive) = deferred::channel(n, 1024);
+    let (stats, dropped) = std::thread::scope(|threads| {
+        let observer = threads.spawn(|| {
+            let mut observers: Vec<&mut dyn Observer> = vec![&mut summary];
+            if let Some(r) = recorder.as_mut() {
+                observers.push(r);
+            }
+            receive.run(&scene.model, &mut observers)
+        });
+        let stats = runner::run_robot(
+            &mut robot,
+            &scene,
+            args.duration,
+            &mut [&mut forward],
+            |_, _| {},
+            &STOP,
+        );
+        forward.close();
+        let dropped = observer.join().expect("the observer thread does not panic");
+        (stats, dropped)
+    });
+    let stats = stats?;
+    let mut summary = summary.finish(&scene.name, scene.spg.solver.kind, &stats, 0);
+    summary.dropped_samples = dropped;
+    let cut_short = stats.interrupted || stats.robot_error.is_some();
+    if let Some(r) = recorder {
+        let end = r.finish()?;
+        if let Some(bytes) = end.bytes {
+            summary.output_bytes = bytes;
+            let rbl = staged.temp("rbl");
+            spg_record::write_blueprint(&rbl, crate::record::APPLICATION, &scene.name)?;
+        }
+    }
+    let json = staged.temp("summary.json");
+    std::fs::write(&json, serde_json::to_string_pretty(&summary)?)
+        .with_context(|| format!("{}: cannot write", json.display()))?;
+    let written = staged.commit(cut_short)?;
+    let mut report = format_summary(&summary);
+    for path in &written {
+        report += &format!("  wrote {}\n", path.display());
+    }
+    if !args.no_record {
+        report += &format!(
+            "  open the recording with its viewer layout: rerun {} {}\n",
+            final_path(&out, &scene.name, "rrd", cut_short).display(),
+            final_path(&out, &scene.name, "rbl", cut_short).display()
+        );
+    }
+    print!("{report}");
+    if let Some(e) = stats.robot_error {
+        return Err(anyhow::Error::new(e).context(format!(
+            "{}: the run stopped at t = {:.3} s; what it recorded is kept",
+            scene.name, summary.duration
+        )));
+    }
+    if stats.interrupted {
+        std::process::exit(INTERRUPTED_EXIT_CODE);
+    }
+    Ok(())
+}

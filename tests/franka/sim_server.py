@@ -1,0 +1,94 @@
+#!/usr/bin/env python3
+"""A simulated FR3 that speaks FCI (franka-sim 1.1.7, MuJoCo) for the workbench's tests.
+
+Builds the workbench's FR3 as MJCF (`assets/fr3/fr3_mjcf.py`, optionally with a table), serves
+FCI on 127.0.0.1:PORT (never on other interfaces) without the gripper, with the real robot's
+communication constraints (20 lost cycles in a row abort the motion), and logs the true
+contact force the robot exerts on the table — MuJoCo's own, read on the physics thread after
+every step (franka-sim reports no external wrench) — to a CSV: `time,fx,fy,fz` (s, N, base
+axes). Runs in wall-clock real time until SIGTERM or SIGINT.
+
+Usage: sim_server.py --port N --contacts FILE.csv [--table X Y Z SX SY SZ] [--friction MU]
+"""
+
+import argparse
+import os
+import signal
+import subprocess
+import sys
+import tempfile
+
+HERE = os.path.dirname(os.path.abspath(__file__))
+ROOT = os.path.dirname(os.path.dirname(HERE))
+
+
+def main():
+    parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    parser.add_argument("--port", type=int, required=True)
+    parser.add_argument("--contacts", required=True)
+    parser.add_argument("--table", type=float, nargs=6)
+    parser.add_argument("--friction", type=float, default=0.3)
+    args = parser.parse_args()
+
+    work = tempfile.mkdtemp(prefix="spg-franka-sim-")
+    mjcf = os.path.join(work, "fr3.xml")
+    cmd = [sys.executable, os.path.join(ROOT, "assets", "fr3", "fr3_mjcf.py"), mjcf]
+    if args.table:
+        cmd += ["--table", *map(str, args.table), "--friction", str(args.friction)]
+    subprocess.run(cmd, check=True)
+    os.environ["FR3_MJCF"] = mjcf
+
+    import mujoco
+    import numpy as np
+    from franka_sim import FrankaSimServer
+    from franka_sim import mujoco_franka_sim
+
+    log = open(args.contacts, "w", buffering=1 << 16)
+    log.write("time,fx,fy,fz\n")
+    force6 = np.zeros(6)
+    publish = mujoco_franka_sim.MujocoFrankaSim._read_and_publish_state
+
+    def publish_and_log(self):
+        publish(self)
+        model, data = self.model, self.data
+        table = getattr(self, "_spg_table", None)
+        if table is None:
+            table = self._spg_table = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_GEOM, "table")
+        total = np.zeros(3)
+        for i in range(data.ncon):
+            c = data.contact[i]
+            if table < 0 or table not in (c.geom1, c.geom2):
+                continue
+            mujoco.mj_contactForce(model, data, i, force6)
+            # The contact frame's rows are its axes in world coordinates, the first the normal
+            # from geom1 to geom2; the force is geom1's on geom2.
+            on_geom2 = c.frame.reshape(3, 3).T @ force6[:3]
+            total += on_geom2 if c.geom2 == table else -on_geom2
+        log.write(f"{data.time:.6f},{total[0]:.6f},{total[1]:.6f},{total[2]:.6f}\n")
+
+    mujoco_franka_sim.MujocoFrankaSim._read_and_publish_state = publish_and_log
+
+    server = FrankaSimServer(
+        host="127.0.0.1",
+        port=args.port,
+        enable_gripper=False,
+        enforce_comm_constraints=True,
+    )
+
+    def stop(signum, frame):
+        raise KeyboardInterrupt
+
+    signal.signal(signal.SIGTERM, stop)
+    try:
+        server.start()
+    except KeyboardInterrupt:
+        pass
+    finally:
+        try:
+            server.stop()
+        finally:
+            log.close()
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,464 @@
+//! `spg drive` on a Franka over its real protocol: the workbench's FR3 served by franka-sim
+//! (MuJoCo behind FCI; `tests/franka/sim_server.py`, one server per test on a free loopback
+//! port, stopped by its PID), driven by the workbench's FCI backend (franka-rs).
+//!
+//! The server runs in wall-clock real time, not in lock-step with the client: the numbers vary
+//! from run to run, and every bound below is several times what a run on the project's loaded
+//! 2-core machine showed (each says so). The tests take turns, so that one server and one client
+//! share the machine at a time.
+//!
+//! Needs franka-sim 1.1.7 in the Python named by `SPG_FRANKA_SIM_PYTHON` (default `python3`):
+//! `.ci/run` installs it in a virtual environment. Without it these tests fail and say so.
+
+mod common;
+
+use std::collections::BTreeMap;
+use std::net::{TcpListener, TcpStream};
+use std::path::{Path, PathBuf};
+use std::process::{Child, Command, Output, Stdio};
+use std::time::{Duration, Instant};
+
+use common::*;
+
+static ONE_AT_A_TIME: std::sync::Mutex<()> = std::sync::Mutex::new(());
+
+fn one_at_a_time() -> std::sync::MutexGuard<'static, ()> {
+    ONE_AT_A_TIME.lock().unwrap_or_else(|e| e.into_inner())
+}
+
+/// The table of `scenes/fr3/press_circle.toml`: centre and size (m).
+const TABLE: [f64; 6] = [0.45, 0.0, 0.4243, 0.6, 0.8, 0.1];
+
+/// A port nobody listens on now.
+fn free_port() -> u16 {
+    TcpListener::bind("127.0.0.1:0")
+        .unwrap()
+        .local_addr()
+        .unwrap()
+        .port()
+}
+
+/// A franka-sim server of the workbench's FR3, stopped (SIGTERM, then waited for) when dropped.
+struct Server {
+    child: Child,
+    port: u16,
+    contacts: PathBuf,
+}
+
+impl Server {
+    fn start(dir: &Path, table: bool) -> Server {
+        let python = std::env::var("SPG_FRANKA_SIM_PYTHON").unwrap_or_else(|_| "python3".into());
+        let port = free_port();
+        let contacts = dir.join(format!("contacts-{port}.csv"));
+        let mut cmd = Command::new(&python);
+        cmd.arg(root().join("tests/franka/sim_server.py"))
+            .args(["--port", &port.to_string(), "--contacts"])
+            .arg(&contacts)
+            .stdout(Stdio::null())
+            .stderr(Stdio::null());
+        if table {
+            cmd.arg("--table").args(TABLE.map(|v| v.to_string()));
+        }
+        let child = cmd.spawn().unwrap_or_else(|e| {
+            panic!("cannot start `{python}` ({e}): these tests need franka-sim 1.1.7 (SPG_FRANKA_SIM_PYTHON)")
+        });
+        let mut server = Server {
+            child,
+            port,
+            contacts,
+        };
+        let deadline = Instant::now() + Duration::from_secs(90);
+        while TcpStream::connect(("127.0.0.1", port)).is_err() {
+            if let Ok(Some(status)) = server.child.try_wait() {
+                panic!(
+                    "the franka-sim server exited ({status}) before listening: is franka-sim 1.1.7 \
+                     installed in `{python}` (SPG_FRANKA_SIM_PYTHON)?"
+                );
+            }
+            assert!(
+                Instant::now() < deadline,
+                "the franka-sim server never listened"
+            );
+            std::thread::sleep(Duration::from_millis(200));
+        }
+        server
+    }
+
+    fn url(&self) -> String {
+        format!("franka://127.0.0.1:{}", self.port)
+    }
+}
+
+impl Drop for Server {
+    fn drop(&mut self) {
+        let _ = Command::new("kill")
+            .args(["-TERM", &self.child.id().to_string()])
+            .status();
+        let deadline = Instant::now() + Duration::from_secs(10);
+        while self.child.try_wait().ok().flatten().is_none() && Instant::now() < deadline {
+            std::thread::sleep(Duration::from_millis(50));
+        }
+        let _ = self.child.kill();
+        let _ = self.child.wait();
+    }
+}
+
+fn drive(args: &[&str]) -> Output {
+    spg(&[&["drive"], args].concat())
+}
+
+fn summary(path: &Path) -> serde_json::Value {
+    let text = std::fs::read_to_string(path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+    serde_json::from_str(&text).unwrap()
+}
+
+fn text(o: &Output) -> String {
+    format!(
+        "{}{}",
+        String::from_utf8_lossy(&o.stdout),
+        String::from_utf8_lossy(&o.stderr)
+    )
+}
+
+/// RMS of `|q_v − q|` over every joint and step, from the recorded `τ_s = K(q_v − q)`.
+fn tracking_rms(series: &BTreeMap<String, spg_record::Series>, stiffness: f64) -> f64 {
+    let tau = &series["/plots/tau_s"];
+    let (mut sum, mut count) = (0.0, 0);
+    for row in &tau.rows {
+        for t in row {
+            sum += (t / stiffness).powi(2);
+            count += 1;
+        }
+    }
+    (sum / count as f64).sqrt()
+}
+
+#[test]
+fn a_free_space_scene_runs_over_fci() {
+    let _turn = one_at_a_time();
+    let dir = temp_dir("franka-free");
+    let server = Server::start(&dir, false);
+    let out = dir.join("out");
+    let o = drive(&[
+        "scenes/fr3/waypoints.toml",
+        "--robot",
+        &server.url(),
+        "--out",
+        out.to_str().unwrap(),
+        "--quiet",
+    ]);
+    assert!(o.status.success(), "{}", text(&o));
+    let s = summary(&out.join("waypoints.summary.json"));
+    // Measured 1.000 on the loaded machine; the robot itself aborts below 0.9-ish.
+    let rate = s["command_success_rate"].as_f64().unwrap();
+    assert!(rate >= 0.95, "command success rate {rate}");
+    assert_eq!(s["fallbacks"], 0, "{s}");
+    assert_eq!(s["held"], 0, "{s}");
+    assert_eq!(s["steps"], 5000, "{s}");
+    assert!(s["robot"].as_str().unwrap().starts_with("franka://"), "{s}");
+    assert!(s["cycle_p50"].as_f64().unwrap() > 0.0, "{s}");
+    // The tool's path: measured RMS 0.2-0.9 mm per axis, max 2 mm (rapier: 0.8 mm, 1.6 mm).
+    let position = s["tasks"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .find(|t| t["name"] == "position")
+        .unwrap();
+    for (rms, max) in position["rms_error"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .zip(position["max_error"].as_array().unwrap())
+    {
+        assert!(rms.as_f64().unwrap() < 0.003, "position RMS error {rms} m");
+        assert!(max.as_f64().unwrap() < 0.01, "position max error {max} m");
+    }
+    // The recording reads back, robots and series there; joint tracking measured 2.6 mrad RMS.
+    let rrd = out.join("waypoints.rrd");
+    let contents = spg_record::read_contents(&rrd).unwrap();
+    for e in [
+        "/world/robot/physical/link7",
+        "/world/robot/virtual/link7",
+        "/plots/tau_s",
+        "/plots/tank",
+    ] {
+        assert!(contents.contains_key(e), "the recording lacks {e}");
+    }
+    let series = spg_record::read_series(&rrd).unwrap();
+    assert_eq!(series["/plots/tau_s"].rows.len(), 5000);
+    let tracking = tracking_rms(&series, 400.0);
+    assert!(tracking < 0.01, "|q_v − q| RMS {tracking} rad");
+    eprintln!("success rate {rate}, |q_v − q| RMS {tracking:.5} rad");
+    drop(server);
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
+/// Mean of `values` at `times` inside `[from, to)`.
+fn window_mean(times: &[f64], values: &[f64], from: f64, to: f64) -> f64 {
+    let (mut sum, mut n) = (0.0, 0);
+    for (t, v) in times.iter().zip(values) {
+        if *t >= from && *t < to {
+            sum += v;
+            n += 1;
+        }
+    }
+    assert!(n > 0, "no samples in [{from}, {to})");
+    sum / n as f64
+}
+
+/// The first time `|value|` exceeds `level`.
+fn onset(times: &[f64], values: &[f64], level: f64) -> f64 {
+    times
+        .iter()
+        .zip(values)
+        .find(|(_, v)| v.abs() > level)
+        .map(|(t, _)| *t)
+        .expect("the force reaches the level")
+}
+
+#[test]
+fn pressing_on_the_table_over_fci_the_estimate_matches_mujocos_contact_force() {
+    let _turn = one_at_a_time();
+    let dir = temp_dir("franka-press");
+    let server = Server::start(&dir, true);
+    let out = dir.join("out");
+    let o = drive(&[
+        "scenes/fr3/press_circle.toml",
+        "--robot",
+        &server.url(),
+        "--out",
+        out.to_str().unwrap(),
+        "--duration",
+        "12",
+        "--quiet",
+    ]);
+    assert!(o.status.success(), "{}", text(&o));
+    let contacts = server.contacts.clone();
+    drop(server);
+    let s = summary(&out.join("press_circle.summary.json"));
+    assert_eq!(s["fallbacks"], 0, "{s}");
+    // h_s, base axes, as the SPG estimated it: the tool presses down (−z) on the table.
+    let series = spg_record::read_series(&out.join("press_circle.rrd")).unwrap();
+    let h = &series["/plots/h_s_base"];
+    let h_z: Vec<f64> = h.rows.iter().map(|r| r[2]).collect();
+    // MuJoCo's contact force of the robot on the table, on the server's clock.
+    let csv = std::fs::read_to_string(&contacts).unwrap();
+    let (mut t_true, mut f_true) = (Vec::new(), Vec::new());
+    for line in csv.lines().skip(1) {
+        let v: Vec<f64> = line.split(',').map(|x| x.parse().unwrap()).collect();
+        t_true.push(v[0]);
+        f_true.push(v[3]);
+    }
+    // The two clocks differ (the server's started first): align them at the touchdown.
+    let (touch_h, touch_true) = (onset(&h.times, &h_z, 5.0), onset(&t_true, &f_true, 5.0));
+    let end = h.times.last().unwrap() - 0.5;
+    let mut worst_gap: f64 = 0.0;
+    let mut t = touch_h + 1.0;
+    while t + 0.5 <= end {
+        let estimate = window_mean(&h.times, &h_z, t, t + 0.5);
+        let truth = window_mean(
+            &t_true,
+            &f_true,
+            t - touch_h + touch_true,
+            t + 0.5 - touch_h + touch_true,
+        );
+        // The wrench task holds h_s at 10 N while pressing and sliding (measured within 0.3 N).
+        assert!(
+            (estimate + 10.0).abs() <= 1.0,
+            "h_s_z = {estimate:.2} N over [{t:.1}, {:.1}) s",
+            t + 0.5
+        );
+        worst_gap = worst_gap.max((estimate - truth).abs());
+        t += 0.5;
+    }
+    // The static estimate leaves out the damper's torque and the arm's dynamics: measured
+    // within 1.0 N of MuJoCo's force in every half second of the slide.
+    assert!(
+        worst_gap <= 2.5,
+        "h_s and the true contact force {worst_gap:.2} N apart"
+    );
+    eprintln!("h_s against MuJoCo's contact force: at most {worst_gap:.2} N apart (0.5 s means)");
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
+#[test]
+fn a_stalled_client_is_stopped_by_the_robot_and_what_was_recorded_is_kept() {
+    let _turn = one_at_a_time();
+    let dir = temp_dir("franka-stall");
+    let server = Server::start(&dir, false);
+    let out = dir.join("out");
+    // One callback sleeps 60 ms at 1.5 s into the run (cycle 1500).
+    let o = drive(&[
+        "scenes/fr3/waypoints.toml",
+        "--robot",
+        &server.url(),
+        "--out",
+        out.to_str().unwrap(),
+        "--quiet",
+        "--test-stall",
+        "1500:60",
+    ]);
+    let all = text(&o);
+    assert_eq!(o.status.code(), Some(1), "{all}");
+    assert!(all.contains("communication_constraints_violation"), "{all}");
+    let s = summary(&out.join("waypoints.interrupted.summary.json"));
+    assert!(
+        s["robot_error"]
+            .as_str()
+            .unwrap()
+            .contains("communication_constraints_violation"),
+        "{s}"
+    );
+    let reached = s["duration"].as_f64().unwrap();
+    assert!((1.4..2.0).contains(&reached), "stopped at {reached} s");
+    // The recording up to the stall reads back, as long as the summary says.
+    let series = spg_record::read_series(&out.join("waypoints.interrupted.rrd")).unwrap();
+    let steps = s["steps"].as_u64().unwrap() as usize;
+    assert_eq!(series["/plots/tau_s"].rows.len(), steps);
+    assert!(out.join("waypoints.interrupted.rbl").exists());
+    assert!(
+        !out.join("waypoints.rrd").exists(),
+        "a complete run's name was used"
+    );
+    drop(server);
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
+#[test]
+fn no_robot_or_the_wrong_robot_is_a_clear_error_and_nothing_is_written() {
+    let _turn = one_at_a_time();
+    let dir = temp_dir("franka-none");
+    let out = dir.join("out");
+    // Nobody listens.
+    let started = Instant::now();
+    let o = drive(&[
+        "scenes/fr3/waypoints.toml",
+        "--robot",
+        &format!("franka://127.0.0.1:{}", free_port()),
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert_eq!(o.status.code(), Some(1), "{}", text(&o));
+    assert!(
+        started.elapsed() < Duration::from_secs(5),
+        "{:?}",
+        started.elapsed()
+    );
+    assert!(text(&o).contains("cannot connect"), "{}", text(&o));
+    assert!(!out.exists(), "outputs written");
+    // A scene whose robot has six joints: refused before connecting.
+    let six = root().join("assets/fr3/fr3.urdf");
+    let urdf = std::fs::read_to_string(&six).unwrap().edit(
+        r#"<joint name="joint7" type="revolute">"#,
+        r#"<joint name="joint7" type="fixed">"#,
+    );
+    let urdf_path = dir.join("fr3_six.urdf");
+    std::fs::write(&urdf_path, urdf).unwrap();
+    let scene = write_scene(
+        &dir,
+        "six.toml",
+        &format!(
+            r#"description = "six joints"
+[robot]
+urdf = "{}"
+base = "base"
+tip = "tool_tip"
+stiffness = 400.0
+q0 = [0.0, -0.785398, 0.0, -2.356194, 0.0, 1.570796]
+acceleration_limit = 10.0
+[spg]
+dt = 0.002
+rho = 0.01
+[[levels]]
+name = "posture"
+[[levels.tasks]]
+name = "posture"
+type = "joint_position"
+target = [0.0, -0.785398, 0.0, -2.356194, 0.0, 1.570796]
+[run]
+duration = 1.0
+"#,
+            urdf_path.display()
+        ),
+    );
+    let started = Instant::now();
+    let o = drive(&[
+        &scene,
+        "--robot",
+        "franka://127.0.0.1:1",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert_eq!(o.status.code(), Some(1), "{}", text(&o));
+    assert!(started.elapsed() < Duration::from_secs(5));
+    assert!(
+        text(&o).contains("joints: the scene says 6"),
+        "{}",
+        text(&o)
+    );
+    assert!(!out.exists(), "outputs written");
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
+#[test]
+fn ctrl_c_ends_the_motion_keeps_the_outputs_and_exits_130() {
+    let _turn = one_at_a_time();
+    let dir = temp_dir("franka-interrupt");
+    let server = Server::start(&dir, false);
+    let out = dir.join("out");
+    let mut run = Command::new(env!("CARGO_BIN_EXE_spg"))
+        .args([
+            "drive",
+            "scenes/fr3/waypoints.toml",
+            "--robot",
+            &server.url(),
+            "--out",
+        ])
+        .arg(&out)
+        .arg("--quiet")
+        .current_dir(root())
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    // Once the run is in its loop (its staged recording exists), and a second into it.
+    let deadline = Instant::now() + Duration::from_secs(60);
+    while !out.join(".waypoints.partial.rrd").exists() {
+        assert!(Instant::now() < deadline, "the run never started");
+        std::thread::sleep(Duration::from_millis(10));
+    }
+    std::thread::sleep(Duration::from_secs(1));
+    Command::new("kill")
+        .args(["-INT", &run.id().to_string()])
+        .status()
+        .unwrap();
+    let started = Instant::now();
+    let status = run.wait().unwrap();
+    assert!(
+        started.elapsed() < Duration::from_secs(5),
+        "{:?}",
+        started.elapsed()
+    );
+    assert_eq!(status.code(), Some(130));
+    let s = summary(&out.join("waypoints.interrupted.summary.json"));
+    assert_eq!(s["interrupted"], true, "{s}");
+    assert!(s["robot_error"].is_null(), "{s}");
+    let steps = s["steps"].as_u64().unwrap() as usize;
+    assert!(steps > 400 && steps < 5000, "{steps} steps");
+    let series = spg_record::read_series(&out.join("waypoints.interrupted.rrd")).unwrap();
+    assert_eq!(series["/plots/tau_s"].rows.len(), steps);
+    // The robot is left idle: the next run connects and drives it.
+    let o = drive(&[
+        "scenes/fr3/waypoints.toml",
+        "--robot",
+        &server.url(),
+        "--out",
+        out.to_str().unwrap(),
+        "--quiet",
+        "--duration",
+        "1",
+    ]);
+    assert!(o.status.success(), "{}", text(&o));
+    drop(server);
+    std::fs::remove_dir_all(&dir).unwrap();
+}
