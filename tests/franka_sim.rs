@@ -252,7 +252,7 @@ fn pressing_on_the_table_over_fci_the_estimate_matches_mujocos_contact_force() {
     // The two clocks differ (the server's started first): align them at the touchdown.
     let (touch_h, touch_true) = (onset(&h.times, &h_z, 5.0), onset(&t_true, &f_true, 5.0));
     let end = h.times.last().unwrap() - 0.5;
-    let mut worst_gap: f64 = 0.0;
+    let (mut worst_gap, mut worst_hold): (f64, f64) = (0.0, 0.0);
     let mut t = touch_h + 1.0;
     while t + 0.5 <= end {
         let estimate = window_mean(&h.times, &h_z, t, t + 0.5);
@@ -269,6 +269,7 @@ fn pressing_on_the_table_over_fci_the_estimate_matches_mujocos_contact_force() {
             t + 0.5
         );
         worst_gap = worst_gap.max((estimate - truth).abs());
+        worst_hold = worst_hold.max((estimate + 10.0).abs());
         t += 0.5;
     }
     // The static estimate leaves out the damper's torque and the arm's dynamics: measured
@@ -277,7 +278,10 @@ fn pressing_on_the_table_over_fci_the_estimate_matches_mujocos_contact_force() {
         worst_gap <= 2.5,
         "h_s and the true contact force {worst_gap:.2} N apart"
     );
-    eprintln!("h_s against MuJoCo's contact force: at most {worst_gap:.2} N apart (0.5 s means)");
+    eprintln!(
+        "h_s at most {worst_hold:.2} N off 10 N and {worst_gap:.2} N from MuJoCo's contact \
+         force (0.5 s means)"
+    );
     std::fs::remove_dir_all(&dir).unwrap();
 }
 

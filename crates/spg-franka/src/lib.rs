@@ -15,7 +15,9 @@
 //! other one), and the set-point held in between. On the 1 kHz path nothing allocates, locks,
 //! or does I/O: the callback reads the state, calls the controller when a period starts,
 //! evaluates the law and records its own duration into a preallocated histogram. What the
-//! controller does with its samples (the workbench hands them to another thread) is its part.
+//! controller does with its samples (the workbench hands them to another thread) is its part;
+//! the SPG's own first step, which builds each level's fallback solver, is the one step on this
+//! path that allocates.
 //!
 //! Before a run, [`Franka::move_to`] brings the arm to the scene's `q0` with a
 //! bounded-velocity joint move (the robot's own position control). A robot error — a reflex

@@ -38,9 +38,10 @@ struct Shared {
     closed: AtomicBool,
 }
 
-/// Makes the two ends for samples of a robot with `n` joints, `capacity` samples in flight
-/// (allocated now).
-pub fn channel(n: usize, capacity: usize) -> (Forwarder, Receiver) {
+/// Makes the two ends for samples of a robot with `n` joints, `capacity` samples in flight,
+/// every buffer allocated now, in the shape of `report` (the SPG's, before its first step): the
+/// copies on the robot's thread then allocate nothing from the first.
+pub fn channel(n: usize, capacity: usize, report: &StepReport) -> (Forwarder, Receiver) {
     let shared = Arc::new(Shared {
         free: ArrayQueue::new(capacity),
         full: ArrayQueue::new(capacity),
@@ -54,7 +55,7 @@ pub fn channel(n: usize, capacity: usize) -> (Forwarder, Receiver) {
             time: 0.0,
             q: vec![0.0; n],
             qdot: vec![0.0; n],
-            report: StepReport::default(),
+            report: report.clone(),
             contact: None,
         });
         shared

@@ -202,7 +202,8 @@ pub fn run(args: &DriveArgs) -> Result<()> {
     };
     let mut summary = SummaryObserver::new(scene.spg.dt, &scene.spg.tank.initial);
     // Two seconds of samples in flight at 500 Hz.
-    let (mut forward, receive) = deferred::channel(n, 1024);
+    let template = scene.spg_generator()?.report().clone();
+    let (mut forward, receive) = deferred::channel(n, 1024, &template);
     let (stats, dropped) = std::thread::scope(|threads| {
         let observer = threads.spawn(|| {
             let mut observers: Vec<&mut dyn Observer> = vec![&mut summary];

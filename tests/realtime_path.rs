@@ -1,0 +1,144 @@
+//! What `spg drive` does on a real robot's 1 kHz thread — the closed loop's control period (the
+//! SPG step, the outcome counts) and the copy that hands each sample to the observers' thread
+//! (`spg_workbench::deferred`) — allocates nothing after the first period (where the SPG builds its fallback solver), while the
+//! summary and the recorder run on their own thread and see every step.
+
+mod common;
+
+use std::sync::atomic::AtomicBool;
+
+use spg_alloc_count::{Counting, allocations_during};
+use spg_ifc::{Controller, Flow, IfcRobot, LoopReport, RobotError, RobotState};
+use spg_workbench::deferred;
+use spg_workbench::runner::{self, Observer};
+use spg_workbench::scene::Scene;
+use spg_workbench::summary::SummaryObserver;
+
+use common::*;
+
+#[global_allocator]
+static GLOBAL: Counting = Counting;
+
+/// A robot that calls the controller on the calling thread, lagging 1 mrad behind each
+/// set-point, and counts the allocations inside every call.
+struct Counted {
+    n: usize,
+    allocations: usize,
+    first: usize,
+    periods: u64,
+}
+
+impl IfcRobot for Counted {
+    fn describe(&self) -> String {
+        "a counted robot".into()
+    }
+
+    fn dof(&self) -> usize {
+        self.n
+    }
+
+    fn run(
+        &mut self,
+        period: f64,
+        q_v0: &[f64],
+        controller: &mut dyn Controller,
+    ) -> Result<LoopReport, RobotError> {
+        let mut q = q_v0.to_vec();
+        let qdot = vec![0.0; self.n];
+        let mut q_v = q_v0.to_vec();
+        loop {
+            let state = RobotState {
+                time: self.periods as f64 * period,
+                q: &q,
+                qdot: &qdot,
+                tau: None,
+                energy: None,
+                contact: None,
+                details: None,
+            };
+            let (flow, allocations) = allocations_during(|| controller.control(&state, &mut q_v));
+            // The SPG's first step builds its fallback solver (Clarabel) for each level.
+            if self.periods == 0 {
+                self.first = allocations;
+            } else {
+                self.allocations += allocations;
+            }
+            if flow == Flow::Finish {
+                break;
+            }
+            self.periods += 1;
+            for (q, v) in q.iter_mut().zip(&q_v) {
+                *q = v - 1e-3;
+            }
+        }
+        Ok(LoopReport::default())
+    }
+}
+
+/// Counts the samples it sees, checking they come in order.
+struct Seen(usize);
+
+impl Observer for Seen {
+    fn observe(&mut self, s: &spg_workbench::runner::Sample<'_>) {
+        assert!(s.step >= self.0, "step {} after {} samples", s.step, self.0);
+        assert_eq!(s.report.q_v_start.len(), s.state.q.len());
+        self.0 += 1;
+    }
+}
+
+#[test]
+fn the_real_time_path_allocates_nothing_and_the_observers_see_every_step() {
+    for name in ["fr3/waypoints.toml", "fr3/press_circle.toml"] {
+        let dir = temp_dir("realtime-path");
+        let scene = Scene::from_text(
+            root().join("scenes").join(name),
+            &with_duration(&scene_text(name), 2.0),
+        )
+        .unwrap();
+        let mut robot = Counted {
+            n: scene.model.dof(),
+            allocations: 0,
+            first: 0,
+            periods: 0,
+        };
+        let template = scene.spg_generator().unwrap().report().clone();
+        let (mut forward, receive) = deferred::channel(scene.model.dof(), 64, &template);
+        let mut summary = SummaryObserver::new(scene.spg.dt, &scene.spg.tank.initial);
+        let mut seen = Seen(0);
+        let dropped = std::thread::scope(|threads| {
+            let observer = threads.spawn(|| {
+                let mut observers: Vec<&mut dyn Observer> = vec![&mut summary, &mut seen];
+                receive.run(&scene.model, &mut observers)
+            });
+            let stats = runner::run_robot(
+                &mut robot,
+                &scene,
+                None,
+                &mut [&mut forward],
+                |_, _| {},
+                &AtomicBool::new(false),
+            )
+            .unwrap();
+            assert_eq!(stats.steps, 1000);
+            forward.close();
+            observer.join().unwrap()
+        });
+        assert_eq!(robot.periods, 1000, "{name}");
+        assert_eq!(
+            robot.allocations, 0,
+            "{name}: {} allocations in control periods 2 to 1000",
+            robot.allocations
+        );
+        eprintln!("{name}: {} allocations in the first period", robot.first);
+        // This robot runs as fast as it can, not in real time: the observers may fall behind
+        // and the pool run dry; every step is then either observed or counted as dropped.
+        assert!(seen.0 > 0, "{name}: nothing observed");
+        assert_eq!(
+            seen.0 as u64 + dropped,
+            1000,
+            "{name}: {} seen, {dropped} dropped",
+            seen.0
+        );
+        std::fs::remove_dir_all(&dir).unwrap();
+    }
+}
