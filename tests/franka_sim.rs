@@ -184,6 +184,13 @@ fn a_free_space_scene_runs_over_fci() {
     ] {
         assert!(contents.contains_key(e), "the recording lacks {e}");
     }
+    // The robot measures no contact wrench: none is recorded (not a series of zeros).
+    for e in ["/plots/contact_force", "/world/wrench/contact"] {
+        assert!(
+            !contents.keys().any(|k| k.starts_with(e)),
+            "the recording has {e}"
+        );
+    }
     let series = spg_record::read_series(&rrd).unwrap();
     assert_eq!(series["/plots/tau_s"].rows.len(), 5000);
     let tracking = tracking_rms(&series, 400.0);

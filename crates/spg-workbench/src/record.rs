@@ -122,6 +122,8 @@ pub struct RunRecorder {
     next_flush: f64,
     /// Series whose line names are logged.
     named: std::collections::BTreeSet<String>,
+    /// Whether the robot measured its contact wrench (then its series and arrow are logged).
+    contact_measured: bool,
     error: Option<RecordError>,
 }
 
@@ -268,6 +270,7 @@ impl RunRecorder {
             segments: 0,
             next_flush: FLUSH_EVERY,
             named: Default::default(),
+            contact_measured: false,
             error: None,
         })
     }
@@ -400,7 +403,12 @@ impl RunRecorder {
                 .take(tips.len())
                 .collect()
         });
-        self.series("plots/contact_force", t, &s.contact.as_slice()[..3], xyz);
+        // The true contact force only where the robot measures it (a real arm without a
+        // force sensor does not: its recording has no contact series or arrow).
+        self.contact_measured |= s.contact_measured;
+        if s.contact_measured {
+            self.series("plots/contact_force", t, &s.contact.as_slice()[..3], xyz);
+        }
         self.series("plots/h_s_base", t, &s.h_s.as_slice()[..3], xyz);
         let rec = &mut self.recorder;
         match &r.outcome {
@@ -434,16 +442,18 @@ impl RunRecorder {
                 tip,
                 [s.h_s[0] * scale, s.h_s[1] * scale, s.h_s[2] * scale],
             );
-            rec.arrow(
-                "world/wrench/contact",
-                t,
-                tip,
-                [
-                    s.contact[0] * scale,
-                    s.contact[1] * scale,
-                    s.contact[2] * scale,
-                ],
-            );
+            if s.contact_measured {
+                rec.arrow(
+                    "world/wrench/contact",
+                    t,
+                    tip,
+                    [
+                        s.contact[0] * scale,
+                        s.contact[1] * scale,
+                        s.contact[2] * scale,
+                    ],
+                );
+            }
             self.paths[0].push(p3(&pv));
             self.paths[1].push(p3(&pp));
             if let Some(d) = desired {
@@ -464,10 +474,12 @@ impl RunRecorder {
             "world/wrench/h_s",
             &Arrows3D::update_fields().with_colors([Color::from_rgb(220, 40, 40)]),
         )?;
-        self.recorder.log_static(
-            "world/wrench/contact",
-            &Arrows3D::update_fields().with_colors([Color::from_rgb(40, 40, 220)]),
-        )?;
+        if self.contact_measured {
+            self.recorder.log_static(
+                "world/wrench/contact",
+                &Arrows3D::update_fields().with_colors([Color::from_rgb(40, 40, 220)]),
+            )?;
+        }
         let finished = self.recorder.finish()?;
         let bytes = match &self.file {
             Some(path) => {
