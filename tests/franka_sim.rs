@@ -7,8 +7,11 @@
 //! 2-core machine showed (each says so). The tests take turns, so that one server and one client
 //! share the machine at a time.
 //!
-//! Needs franka-sim 1.1.7 in the Python named by `SPG_FRANKA_SIM_PYTHON` (default `python3`):
-//! `.ci/run` installs it in a virtual environment. Without it these tests fail and say so.
+//! Needs franka-sim 1.1.7 in the Python named by `SPG_FRANKA_SIM_PYTHON` (default `python3`),
+//! which a machine with only the Rust toolchain lacks: the tests that start a server are ignored by
+//! `cargo test --workspace --release` (which lists them as ignored, with that reason) and run by
+//! `cargo test --release --test franka_sim -- --ignored`, which `.ci/run` runs after installing
+//! franka-sim in a virtual environment. Run so without franka-sim, they fail and say so.
 
 mod common;
 
@@ -134,6 +137,7 @@ fn tracking_rms(series: &BTreeMap<String, spg_record::Series>, stiffness: f64) -
 }
 
 #[test]
+#[ignore = "needs franka-sim 1.1.7 (SPG_FRANKA_SIM_PYTHON): cargo test --release --test franka_sim -- --ignored"]
 fn a_free_space_scene_runs_over_fci() {
     let _turn = one_at_a_time();
     let dir = temp_dir("franka-free");
@@ -224,6 +228,7 @@ fn onset(times: &[f64], values: &[f64], level: f64) -> f64 {
 }
 
 #[test]
+#[ignore = "needs franka-sim 1.1.7 (SPG_FRANKA_SIM_PYTHON): cargo test --release --test franka_sim -- --ignored"]
 fn pressing_on_the_table_over_fci_the_estimate_matches_mujocos_contact_force() {
     let _turn = one_at_a_time();
     let dir = temp_dir("franka-press");
@@ -293,6 +298,7 @@ fn pressing_on_the_table_over_fci_the_estimate_matches_mujocos_contact_force() {
 }
 
 #[test]
+#[ignore = "needs franka-sim 1.1.7 (SPG_FRANKA_SIM_PYTHON): cargo test --release --test franka_sim -- --ignored"]
 fn a_stalled_client_is_stopped_by_the_robot_and_what_was_recorded_is_kept() {
     let _turn = one_at_a_time();
     let dir = temp_dir("franka-stall");
@@ -335,6 +341,7 @@ fn a_stalled_client_is_stopped_by_the_robot_and_what_was_recorded_is_kept() {
     std::fs::remove_dir_all(&dir).unwrap();
 }
 
+// Needs no server: it runs with the workspace's tests.
 #[test]
 fn no_robot_or_the_wrong_robot_is_a_clear_error_and_nothing_is_written() {
     let _turn = one_at_a_time();
@@ -412,6 +419,7 @@ duration = 1.0
 }
 
 #[test]
+#[ignore = "needs franka-sim 1.1.7 (SPG_FRANKA_SIM_PYTHON): cargo test --release --test franka_sim -- --ignored"]
 fn ctrl_c_ends_the_motion_keeps_the_outputs_and_exits_130() {
     let _turn = one_at_a_time();
     let dir = temp_dir("franka-interrupt");
