@@ -10,8 +10,9 @@ cd "$(dirname "$0")/.."
 spg=$(realpath "${1:-target/release/spg}")
 rerun=${2:-rerun}
 [ -x "$spg" ] || { echo "rerun CLI check: no spg program at $spg (build it first)" >&2; exit 1; }
-"$rerun" --version | grep -q "0.36.3" \
-    || { echo "rerun CLI check: $rerun is not rerun 0.36.3" >&2; exit 1; }
+version=$("$rerun" --version 2>/dev/null || true)
+[[ "$version" == *" 0.36.3 "* ]] \
+    || { echo "rerun CLI check: $rerun is not rerun 0.36.3 ($version)" >&2; exit 1; }
 
 work=$(mktemp -d /tmp/spg-rerun.XXXXXX)
 server=""
