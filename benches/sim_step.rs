@@ -3,7 +3,9 @@
 //! the table, readouts included (joint state, IFC torque and energy, contact wrenches);
 //! `…_engine_only`: the same world stepped by the engine alone (the readouts' share is the
 //! difference); `…_old_stepping`: the stepping before (motor-driven joints, 4 substeps of one
-//! iteration), readouts included, in the same run.
+//! iteration), readouts included, in the same run; `…_merged`: the scenes' stepping with the
+//! links fixed to their parent (the LBR-IV's flange and tool) merged into link_7's engine body
+//! (`SimConfig::merge_fixed_links`).
 
 use std::hint::black_box;
 
@@ -23,24 +25,27 @@ fn sim_step(c: &mut Criterion) {
         SimConfig::DEFAULT_SOLVER_ITERATIONS,
     );
     let new = (JointDrive::Spring, scenes);
-    contact(&mut group, "contact", new, true);
-    contact(&mut group, "contact_engine_only", new, false);
+    contact(&mut group, "contact", new, true, false);
+    contact(&mut group, "contact_merged", new, true, true);
+    contact(&mut group, "contact_engine_only", new, false, false);
     contact(
         &mut group,
         "contact_old_stepping",
         (JointDrive::Motor, (4, 1)),
         true,
+        false,
     );
     group.finish();
 }
 
 /// One bench of the sliding contact with a joint drive, substeps and solver iterations per 1 ms
-/// step, with or without the readouts.
+/// step, with or without the readouts, with or without the fixed links merged.
 fn contact(
     group: &mut criterion::BenchmarkGroup<'_, criterion::measurement::WallTime>,
     name: &str,
     (drive, (substeps, iterations)): (JointDrive, (usize, usize)),
     readouts: bool,
+    merge_fixed_links: bool,
 ) {
     let model = RobotModel::from_urdf_file(URDF, "base_link", "tool_tip").unwrap();
     let mut data = RobotData::new(&model);
@@ -50,6 +55,7 @@ fn contact(
     config.substeps = substeps;
     config.solver_iterations = iterations;
     config.drive = drive;
+    config.merge_fixed_links = merge_fixed_links;
     let mut table = Obstacle::table(tip.x, tip.y, tip.z - 0.015, Vector3::new(0.6, 0.8, 0.1));
     table.friction = 0.3;
     config.obstacles.push(table);

@@ -32,6 +32,12 @@ pub struct SimConfig {
     pub drive: JointDrive,
     /// How long a set-point is held (zero-order hold, s): a multiple of `dt`.
     pub setpoint_period: f64,
+    /// Whether links fixed to their parent (a flange, a tool) are merged into the parent's
+    /// engine body: the same rigid-body dynamics with fewer engine links, a step about 10 %
+    /// cheaper (`sim_step/contact_merged`). Off by default: the merged inertia rounds
+    /// differently, and Table I b without the shuffle, whose ending no stepping resolves, then
+    /// ends with the tool past the obstacle instead of stalled at it (`tests/table1.rs`).
+    pub merge_fixed_links: bool,
     /// The table and obstacles.
     pub obstacles: Vec<Obstacle>,
 }
@@ -82,6 +88,7 @@ impl SimConfig {
             substeps: SimConfig::DEFAULT_SUBSTEPS,
             solver_iterations: SimConfig::DEFAULT_SOLVER_ITERATIONS,
             drive: JointDrive::default(),
+            merge_fixed_links: false,
             setpoint_period: 0.002,
             obstacles: Vec::new(),
         })

@@ -62,6 +62,13 @@
 //! PGS iterations, the prediction distance and the corrective velocity change nothing. The FR3
 //! scenes step with two substeps; the LBR-IV, whose wrist is heavier, does not chatter with one.
 //!
+//! **Fixed links merged** (`SimConfig::merge_fixed_links`, off by default): the flange and tool
+//! that hang on link_7 by fixed joints become part of its engine body — 1.10× cheaper
+//! (`sim_step/contact` 19.60 µs against `sim_step/contact_merged` 17.84 µs, one run), the same
+//! static press to 1e-3 (`tests/physics.rs`). It stays off because the merged inertia rounds
+//! differently, and Table I b without the shuffle — whose ending no stepping resolves — then
+//! ends with the tool past the obstacle instead of stalled at it.
+//!
 //! Not changed: contacts are recomputed every step (`contact_recycling` off, for exact
 //! readouts); every robot link's colliders take part (self-contacts off) — with the tool alone
 //! in contact the narrow phase is about 7 % of a step.
@@ -69,6 +76,7 @@
 mod config;
 mod environment;
 mod error;
+mod merge;
 mod readout;
 mod robot;
 mod sim;

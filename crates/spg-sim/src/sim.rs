@@ -110,6 +110,12 @@ impl Simulation {
                 .can_sleep(false),
             ..UrdfLoaderOptions::default()
         };
+        // The engine's robot: links fixed to their parent are part of its body.
+        let robot = if config.merge_fixed_links {
+            crate::merge::merge_fixed_links(&robot, &config.base_link)
+        } else {
+            robot
+        };
         let urdf_robot = UrdfRobot::from_robot(&robot, options, std::path::Path::new("."));
         let link_names: Vec<String> = urdf_robot
             .links
@@ -307,7 +313,8 @@ impl Simulation {
         &self.config
     }
 
-    /// Names of the engine's robot links (URDF names), indexed like [`ContactReading::link`].
+    /// Names of the engine's robot links (URDF names), indexed like [`ContactReading::link`]: the
+    /// URDF's links but those fixed to their parent, which are part of the parent's body.
     pub fn link_names(&self) -> &[String] {
         &self.link_names
     }

@@ -165,7 +165,12 @@ fn table_under(tip: Vector3<f64>, friction: f64) -> Obstacle {
 
 /// Pushes the tip down into the table by lowering the virtual tip 5 cm; returns the simulation.
 fn pressing(friction: f64) -> (Simulation, [f64; 7]) {
+    pressing_with(friction, false)
+}
+
+fn pressing_with(friction: f64, merge_fixed_links: bool) -> (Simulation, [f64; 7]) {
     let mut cfg = config(&Q_DOWN);
+    cfg.merge_fixed_links = merge_fixed_links;
     cfg.obstacles.push(table_under(tip_of(&Q_DOWN), friction));
     let mut sim = Simulation::new(cfg).unwrap();
     // A virtual set-point 5 cm lower (via the model's Jacobian, a small step).
@@ -228,6 +233,36 @@ fn a_static_press_matches_the_static_wrench_estimate() {
     // All of it comes from the table (obstacle 0), none from an obstacle that is not there.
     assert_eq!(r.tool_wrench_from(0), w);
     assert_eq!(r.tool_wrench_from(1), nalgebra::Vector6::zeros());
+}
+
+#[test]
+fn fixed_links_merged_into_their_parent_keep_the_physics() {
+    let (apart, _) = pressing_with(0.5, false);
+    let (merged, _) = pressing_with(0.5, true);
+    // Fewer engine links: the flange and the tool are part of link_7's body.
+    let fixed = ["flange", "tool", "tool_tip"];
+    assert!(
+        !merged
+            .link_names()
+            .iter()
+            .any(|n| fixed.contains(&n.as_str())),
+        "{:?}",
+        merged.link_names()
+    );
+    assert!(
+        merged.link_names().len() < apart.link_names().len(),
+        "{:?} against {:?}",
+        merged.link_names(),
+        apart.link_names()
+    );
+    let (a, m) = (apart.readout(), merged.readout());
+    // The same press, to the engine's f32 rounding: force, joints, the tool's contact.
+    let (wa, wm) = (a.tool_wrench(), m.tool_wrench());
+    assert!((wa - wm).norm() < 1e-3 * wa.norm(), "{wa} against {wm}");
+    for (qa, qm) in a.q.iter().zip(&m.q) {
+        assert!((qa - qm).abs() < 1e-5, "{:?} against {:?}", a.q, m.q);
+    }
+    assert!(m.contacts.iter().all(|c| c.on_tool), "{:?}", m.contacts);
 }
 
 #[test]

@@ -259,6 +259,7 @@ fn sim_config(
         solver_iterations: run.solver_iterations,
         drive: run.joint_drive.into(),
         setpoint_period: spg.dt,
+        merge_fixed_links: false,
         obstacles,
     };
     sim.validate(model.dof()).map_err(|e| match e {
