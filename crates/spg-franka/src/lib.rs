@@ -24,7 +24,8 @@
 //! such as `communication_constraints_violation` after missed cycles — ends the run with
 //! [`RobotError::Stopped`] naming the robot's errors.
 //!
-//! Depends on the robot interface and franka-rs only.
+//! Depends on the robot interface, franka-rs and hdrhistogram only; it must not depend on the
+//! SPG, the simulator or the recorder (the workbench couples them).
 
 use std::time::{Duration, Instant};
 

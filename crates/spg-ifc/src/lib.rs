@@ -10,8 +10,9 @@
 //! must not block. The runner, recorder and summary see only this interface, and do not know
 //! which robot they drive.
 //!
-//! Plain data and one trait: this crate depends on nothing of the workbench's, and the SPG
-//! (`spg-core`) does not depend on it.
+//! Plain data and one trait: this crate depends on no other crate of the workbench (nor on a
+//! simulator, a recorder or a robot's client library), and the SPG (`spg-core`) does not depend
+//! on it.
 
 use std::any::Any;
 

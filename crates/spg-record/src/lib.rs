@@ -11,9 +11,11 @@
 //! is left out.
 //!
 //! The same messages can also go to a running viewer as they are written ([`LiveStream`], over
-//! gRPC), beside the file or instead of it; the live copy never slows the run down.
+//! gRPC), beside the file or instead of it; the live copy never slows the run down. A headless
+//! server that receives such a stream and saves it ([`SaveServer`], rerun's own gRPC server)
+//! stands in for a viewer where there is none.
 //!
-//! It depends on rerun only — not on the SPG, the simulator or the workbench, which hand it
+//! It depends on rerun only (its crates and the runtime its server needs) — not on the SPG, the simulator or the workbench, which hand it
 //! plain numbers.
 
 mod live;
