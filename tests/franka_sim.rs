@@ -415,6 +415,28 @@ duration = 1.0
         text(&o)
     );
     assert!(!out.exists(), "outputs written");
+    // Bad arguments are refused before anything is reached.
+    for (flag, value, says) in [
+        ("--mode", "velocity", "expected torque or position"),
+        ("--move-velocity", "0", "must be positive"),
+        ("--duration", "0", "must be positive"),
+    ] {
+        let o = drive(&[
+            "scenes/fr3/waypoints.toml",
+            "--robot",
+            "franka://127.0.0.1:1",
+            flag,
+            value,
+        ]);
+        assert_eq!(o.status.code(), Some(1), "{}", text(&o));
+        assert!(text(&o).contains(says), "{flag} {value}: {}", text(&o));
+    }
+    let o = drive(&["scenes/fr3/waypoints.toml", "--robot", "http://127.0.0.1:1"]);
+    assert!(
+        text(&o).contains("expected franka://HOST[:PORT]"),
+        "{}",
+        text(&o)
+    );
     std::fs::remove_dir_all(&dir).unwrap();
 }
 

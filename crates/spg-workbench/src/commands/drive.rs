@@ -113,6 +113,11 @@ pub fn run(args: &DriveArgs) -> Result<()> {
             "--duration: must be positive, got {d}"
         );
     }
+    anyhow::ensure!(
+        args.move_velocity.is_finite() && args.move_velocity > 0.0,
+        "--move-velocity: must be positive, got {}",
+        args.move_velocity
+    );
     // The scene against the arm, before connecting: its joint count and its numbers.
     let n = scene.model.dof();
     if n != JOINTS {
