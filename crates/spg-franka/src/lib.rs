@@ -119,6 +119,36 @@ impl Franka {
         Ok((s.q, s.dq))
     }
 
+    /// Whether the robot is ready for a motion: not stopped by a reflex or a safety function.
+    /// With `recover`, a reflex is cleared by the robot's automatic error recovery (as after a
+    /// collision, once the cause is gone); without, it is an error naming the robot's errors.
+    pub fn ensure_ready(&self, recover: bool) -> Result<(), RobotError> {
+        let s = self.robot.read_once().map_err(|e| self.error(e))?;
+        let stopped = matches!(s.robot_mode, franka::RobotMode::Reflex) || s.current_errors.any();
+        if !stopped {
+            return Ok(());
+        }
+        let errors = {
+            let mut names = s.current_errors.names();
+            names.extend(s.last_motion_errors.names());
+            names.dedup();
+            names.join(", ")
+        };
+        if !recover {
+            return Err(RobotError::Stopped {
+                robot: self.describe(),
+                errors,
+                message:
+                    "the robot is stopped; clear it on the robot or pass --recover (automatic \
+                          error recovery)"
+                        .into(),
+            });
+        }
+        self.robot
+            .automatic_error_recovery()
+            .map_err(|e| self.error(e))
+    }
+
     /// Moves to `q0` with the robot's own position control: a cosine-shaped joint move whose
     /// fastest joint peaks at `max_velocity` (rad/s), then holds still for a moment.
     pub fn move_to(&mut self, q0: &[f64], max_velocity: f64) -> Result<(), RobotError> {

@@ -46,6 +46,10 @@ pub struct DriveArgs {
     /// Ask for real-time scheduling (a PREEMPT_RT kernel and the permission to use it).
     #[arg(long)]
     pub realtime: bool,
+    /// If the robot is stopped by a reflex, clear it with its automatic error recovery before
+    /// moving (without, a stopped robot is an error).
+    #[arg(long)]
+    pub recover: bool,
     /// Do not write a recording.
     #[arg(long)]
     pub no_record: bool,
@@ -162,6 +166,9 @@ pub fn run(args: &DriveArgs) -> Result<()> {
     };
     let mut robot = Franka::connect(options)?;
     let (q, _) = robot.read()?;
+    if !args.dry_run {
+        robot.ensure_ready(args.recover)?;
+    }
     check_state(&scene, &robot.describe(), &q)?;
     let q0 = &scene.file.robot.q0;
     let distance = q0
@@ -170,6 +177,11 @@ pub fn run(args: &DriveArgs) -> Result<()> {
         .map(|(a, b)| (a - b).abs())
         .fold(0.0, f64::max);
     if args.dry_run {
+        let ready = match robot.ensure_ready(false) {
+            Ok(()) => "ready".to_string(),
+            Err(e) => e.to_string(),
+        };
+        println!("dry run: {}: {ready}", robot.describe());
         println!(
             "dry run: {} ({} mode), {} joints; the arm is at q = {q:.4?}\n  would move to q0 = \
              {q0:.4?} (largest joint change {distance:.3} rad, at most {} rad/s), then run {} \
