@@ -2,7 +2,7 @@
 """`sim_step/contact` against MuJoCo on the same scene, in one run: the ratio in one command.
 
     pip install mujoco          # 4.1 measured
-    python3 benches/mujoco/sim_step_ratio.py [--steps N] [--no-cargo]
+    python3 benches/mujoco/sim_step_ratio.py [--steps N] [--rounds K] [--no-cargo]
 
 The scene is the one `benches/sim_step.rs` steps: the LBR-IV of `assets/lbr4/lbr4.urdf`
 (its links, inertials, joint axes and limits, collision primitives, read from the URDF by this
@@ -15,7 +15,8 @@ its own C loop; the Python side of that loop is timed on an empty model and prin
 a microsecond per step).
 
 First the Rust bench runs (`cargo bench --bench sim_step -- 'sim_step/contact$'`, its median
-parsed from criterion's output), then MuJoCo, one right after the other on the same machine.
+parsed from criterion's output), then MuJoCo, one right after the other on the same machine;
+three such rounds by default, and the median of their ratios.
 """
 
 import argparse
@@ -235,15 +236,27 @@ def main():
         "--chunk", type=int, default=10, help="steps per set-point update (C loop length)"
     )
     parser.add_argument("--no-cargo", action="store_true", help="time MuJoCo only")
+    parser.add_argument(
+        "--rounds", type=int, default=3,
+        help="Rust, then MuJoCo, this many times in turn: the machine's load drifts between "
+             "two timings, so the ratio of each round and their median are printed",
+    )
     args = parser.parse_args()
-    rust = None if args.no_cargo else rust_step_seconds()
-    step, overhead, normal, version = mujoco_step_seconds(args.steps, args.chunk)
-    print(f"MuJoCo {version}: {step * 1e6:.2f} µs per 1 ms step, set-point moved every "
-          f"{args.chunk} steps (the same loop on an empty model: {overhead * 1e6:.2f} µs per "
-          f"step), pressing {normal:.1f} N on average after 0.5 s")
-    if rust is not None:
-        print(f"sim_step/contact (criterion median): {rust * 1e6:.2f} µs")
-        print(f"ratio: {rust / step:.2f}x MuJoCo's step")
+    ratios = []
+    for k in range(1 if args.no_cargo else max(1, args.rounds)):
+        rust = None if args.no_cargo else rust_step_seconds()
+        step, overhead, normal, version = mujoco_step_seconds(args.steps, args.chunk)
+        print(f"round {k + 1}: MuJoCo {version}: {step * 1e6:.2f} µs per 1 ms step, set-point "
+              f"moved every {args.chunk} steps (the same loop on an empty model: "
+              f"{overhead * 1e6:.2f} µs per step), pressing {normal:.1f} N on average after 0.5 s")
+        if rust is not None:
+            ratios.append(rust / step)
+            print(f"round {k + 1}: sim_step/contact (criterion median): {rust * 1e6:.2f} µs; "
+                  f"ratio {rust / step:.2f}x MuJoCo's step")
+    if ratios:
+        ratios.sort()
+        print(f"ratio: {ratios[len(ratios) // 2]:.2f}x MuJoCo's step (median of {len(ratios)} "
+              f"rounds: {', '.join(f'{r:.2f}' for r in ratios)})")
 
 
 if __name__ == "__main__":
