@@ -41,7 +41,9 @@
 //! the method continues from it; if it is infeasible, the method starts cold from the level
 //! above's solution (feasible for the hard constraints: it held them itself) clamped into the
 //! joint bounds, with the own rows at their best slacks and the constraints active there as the
-//! working set.
+//! working set. A run that continued from the hot start and ends where the certificate does not
+//! pass is run once more, cold, before the level is handed on (at a contact's onset the path from
+//! the old working set can end short where the cold path does not).
 //!
 //! **Iterations.** From a feasible `z`, step towards the working set's minimiser `z_W`; a
 //! constraint that blocks the step joins `W`; at `z_W`, of the members whose sign is wrong
@@ -162,6 +164,9 @@ pub struct ActiveSetSolver {
     /// The working set that solved the previous step, if the previous solve succeeded.
     previous: Vec<Side>,
     has_previous: bool,
+    /// Whether the last run continued from the previous step's working set (a failure there is
+    /// retried cold).
+    hot_path: bool,
     /// The working hard constraints, in the order of `C_W`'s rows and of `lambda`.
     hard: Vec<usize>,
     /// The own rows in the working set.
@@ -247,6 +252,7 @@ impl ActiveSetSolver {
             side: vec![Side::Inactive; count],
             previous: vec![Side::Inactive; count],
             has_previous: false,
+            hot_path: false,
             hard: Vec::with_capacity(n),
             soft: Vec::with_capacity(m),
             f: Factors::new(n, m),
@@ -1030,12 +1036,14 @@ impl ActiveSetSolver {
 
     fn run(&mut self, start: &[f64], iterations: &mut u32) -> Result<bool, SolveFailure> {
         // Hot start: the previous working set, if its minimiser is feasible now.
+        self.hot_path = false;
         if self.has_previous {
             self.set_working(|s, c| s.previous[c]);
             if self.solve_working_set().is_ok() {
                 *iterations += 1;
                 if self.feasible(&self.z_w) {
                     self.z.copy_from_slice(&self.z_w);
+                    self.hot_path = true;
                     self.iterate(iterations, true)?;
                     return Ok(true);
                 }
@@ -1199,6 +1207,26 @@ fn triangular_condition(
     frobenius_upper(r, stride, k) * squares.sqrt()
 }
 
+impl ActiveSetSolver {
+    /// The certificate of the point a run ended at: `Ok(hot)` if it passes.
+    fn certify(&mut self, hot: bool) -> Result<bool, SolveFailure> {
+        let r = self.measures(Some(self.f.dual));
+        if r.max() <= self.tolerance {
+            Ok(hot)
+        } else if r.conditioning > self.tolerance
+            && r.stationarity
+                .max(r.primal)
+                .max(r.dual)
+                .max(r.complementarity)
+                <= self.tolerance
+        {
+            Err(SolveFailure::IllConditioned)
+        } else {
+            Err(SolveFailure::NotCertified)
+        }
+    }
+}
+
 impl LevelSolver for ActiveSetSolver {
     fn solve(
         &mut self,
@@ -1210,25 +1238,21 @@ impl LevelSolver for ActiveSetSolver {
         if start.len() != self.n || qdot_v.len() != self.n {
             return SolveResult::failed(SolveFailure::ProblemSize);
         }
-        let outcome = self
-            .load(problem)
-            .and_then(|()| self.run(start, &mut iterations));
-        let outcome = outcome.and_then(|hot| {
-            let r = self.measures(Some(self.f.dual));
-            if r.max() <= self.tolerance {
-                Ok(hot)
-            } else if r.conditioning > self.tolerance
-                && r.stationarity
-                    .max(r.primal)
-                    .max(r.dual)
-                    .max(r.complementarity)
-                    <= self.tolerance
-            {
-                Err(SolveFailure::IllConditioned)
-            } else {
-                Err(SolveFailure::NotCertified)
-            }
+        let loaded = self.load(problem);
+        let mut outcome = loaded.and_then(|()| {
+            self.run(start, &mut iterations)
+                .and_then(|hot| self.certify(hot))
         });
+        if outcome.is_err() && loaded.is_ok() && self.hot_path {
+            // The path from the previous step's working set can end where the certificate does
+            // not pass while the path from the level above's solution ends where it does (a
+            // contact's onset moves the optimum far): once more, cold, before the level is
+            // handed on.
+            self.has_previous = false;
+            outcome = self
+                .run(start, &mut iterations)
+                .and_then(|hot| self.certify(hot));
+        }
         match outcome {
             Ok(hot_started) => {
                 self.previous.copy_from_slice(&self.side);
