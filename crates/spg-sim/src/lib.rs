@@ -68,9 +68,9 @@
 //! sliding tool lifts it off through the FR3's light wrist. With friction in both passes and one
 //! substep (measured), the FR3
 //! stays in contact on every step (0 of 19 000 at 1 ms, 0 of 38 000 at 0.5 ms,
-//! `tests/contact_chatter.rs`) and every other test passes but two on Table I b, whose ending no
+//! `tests/contact_chatter.rs`) and every other test passes but one on Table I b, whose ending no
 //! stepping resolves: without the shuffle the tool stalls 3.7 s at the obstacle, then slips past it
-//! (the test asks for 5 s), and one level is handed to Clarabel. Not yet the default.
+//! (the test asks for a final stall in the obstacle). Not yet the default.
 //!
 //! **Fixed links merged** (`SimConfig::merge_fixed_links`, off by default): the flange and tool
 //! that hang on link_7 by fixed joints become part of its engine body — 1.10× cheaper
