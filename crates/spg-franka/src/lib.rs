@@ -348,14 +348,13 @@ impl IfcRobot for Franka {
         q_v0: &[f64],
         controller: &mut dyn Controller,
     ) -> Result<LoopReport, RobotError> {
-        let per_period = (period / CYCLE).round();
-        if !(per_period >= 1.0 && (per_period * CYCLE - period).abs() <= 1e-9) {
+        let Some(per_period) = spg_ifc::cycles_per_period(period, CYCLE) else {
             return Err(self.command(format!(
                 "a control period of {period} s is not a whole number of the robot's 1 ms cycles"
             )));
-        }
+        };
         let q_v0 = self.joint_vector("q_v", q_v0)?;
-        let mut cycle = Cycle::new(per_period as u64, q_v0);
+        let mut cycle = Cycle::new(per_period, q_v0);
         let (stall, o) = (self.options.stall, &self.options);
         let (k, d, limit) = (o.stiffness, o.damping, o.torque_limit);
         let ended = match o.mode {

@@ -87,6 +87,14 @@ pub trait Controller {
     fn control(&mut self, state: &RobotState<'_>, q_v: &mut [f64]) -> Flow;
 }
 
+/// How many of a robot's cycles of `cycle` seconds make a control period of `period` seconds,
+/// if it is a whole number of them (at least one, to 1e-9 of a cycle); `None` if it is not.
+pub fn cycles_per_period(period: f64, cycle: f64) -> Option<u64> {
+    let ratio = period / cycle;
+    let n = ratio.round();
+    (n >= 1.0 && (ratio - n).abs() <= 1e-9).then_some(n as u64)
+}
+
 /// A robot under joint impedance control that a set-point generator can drive.
 pub trait IfcRobot {
     /// What it is, for messages (`rapier simulation`, `franka://10.0.0.2`).
@@ -188,4 +196,20 @@ pub enum RobotError {
         /// Why.
         reason: String,
     },
+}
+
+#[cfg(test)]
+mod tests {
+    use super::cycles_per_period;
+
+    #[test]
+    fn a_period_is_a_whole_number_of_cycles_or_none() {
+        assert_eq!(cycles_per_period(0.002, 0.001), Some(2));
+        assert_eq!(cycles_per_period(0.001, 0.001), Some(1));
+        assert_eq!(cycles_per_period(0.002, 0.0005), Some(4));
+        assert_eq!(cycles_per_period(0.0015, 0.001), None);
+        assert_eq!(cycles_per_period(0.0004, 0.001), None);
+        assert_eq!(cycles_per_period(0.0, 0.001), None);
+        assert_eq!(cycles_per_period(f64::NAN, 0.001), None);
+    }
 }

@@ -113,8 +113,7 @@ impl SimConfig {
         };
         positive("dt", self.dt)?;
         positive("setpoint_period", self.setpoint_period)?;
-        let ratio = self.setpoint_period / self.dt;
-        if (ratio - ratio.round()).abs() > 1e-9 || ratio.round() < 1.0 {
+        if spg_ifc::cycles_per_period(self.setpoint_period, self.dt).is_none() {
             return Err(SimError::config(
                 "setpoint_period",
                 format!(

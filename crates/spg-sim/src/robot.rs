@@ -117,8 +117,7 @@ impl IfcRobot for SimRobot {
         controller: &mut dyn Controller,
     ) -> Result<LoopReport, RobotError> {
         let dt = self.sim.config().dt;
-        let steps = (period / dt).round();
-        if !(steps >= 1.0 && (steps * dt - period).abs() <= 1e-9 * period) {
+        let Some(steps) = spg_ifc::cycles_per_period(period, dt) else {
             return Err(RobotError::Command {
                 robot: self.describe(),
                 message: format!(
@@ -126,7 +125,7 @@ impl IfcRobot for SimRobot {
                      {dt} s"
                 ),
             });
-        }
+        };
         let refused = |robot: &SimRobot, e: crate::SimError| RobotError::SetPoint {
             robot: robot.describe(),
             reason: e.to_string(),
@@ -144,7 +143,7 @@ impl IfcRobot for SimRobot {
             periods += 1;
             self.sim.set_setpoint(&q_v).map_err(|e| refused(self, e))?;
             self.contact.max_penetration = 0.0;
-            for _ in 0..steps as usize {
+            for _ in 0..steps {
                 let depth = self.sim.step().max_penetration();
                 self.contact.max_penetration = self.contact.max_penetration.max(depth);
             }
