@@ -16,7 +16,7 @@
 mod common;
 
 use std::collections::BTreeMap;
-use std::net::{TcpListener, TcpStream};
+use std::net::TcpStream;
 use std::path::{Path, PathBuf};
 use std::process::{Child, Command, Output, Stdio};
 use std::time::{Duration, Instant};
@@ -31,15 +31,6 @@ fn one_at_a_time() -> std::sync::MutexGuard<'static, ()> {
 
 /// The table of `scenes/fr3/press_circle.toml`: centre and size (m).
 const TABLE: [f64; 6] = [0.45, 0.0, 0.4243, 0.6, 0.8, 0.1];
-
-/// A port nobody listens on now.
-fn free_port() -> u16 {
-    TcpListener::bind("127.0.0.1:0")
-        .unwrap()
-        .local_addr()
-        .unwrap()
-        .port()
-}
 
 /// A franka-sim server of the workbench's FR3, stopped (SIGTERM, then waited for) when dropped.
 struct Server {
@@ -447,27 +438,19 @@ fn ctrl_c_ends_the_motion_keeps_the_outputs_and_exits_130() {
     let dir = temp_dir("franka-interrupt");
     let server = Server::start(&dir, false);
     let out = dir.join("out");
-    let mut run = Command::new(env!("CARGO_BIN_EXE_spg"))
-        .args([
-            "drive",
-            "scenes/fr3/waypoints.toml",
-            "--robot",
-            &server.url(),
-            "--out",
-        ])
-        .arg(&out)
-        .arg("--quiet")
-        .current_dir(root())
-        .stdout(Stdio::piped())
-        .stderr(Stdio::piped())
-        .spawn()
-        .unwrap();
+    let url = server.url();
+    let out_arg = out.to_str().unwrap();
+    let mut run = spawn_spg(&[
+        "drive",
+        "scenes/fr3/waypoints.toml",
+        "--robot",
+        &url,
+        "--out",
+        out_arg,
+        "--quiet",
+    ]);
     // Once the run is in its loop (its staged recording exists), and a second into it.
-    let deadline = Instant::now() + Duration::from_secs(60);
-    while !out.join(".waypoints.partial.rrd").exists() {
-        assert!(Instant::now() < deadline, "the run never started");
-        std::thread::sleep(Duration::from_millis(10));
-    }
+    wait_for_start(&out, "waypoints");
     std::thread::sleep(Duration::from_secs(1));
     Command::new("kill")
         .args(["-INT", &run.id().to_string()])

@@ -5,19 +5,13 @@
 mod common;
 
 use std::path::Path;
-use std::process::{Child, Command, Stdio};
+use std::process::{Child, Command};
 use std::time::{Duration, Instant};
 
 use common::*;
 
 fn start(scene: &str, out: &Path) -> Child {
-    Command::new(env!("CARGO_BIN_EXE_spg"))
-        .args(["run", scene, "--out", out.to_str().unwrap(), "--quiet"])
-        .current_dir(root())
-        .stdout(Stdio::piped())
-        .stderr(Stdio::piped())
-        .spawn()
-        .expect("spg starts")
+    spawn_spg(&["run", scene, "--out", out.to_str().unwrap(), "--quiet"])
 }
 
 /// SIGINT to the child, through the shell's own `kill` (no procps needed). False when the
@@ -28,16 +22,6 @@ fn signal(child: &Child) -> bool {
         .status()
         .unwrap()
         .success()
-}
-
-/// Waits until the run has created its staged recording (it is in its loop from then on).
-fn wait_for_start(out: &Path, name: &str) {
-    let partial = out.join(format!(".{name}.partial.rrd"));
-    let deadline = Instant::now() + Duration::from_secs(60);
-    while !partial.exists() {
-        assert!(Instant::now() < deadline, "the run never started");
-        std::thread::sleep(Duration::from_millis(20));
-    }
 }
 
 fn wait(mut child: Child, within: Duration) -> std::process::Output {

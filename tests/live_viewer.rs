@@ -8,7 +8,6 @@ mod common;
 
 use std::collections::BTreeMap;
 use std::io::{BufRead as _, BufReader};
-use std::net::TcpListener;
 use std::path::Path;
 use std::process::{Child, Command, Stdio};
 use std::time::{Duration, Instant};
@@ -94,15 +93,6 @@ fn run_connected(scene: &str, out: &Path, url: &str) -> std::process::Output {
         "--connect",
         url,
     ])
-}
-
-/// A port nobody listens on now.
-fn free_port() -> u16 {
-    TcpListener::bind("127.0.0.1:0")
-        .unwrap()
-        .local_addr()
-        .unwrap()
-        .port()
 }
 
 fn rows(path: &Path) -> BTreeMap<String, usize> {
@@ -242,27 +232,18 @@ fn an_absent_or_vanishing_viewer_neither_stops_nor_changes_the_run() {
     );
     let mut server = Server::start(&dir.join("received.rrd"));
     let gone = dir.join("gone");
-    let run = Command::new(env!("CARGO_BIN_EXE_spg"))
-        .args([
-            "run",
-            &long,
-            "--out",
-            gone.to_str().unwrap(),
-            "--quiet",
-            "--connect",
-        ])
-        .arg(server.url())
-        .current_dir(root())
-        .stdout(Stdio::piped())
-        .stderr(Stdio::piped())
-        .spawn()
-        .unwrap();
+    let url = server.url();
+    let run = spawn_spg(&[
+        "run",
+        &long,
+        "--out",
+        gone.to_str().unwrap(),
+        "--quiet",
+        "--connect",
+        &url,
+    ]);
     // Stop the server once the run is in its loop (its staged recording exists).
-    let deadline = Instant::now() + Duration::from_secs(60);
-    while !gone.join(".long.partial.rrd").exists() {
-        assert!(Instant::now() < deadline, "the run never started");
-        std::thread::sleep(Duration::from_millis(10));
-    }
+    wait_for_start(&gone, "long");
     std::thread::sleep(Duration::from_millis(300));
     server.stop();
     let o = run.wait_with_output().unwrap();

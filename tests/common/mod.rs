@@ -18,6 +18,40 @@ pub fn spg(args: &[&str]) -> Output {
         .expect("spg runs")
 }
 
+/// Starts the `spg` binary in the repository root, its output piped.
+pub fn spawn_spg(args: &[&str]) -> std::process::Child {
+    Command::new(env!("CARGO_BIN_EXE_spg"))
+        .args(args)
+        .current_dir(root())
+        .stdout(std::process::Stdio::piped())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .expect("spg starts")
+}
+
+/// Waits (at most a minute) until a run writing scene `name` into `out` has created its staged
+/// recording: it is in its loop from then on.
+pub fn wait_for_start(out: &Path, name: &str) {
+    let partial = out.join(format!(".{name}.partial.rrd"));
+    let deadline = std::time::Instant::now() + std::time::Duration::from_secs(60);
+    while !partial.exists() {
+        assert!(
+            std::time::Instant::now() < deadline,
+            "the run never started"
+        );
+        std::thread::sleep(std::time::Duration::from_millis(10));
+    }
+}
+
+/// A loopback port nobody listens on now.
+pub fn free_port() -> u16 {
+    std::net::TcpListener::bind("127.0.0.1:0")
+        .unwrap()
+        .local_addr()
+        .unwrap()
+        .port()
+}
+
 /// A fresh temporary folder for one test.
 pub fn temp_dir(name: &str) -> PathBuf {
     let dir = std::env::temp_dir().join(format!("spg-test-{name}-{}", std::process::id()));
