@@ -5,7 +5,7 @@
 mod common;
 
 use std::path::{Path, PathBuf};
-use std::process::{Command, Stdio};
+use std::process::Command;
 use std::time::{Duration, Instant};
 
 use common::*;
@@ -304,21 +304,15 @@ fn an_interrupted_sweep_resumes_losing_no_finished_point_and_repeating_none() {
     let path = sweep_file(&dir, 4.0, SIX_POINTS);
     let out = dir.join("out");
     let table = out.join(results::RESULTS);
-    let mut child = Command::new(env!("CARGO_BIN_EXE_spg"))
-        .args([
-            "sweep",
-            path.to_str().unwrap(),
-            "--out",
-            out.to_str().unwrap(),
-            "--quiet",
-            "--jobs",
-            "1",
-        ])
-        .current_dir(root())
-        .stdout(Stdio::piped())
-        .stderr(Stdio::piped())
-        .spawn()
-        .unwrap();
+    let mut child = spawn_spg(&[
+        "sweep",
+        path.to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+        "--quiet",
+        "--jobs",
+        "1",
+    ]);
     // Interrupt once two points are in the table.
     let deadline = Instant::now() + Duration::from_secs(120);
     while Table::read(&table).map(|t| t.rows.len()).unwrap_or(0) < 2 {
