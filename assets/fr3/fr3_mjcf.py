@@ -20,14 +20,13 @@ import os
 import sys
 import xml.etree.ElementTree as ET
 
+sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
+from urdf_primitives import floats, mjcf_shape, origin  # noqa: E402
+
 URDF = os.path.join(os.path.dirname(os.path.abspath(__file__)), "fr3.urdf")
 FLANGE = 0.107
 # Joint armature (reflected rotor inertia) that keeps franka-sim's stiff position servo stable.
 ARMATURE = [0.3, 0.3, 0.3, 0.3, 0.1, 0.1, 0.1]
-
-
-def floats(text, default="0 0 0"):
-    return [float(v) for v in (text or default).split()]
 
 
 def rpy_matrix(rpy):
@@ -61,31 +60,18 @@ def fmt(v):
     return " ".join(f"{x:.10g}" for x in v)
 
 
-def origin(el):
-    o = el.find("origin")
-    if o is None:
-        return [0.0, 0.0, 0.0], [0.0, 0.0, 0.0]
-    return floats(o.get("xyz")), floats(o.get("rpy"))
-
-
 def add_geoms(body, link, shift, link_index):
     """The link's collision primitives as geoms of `body`, moved by `shift` (m, body frame)."""
     named = False
     for c in link.findall("collision"):
         xyz, rpy = origin(c)
         g = c.find("geometry")[0]
-        attrs = {"pos": fmt([xyz[k] + shift[k] for k in range(3)]), "quat": fmt(quat(rpy_matrix(rpy))),
-                 "contype": "1", "conaffinity": "0", "rgba": "0.9 0.5 0.1 1"}
-        if g.tag == "cylinder":
-            attrs.update(type="cylinder", size=fmt([float(g.get("radius")), float(g.get("length")) / 2]))
-        elif g.tag == "capsule":
-            attrs.update(type="capsule", size=fmt([float(g.get("radius")), float(g.get("length")) / 2]))
-        elif g.tag == "sphere":
-            attrs.update(type="sphere", size=fmt([float(g.get("radius"))]))
-        elif g.tag == "box":
-            attrs.update(type="box", size=fmt([v / 2 for v in floats(g.get("size"))]))
-        else:
+        shape = mjcf_shape(g)
+        if shape is None:
             sys.exit(f"{URDF}: link {link.get('name')}: unsupported collision geometry {g.tag}")
+        attrs = {"pos": fmt([xyz[k] + shift[k] for k in range(3)]), "quat": fmt(quat(rpy_matrix(rpy))),
+                 "contype": "1", "conaffinity": "0", "rgba": "0.9 0.5 0.1 1",
+                 "type": shape[0], "size": fmt(shape[1])}
         if not named and link_index is not None:
             attrs["name"] = f"fr3_link{link_index}_collision"
             named = True

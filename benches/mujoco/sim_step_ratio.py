@@ -28,15 +28,14 @@ import sys
 import time
 import xml.etree.ElementTree as ET
 
+sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(__file__)), "..", "..", "assets"))
+from urdf_primitives import floats, mjcf_shape, origin  # noqa: E402
+
 ROOT = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 URDF = os.path.join(ROOT, "assets", "lbr4", "lbr4.urdf")
 Q_DOWN = [0.0, 0.6, 0.0, -1.6, 0.0, 0.9416, 0.0]
 STIFFNESS = 200.0
 ZETA = 0.7
-
-
-def floats(text, default="0 0 0"):
-    return [float(v) for v in (text or default).split()]
 
 
 def urdf_to_mjcf(path):
@@ -50,31 +49,15 @@ def urdf_to_mjcf(path):
         children.setdefault(j.find("parent").get("link"), []).append(j)
     names = []
 
-    def origin(e):
-        o = e.find("origin") if e is not None else None
-        xyz = floats(o.get("xyz")) if o is not None else [0, 0, 0]
-        rpy = floats(o.get("rpy")) if o is not None else [0, 0, 0]
-        return xyz, rpy
-
     def geoms(link):
         out = []
         for c in link.findall("collision"):
             xyz, rpy = origin(c)
-            g = c.find("geometry")[0]
-            pose = f'pos="{xyz[0]} {xyz[1]} {xyz[2]}" euler="{rpy[0]} {rpy[1]} {rpy[2]}"'
-            if g.tag == "cylinder":
-                size = f'{g.get("radius")} {float(g.get("length")) / 2}'
-                kind = "cylinder"
-            elif g.tag == "capsule":
-                size = f'{g.get("radius")} {float(g.get("length")) / 2}'
-                kind = "capsule"
-            elif g.tag == "sphere":
-                size, kind = g.get("radius"), "sphere"
-            elif g.tag == "box":
-                s = floats(g.get("size"))
-                size, kind = f"{s[0] / 2} {s[1] / 2} {s[2] / 2}", "box"
-            else:
+            shape = mjcf_shape(c.find("geometry")[0])
+            if shape is None:
                 continue
+            kind, size = shape[0], " ".join(str(v) for v in shape[1])
+            pose = f'pos="{xyz[0]} {xyz[1]} {xyz[2]}" euler="{rpy[0]} {rpy[1]} {rpy[2]}"'
             out.append(
                 f'<geom type="{kind}" size="{size}" {pose} contype="1" conaffinity="0" '
                 f'condim="3" friction="0.3 0.005 0.0001" mass="0"/>'
