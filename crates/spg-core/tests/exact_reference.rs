@@ -469,16 +469,7 @@ fn random_case(rng: &mut Rng) -> Case {
     let n = 1 + rng.below(4);
     let h = rng.below(4);
     let m = 1 + rng.below(4);
-    let kinds: Vec<RowKind> = (0..h + m).map(|_| common::row_kind(rng)).collect();
-    let mut rows = Rows::new(kinds, n);
-    let mut previous: Vec<Vec<f64>> = Vec::new();
-    for r in 0..h + m {
-        let row = random_row(rng, n, &previous);
-        for (j, v) in row.iter().enumerate() {
-            rows.a[(r, j)] = *v;
-        }
-        previous.push(row);
-    }
+    let mut rows = common::random_rows(rng, n, h + m, |rng, previous| random_row(rng, n, previous));
     let feasible: Vec<f64> = (0..n).map(|_| rng.range(-1.0, 1.0)).collect();
     let bounds = feasible
         .iter()

@@ -42,19 +42,7 @@ fn random_case(rng: &mut Rng) -> Case {
     let n = 2 + rng.below(6);
     let h = rng.below(13);
     let m = 1 + rng.below(8);
-    let mut kinds = Vec::new();
-    for _ in 0..h + m {
-        kinds.push(common::row_kind(rng));
-    }
-    let mut rows = Rows::new(kinds, n);
-    let mut a_rows: Vec<Vec<f64>> = Vec::new();
-    for r in 0..h + m {
-        let row = random_row(rng, n, &a_rows);
-        for (j, v) in row.iter().enumerate() {
-            rows.a[(r, j)] = *v;
-        }
-        a_rows.push(row);
-    }
+    let mut rows = common::random_rows(rng, n, h + m, |rng, previous| random_row(rng, n, previous));
     // A point inside the joint bounds, which the held rows are built around.
     let feasible: Vec<f64> = (0..n).map(|_| rng.range(-1.0, 1.0)).collect();
     let bounds = (0..n)

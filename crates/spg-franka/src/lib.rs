@@ -40,9 +40,6 @@ pub const JOINTS: usize = 7;
 /// The robot's cycle (s): FCI runs at 1 kHz.
 pub const CYCLE: f64 = 0.001;
 
-/// The default FCI command port.
-pub const DEFAULT_PORT: u16 = 1337;
-
 /// How the IFC is realised.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
 pub enum Mode {

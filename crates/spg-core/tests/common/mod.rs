@@ -273,6 +273,27 @@ pub fn drift_own_rows(rng: &mut Rng, rows: &mut Rows, own: std::ops::Range<usize
     }
 }
 
+/// A random level's `count` rows over `n` joints: their kinds first, then each row drawn by
+/// `row` from the rows drawn before it.
+pub fn random_rows(
+    rng: &mut Rng,
+    n: usize,
+    count: usize,
+    mut row: impl FnMut(&mut Rng, &[Vec<f64>]) -> Vec<f64>,
+) -> Rows {
+    let kinds: Vec<RowKind> = (0..count).map(|_| row_kind(rng)).collect();
+    let mut rows = Rows::new(kinds, n);
+    let mut previous: Vec<Vec<f64>> = Vec::new();
+    for r in 0..count {
+        let a = row(rng, &previous);
+        for (j, v) in a.iter().enumerate() {
+            rows.a[(r, j)] = *v;
+        }
+        previous.push(a);
+    }
+    rows
+}
+
 /// A Jacobian-like row of a random level, scaled like a joint (×1), a torque (×200, K) or a
 /// wrench row (×600, J⁺ᵀK): with probability `odd` each a combination of earlier rows
 /// (rank-deficient) or an earlier row perturbed by the relative amount `apart` draws (nearly
