@@ -35,7 +35,7 @@ fn run(name: &str, kind: SolverKind, duration: Option<f64>) -> Summary {
         &scene,
         duration,
         Vec::new(),
-        indicatif::ProgressBar::hidden(),
+        &mut |_, _| {},
         &std::sync::atomic::AtomicBool::new(false),
     )
     .unwrap()

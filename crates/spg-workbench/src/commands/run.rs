@@ -108,38 +108,36 @@ pub fn progress_bar(scene: &Scene, quiet: bool) -> indicatif::ProgressBar {
 }
 
 /// Runs one scene with the summary (and optional CSV) observers, until its end or `stop`,
-/// showing its progress on `bar`.
+/// telling `progress` the steps done and the steps in all after every step.
 pub fn run_scene(
     scene: &Scene,
     duration: Option<f64>,
     extra: Vec<&mut dyn Observer>,
-    bar: indicatif::ProgressBar,
+    progress: &mut dyn FnMut(usize, usize),
     stop: &AtomicBool,
 ) -> Result<(Summary, crate::runner::RunStats)> {
     let mut summary = SummaryObserver::new(scene.spg.dt, &scene.spg.tank.initial);
     let stats = {
         let mut observers: Vec<&mut dyn Observer> = vec![&mut summary];
         observers.extend(extra.into_iter().map(|o| o as &mut dyn Observer));
-        runner::run_until(
-            scene,
-            duration,
-            &mut observers,
-            |done, total| {
-                if done == 1 {
-                    bar.set_length(total as u64);
-                }
-                if done % 50 == 0 || done == total {
-                    bar.set_position(done as u64);
-                }
-            },
-            stop,
-        )?
+        runner::run_until(scene, duration, &mut observers, progress, stop)?
     };
-    bar.finish_and_clear();
     Ok((
         summary.finish(&scene.name, scene.spg.solver.kind, &stats, 0),
         stats,
     ))
+}
+
+/// A progress callback that drives `bar` (its length set at the first step).
+pub fn bar_progress(bar: &indicatif::ProgressBar) -> impl FnMut(usize, usize) + '_ {
+    move |done, total| {
+        if done == 1 {
+            bar.set_length(total as u64);
+        }
+        if done % 50 == 0 || done == total {
+            bar.set_position(done as u64);
+        }
+    }
 }
 
 fn fmt_vec(v: &[f64], digits: usize) -> String {
@@ -431,18 +429,48 @@ pub fn run(args: &RunArgs) -> Result<()> {
     Ok(())
 }
 
-/// One scene: run, then write every output under a temporary name and move them into place.
-/// Returns the report to print.
-fn run_one(
-    args: &RunArgs,
+/// What a run writes, and how long it runs.
+#[derive(Debug, Clone, Default)]
+pub struct RunOptions {
+    /// The output folder (it must exist).
+    pub out: PathBuf,
+    /// Simulate this long instead of the scene's duration (s).
+    pub duration: Option<f64>,
+    /// Write the recording (`<scene>.rrd` and its layout `<scene>.rbl`).
+    pub record: bool,
+    /// Write the main signals of every SPG step (`<scene>.csv`).
+    pub csv: bool,
+    /// Write the Fig. 5-like plot (`<scene>.png`).
+    pub plot: bool,
+    /// Also stream the recording to the viewer at this address.
+    pub connect: Option<String>,
+}
+
+/// What a run wrote.
+pub struct RunOutputs {
+    /// The run's summary (also written as `<scene>.summary.json`).
+    pub summary: Summary,
+    /// Whether `stop` ended the run early: the outputs are `<scene>.interrupted.*`.
+    pub interrupted: bool,
+    /// The files written, in their final places.
+    pub written: Vec<PathBuf>,
+    /// How the live stream fared, when there was one.
+    pub live: Option<String>,
+}
+
+/// Runs one scene to its end (or `stop`), then writes every output under a temporary name and
+/// moves them into place: a failing run leaves the folder's earlier outputs as they were.
+pub fn write_run(
     scene: &Scene,
-    out: &Path,
-    bar: indicatif::ProgressBar,
-) -> Result<String> {
+    options: &RunOptions,
+    progress: &mut dyn FnMut(usize, usize),
+    stop: &AtomicBool,
+) -> Result<RunOutputs> {
+    let out = options.out.as_path();
     let mut staged = Staged::new(out, &scene.name);
-    let mut csv = args.csv.then(CsvTrace::default);
-    let rrd = (!args.no_record).then(|| staged.temp("rrd"));
-    let live = match &args.connect {
+    let mut csv = options.csv.then(CsvTrace::default);
+    let rrd = options.record.then(|| staged.temp("rrd"));
+    let live = match &options.connect {
         Some(url) => Some(spg_record::LiveStream::connect(url).context("--connect")?),
         None => None,
     };
@@ -457,11 +485,11 @@ fn run_one(
     if let Some(r) = recorder.as_mut() {
         extra.push(r);
     }
-    let mut plot = args.plot.then(|| crate::plot::PlotObserver::new(scene));
+    let mut plot = options.plot.then(|| crate::plot::PlotObserver::new(scene));
     if let Some(p) = plot.as_mut() {
         extra.push(p);
     }
-    let (mut summary, stats) = run_scene(scene, args.duration, extra, bar, &STOP)?;
+    let (mut summary, stats) = run_scene(scene, options.duration, extra, progress, stop)?;
     let mut live_report = None;
     if let Some(r) = recorder {
         let start = std::time::Instant::now();
@@ -470,7 +498,9 @@ fn run_one(
         // viewer to take the rest is not).
         summary.wall_seconds += start.elapsed().as_secs_f64();
         summary.real_time_factor = summary.duration / summary.wall_seconds.max(1e-9);
-        live_report = end.live.map(|l| l.finish(crate::record::LIVE_TIMEOUT));
+        live_report = end
+            .live
+            .map(|l| l.finish(crate::record::LIVE_TIMEOUT).to_string());
         if let Some(bytes) = end.bytes {
             summary.output_bytes = bytes;
             let rbl = staged.temp("rbl");
@@ -497,22 +527,47 @@ fn run_one(
     std::fs::write(&json, serde_json::to_string_pretty(&summary)?)
         .with_context(|| format!("{}: cannot write", json.display()))?;
     let written = staged.commit(stats.interrupted)?;
-    let mut report = format_summary(&summary);
-    if let Some(live) = &live_report {
+    Ok(RunOutputs {
+        summary,
+        interrupted: stats.interrupted,
+        written,
+        live: live_report,
+    })
+}
+
+/// One scene of `spg run`: [`write_run`] with its progress on `bar`. Returns the report to print.
+fn run_one(
+    args: &RunArgs,
+    scene: &Scene,
+    out: &Path,
+    bar: indicatif::ProgressBar,
+) -> Result<String> {
+    let options = RunOptions {
+        out: out.to_path_buf(),
+        duration: args.duration,
+        record: !args.no_record,
+        csv: args.csv,
+        plot: args.plot,
+        connect: args.connect.clone(),
+    };
+    let run = write_run(scene, &options, &mut bar_progress(&bar), &STOP)?;
+    bar.finish_and_clear();
+    let mut report = format_summary(&run.summary);
+    if let Some(live) = &run.live {
         report += &format!("  {live}\n");
     }
-    if stats.interrupted {
+    if run.interrupted {
         report += &format!(
             "  interrupted at t = {:.3} s: outputs written as <scene>.interrupted.*\n",
-            summary.duration
+            run.summary.duration
         );
     }
-    for path in &written {
+    for path in &run.written {
         report += &format!("  wrote {}\n", path.display());
     }
-    if !args.no_record {
-        let rrd = final_path(out, &scene.name, "rrd", stats.interrupted);
-        let rbl = final_path(out, &scene.name, "rbl", stats.interrupted);
+    if options.record {
+        let rrd = final_path(out, &scene.name, "rrd", run.interrupted);
+        let rbl = final_path(out, &scene.name, "rbl", run.interrupted);
         report += &format!(
             "  open the recording with its viewer layout: rerun {} {}\n",
             rrd.display(),

@@ -53,7 +53,29 @@ impl Scene {
     /// exist only as text.
     pub fn from_text(path: impl AsRef<Path>, text: &str) -> Result<Scene, SceneError> {
         let path = path.as_ref();
-        let file = parse(path, text)?;
+        Scene::checked(path, parse(path, text)?)
+    }
+
+    /// Checks a scene given as a document (the scene format's tables as JSON values: what the
+    /// Python package hands over) as if it were the file at `path`, like [`Scene::from_text`].
+    pub fn from_json(
+        path: impl AsRef<Path>,
+        document: serde_json::Value,
+    ) -> Result<Scene, SceneError> {
+        let path = path.as_ref();
+        let file = serde_path_to_error::deserialize(document).map_err(|e| {
+            let key = e.path().to_string();
+            SceneError::new(
+                path,
+                if key == "." { String::new() } else { key },
+                e.into_inner().to_string(),
+            )
+        })?;
+        Scene::checked(path, file)
+    }
+
+    /// Checks a parsed scene section by section and builds its parts.
+    fn checked(path: &Path, file: SceneFile) -> Result<Scene, SceneError> {
         let scene = build::scene(path, file)?;
         // Build the SPG once: everything it checks is checked now, not mid-run.
         scene.spg_generator()?;

@@ -179,13 +179,8 @@ fn run_point(
         if let Some(r) = recorder.as_mut() {
             extra.push(r);
         }
-        let (mut summary, stats) = crate::commands::run::run_scene(
-            &scene,
-            None,
-            extra,
-            indicatif::ProgressBar::hidden(),
-            stop,
-        )?;
+        let (mut summary, stats) =
+            crate::commands::run::run_scene(&scene, None, extra, &mut |_, _| {}, stop)?;
         if stats.interrupted {
             return Ok(None);
         }
