@@ -26,86 +26,15 @@ import re
 import subprocess
 import sys
 import time
-import xml.etree.ElementTree as ET
 
 sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(__file__)), "..", "..", "assets"))
-from urdf_primitives import floats, mjcf_shape, origin  # noqa: E402
+from urdf_primitives import chain_mjcf  # noqa: E402
 
 ROOT = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 URDF = os.path.join(ROOT, "assets", "lbr4", "lbr4.urdf")
 Q_DOWN = [0.0, 0.6, 0.0, -1.6, 0.0, 0.9416, 0.0]
 STIFFNESS = 200.0
 ZETA = 0.7
-
-
-def urdf_to_mjcf(path):
-    """An MJCF of the URDF's chain from `base_link`, bodies gravity compensated, with a table
-    added by `add_table`. Returns the MJCF text and the joint names in chain order."""
-    robot = ET.parse(path).getroot()
-    links = {l.get("name"): l for l in robot.findall("link")}
-    joints = {j.find("child").get("link"): j for j in robot.findall("joint")}
-    children = {}
-    for j in robot.findall("joint"):
-        children.setdefault(j.find("parent").get("link"), []).append(j)
-    names = []
-
-    def geoms(link):
-        out = []
-        for c in link.findall("collision"):
-            xyz, rpy = origin(c)
-            shape = mjcf_shape(c.find("geometry")[0])
-            if shape is None:
-                continue
-            kind, size = shape[0], " ".join(str(v) for v in shape[1])
-            pose = f'pos="{xyz[0]} {xyz[1]} {xyz[2]}" euler="{rpy[0]} {rpy[1]} {rpy[2]}"'
-            out.append(
-                f'<geom type="{kind}" size="{size}" {pose} contype="1" conaffinity="0" '
-                f'condim="3" friction="0.3 0.005 0.0001" mass="0"/>'
-            )
-        return out
-
-    def inertial(link):
-        i = link.find("inertial")
-        if i is None:
-            return ""
-        xyz, _ = origin(i)
-        m = float(i.find("mass").get("value"))
-        t = i.find("inertia")
-        full = " ".join(
-            t.get(k) for k in ("ixx", "iyy", "izz", "ixy", "ixz", "iyz")
-        )
-        return (
-            f'<inertial pos="{xyz[0]} {xyz[1]} {xyz[2]}" mass="{m}" fullinertia="{full}"/>'
-        )
-
-    def body(name, joint, depth):
-        link = links[name]
-        xyz, rpy = origin(joint) if joint is not None else ([0, 0, 0], [0, 0, 0])
-        pad = "  " * depth
-        lines = [
-            f'{pad}<body name="{name}" pos="{xyz[0]} {xyz[1]} {xyz[2]}" '
-            f'euler="{rpy[0]} {rpy[1]} {rpy[2]}" gravcomp="1">'
-        ]
-        if joint is not None and joint.get("type") == "revolute":
-            axis = floats(joint.find("axis").get("xyz"))
-            limit = joint.find("limit")
-            jname = joint.get("name")
-            names.append(jname)
-            lines.append(
-                f'{pad}  <joint name="{jname}" type="hinge" axis="{axis[0]} {axis[1]} {axis[2]}" '
-                f'range="{limit.get("lower")} {limit.get("upper")}" limited="true"/>'
-            )
-        inert = inertial(link)
-        if inert:
-            lines.append(pad + "  " + inert)
-        lines += [pad + "  " + g for g in geoms(link)]
-        for j in children.get(name, []):
-            lines += body(j.find("child").get("link"), j, depth + 1)
-        lines.append(f"{pad}</body>")
-        return lines
-
-    assert "base_link" not in joints
-    return body("base_link", None, 2), names
 
 
 def build(table_top, tip_xy, joints_text):
@@ -129,7 +58,7 @@ def mujoco_step_seconds(steps, chunk):
     import mujoco
     import numpy as np
 
-    bodies, names = urdf_to_mjcf(URDF)
+    bodies, names = chain_mjcf(URDF)
     # The tip at Q_DOWN, for the table's place: from a model without the table.
     probe = mujoco.MjModel.from_xml_string(build(-10.0, (0.0, 0.0), bodies))
     data = mujoco.MjData(probe)

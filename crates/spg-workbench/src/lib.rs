@@ -1,7 +1,8 @@
 //! The spg-workbench program: the `spg` command line and the pieces behind its subcommands.
 //!
 //! This is the one crate that may depend on everything else (robot model, SPG core, simulator,
-//! recorder); nothing depends on it.
+//! recorder); only the Python package (`crates/spg-py`), which exposes the same scenes and runs,
+//! depends on it.
 
 pub mod commands;
 pub mod deferred;

@@ -1,0 +1,81 @@
+"""The LBR-IV in MuJoCo, written from the project's URDF, for the examples and the Python bench.
+
+`model(gen, table)` returns a MuJoCo model of `assets/lbr4/lbr4.urdf` (links, inertials, joint
+axes and limits, collision primitives; every body gravity compensated) whose joints are the
+generator's spring-dampers — MuJoCo's passive stiffness K and damping D around the spring
+reference `qpos_spring`, i.e. the joint-impedance law `τ = K (q_v − q) − D q̇` applied by MuJoCo
+itself — with an optional table box.
+"""
+
+import pathlib
+import sys
+import xml.etree.ElementTree as ET
+
+import mujoco
+import numpy as np
+
+ROOT = pathlib.Path(__file__).resolve().parents[3]
+sys.path.insert(0, str(ROOT / "assets"))
+from urdf_primitives import chain_mjcf  # noqa: E402
+
+URDF = ROOT / "assets" / "lbr4" / "lbr4.urdf"
+# The tool pointing down, its tip sphere 1 mm above the scenes' table.
+Q0 = [0.0, 0.45, 0.0, -1.85, 0.0, 0.8416, 0.0]
+# The scenes' table (scenes/press_release.toml): centre, side lengths (m), friction.
+TABLE = {"position": [0.5, -0.1, 0.1668], "size": [0.6, 0.8, 0.1], "friction": 0.3}
+
+
+def model(gen, table=None):
+    """The MuJoCo model; `gen` gives K, D and the joint names it must match."""
+    friction = f"{table['friction'] if table else 0.3} 0.005 0.0001"
+    bodies, names = chain_mjcf(URDF, friction=friction)
+    assert names == gen.joint_names, (names, gen.joint_names)
+    table_geom = ""
+    if table is not None:
+        x, y, z = table["position"]
+        hx, hy, hz = (s / 2 for s in table["size"])
+        table_geom = (
+            f'<geom name="table" type="box" size="{hx} {hy} {hz}" pos="{x} {y} {z}" '
+            f'contype="0" conaffinity="1" condim="3" friction="{friction}"/>'
+        )
+    body_lines = "\n".join(bodies)
+    xml = f"""
+<mujoco model="lbr4">
+  <compiler angle="radian" eulerseq="XYZ" autolimits="true"/>
+  <option timestep="0.001" integrator="implicitfast" gravity="0 0 -9.81"/>
+  <worldbody>
+    {table_geom}
+{body_lines}
+  </worldbody>
+</mujoco>
+"""
+    m = mujoco.MjModel.from_xml_string(xml)
+    m.jnt_stiffness[:] = gen.stiffness
+    m.dof_damping[:] = gen.damping
+    return m
+
+
+def velocity_limits():
+    """The URDF's joint velocity limits (rad/s) by joint name."""
+    robot = ET.parse(URDF).getroot()
+    return {
+        j.get("name"): float(j.find("limit").get("velocity"))
+        for j in robot.findall("joint")
+        if j.get("type") == "revolute"
+    }
+
+
+def force_on(model, data, geom):
+    """The force the robot exerts on `geom` (world axes, N), summed over their contacts."""
+    total = np.zeros(3)
+    f = np.zeros(6)
+    for i in range(data.ncon):
+        c = data.contact[i]
+        if geom not in (c.geom1, c.geom2):
+            continue
+        mujoco.mj_contactForce(model, data, i, f)
+        # geom1's force on geom2 in the contact frame (normal first); the frame's rows are its
+        # axes in world coordinates.
+        world = c.frame.reshape(3, 3).T @ f[:3]
+        total += world if c.geom2 == geom else -world
+    return total
