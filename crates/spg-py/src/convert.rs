@@ -2,7 +2,9 @@
 //! scene reader's JSON documents, joint vectors from anything array-like, and JSON back to
 //! Python dicts and lists.
 
-use numpy::{AllowTypeChange, PyArrayLike1};
+use numpy::{
+    AllowTypeChange, PyArrayDescrMethods, PyArrayLike1, PyUntypedArray, PyUntypedArrayMethods,
+};
 use pyo3::exceptions::PyTypeError;
 use pyo3::prelude::*;
 use pyo3::types::{PyBool, PyDict, PyFloat, PyInt, PyList, PyString, PyTuple};
@@ -93,8 +95,19 @@ fn type_name(value: &Bound<'_, PyAny>) -> String {
 }
 
 /// Copies a joint vector (`what`, `n` values) from anything NumPy turns into a 1-D float array
-/// — float or integer arrays, strided views, lists — into `out`.
+/// — float or integer arrays, strided views, lists — into `out`. Complex, boolean, string and
+/// object arrays are refused.
 pub fn joint_vector(value: &Bound<'_, PyAny>, what: &str, out: &mut [f64]) -> PyResult<()> {
+    // NumPy would cast complex, boolean or string arrays to floats; those are not joint values.
+    if let Ok(array) = value.cast::<PyUntypedArray>() {
+        let kind = array.dtype().kind();
+        if !matches!(kind, b'f' | b'i' | b'u') {
+            return Err(PyTypeError::new_err(format!(
+                "{what}: expected real numbers, got an array of dtype {}",
+                array.dtype()
+            )));
+        }
+    }
     let array: PyArrayLike1<'_, f64, AllowTypeChange> = value.extract().map_err(|e| {
         PyTypeError::new_err(format!(
             "{what}: expected a 1-D array of {} numbers ({e})",

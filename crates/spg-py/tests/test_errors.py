@@ -131,3 +131,42 @@ def test_reading_what_is_not_an_output(tmp_path):
     spg.Scene.load(SCENES / "press_release.toml").run(duration=0.1, out=tmp_path)
     with pytest.raises(spg.SpgError, match="no series 'plots/nothing'.*plots/tau_s"):
         spg.read_series(tmp_path / "press_release.rrd", "plots/nothing")
+
+
+ODD_VALUES = [
+    None, True, -1, 2**80, 1e308, -0.0, math.nan, "", "x" * 10_000, b"bytes", [], [[]],
+    [None] * 7, [[1.0] * 7] * 7, {"a": 1}, {1: 2}, object(), np.zeros((0,)),
+    np.zeros((7, 7)), np.array([1 + 2j] * 7), np.array([object()] * 7), range(7),
+]
+
+
+def test_odd_values_raise_python_exceptions_and_never_crash():
+    """Every argument of the constructor and of step given values of the wrong kind: each
+    raises an ordinary exception (a Rust panic would surface as PanicException, which is not
+    an Exception), and the generator still works afterwards."""
+    base = press_release_arguments()
+    urdf = base.pop("urdf")
+    for key in base:
+        for value in ODD_VALUES:
+            args = dict(base, **{key: value})
+            try:
+                spg.SetPointGenerator(urdf, **args)
+            except Exception:
+                pass
+    gen = spg.SetPointGenerator(urdf, **base)
+    q0 = np.array(base["q0"])
+    for value in ODD_VALUES:
+        for call in (lambda: gen.step(0.0, value), lambda: gen.step(0.0, q0, value),
+                     lambda: gen.step(value, q0)):
+            try:
+                call()
+            except Exception:
+                pass
+    assert gen.step(0.0, q0).shape == (7,)
+    for value in ODD_VALUES[:12]:
+        for call in (lambda: spg.Scene.from_toml(value), lambda: spg.read_summary(value),
+                     lambda: spg.read_series(value), lambda: spg.Scene.load(value)):
+            try:
+                call()
+            except Exception:
+                pass
