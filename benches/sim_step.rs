@@ -1,11 +1,13 @@
-//! `sim_step/contact`: one 1 ms physics step (the scenes' stepping: spring-driven joints, one
-//! substep of 4 contact-solver iterations) of the LBR-IV with the tool tip in sliding contact on
-//! the table, readouts included (joint state, IFC torque and energy, contact wrenches);
-//! `…_engine_only`: the same world stepped by the engine alone (the readouts' share is the
-//! difference); `…_old_stepping`: the stepping before (motor-driven joints, 4 substeps of one
-//! iteration), readouts included, in the same run; `…_merged`: the scenes' stepping with the
-//! links fixed to their parent (the LBR-IV's flange and tool) merged into link_7's engine body
-//! (`SimConfig::merge_fixed_links`).
+//! `sim_step/contact`: one 1 ms physics step (the default stepping: spring-driven joints, one
+//! substep of 4 contact-solver iterations, friction in both solver passes, fixed links merged
+//! into their parents' engine bodies) of the LBR-IV with the tool tip in sliding contact on the
+//! table, readouts included (joint state, IFC torque and energy, contact wrenches). In the same
+//! run: `…_engine_only`, the same world stepped by the engine alone (the readouts' share is the
+//! difference); `…_separate_links`, the flange and tool as engine bodies of their own
+//! (`SimConfig::merge_fixed_links` off); `…_relax_pass_friction`, friction in the relax pass
+//! only (`SimConfig::friction_in_bias_pass` off, rapier's default: the stepping that chattered
+//! on the FR3); `…_old_stepping`, the stepping before all of these (motor-driven joints, 4
+//! substeps of one iteration, separate links, relax-pass friction).
 
 use std::hint::black_box;
 
@@ -20,42 +22,69 @@ const Q_DOWN: [f64; 7] = [0.0, 0.6, 0.0, -1.6, 0.0, 0.9416, 0.0];
 
 fn sim_step(c: &mut Criterion) {
     let mut group = c.benchmark_group("sim_step");
-    let scenes = (
-        SimConfig::DEFAULT_SUBSTEPS,
-        SimConfig::DEFAULT_SOLVER_ITERATIONS,
-    );
-    let new = (JointDrive::Spring, scenes);
-    contact(&mut group, "contact", new, true, false);
-    contact(&mut group, "contact_merged", new, true, true);
-    contact(&mut group, "contact_engine_only", new, false, false);
-    contact(
-        &mut group,
-        "contact_old_stepping",
-        (JointDrive::Motor, (4, 1)),
-        true,
-        false,
-    );
+    let default = Stepping::default();
+    contact(&mut group, "contact", default, true);
+    contact(&mut group, "contact_engine_only", default, false);
+    let separate = Stepping {
+        merge_fixed_links: false,
+        ..default
+    };
+    contact(&mut group, "contact_separate_links", separate, true);
+    let relax = Stepping {
+        friction_in_bias_pass: false,
+        ..default
+    };
+    contact(&mut group, "contact_relax_pass_friction", relax, true);
+    let old = Stepping {
+        drive: JointDrive::Motor,
+        substeps: 4,
+        iterations: 1,
+        merge_fixed_links: false,
+        friction_in_bias_pass: false,
+    };
+    contact(&mut group, "contact_old_stepping", old, true);
     group.finish();
 }
 
-/// One bench of the sliding contact with a joint drive, substeps and solver iterations per 1 ms
-/// step, with or without the readouts, with or without the fixed links merged.
+/// The simulator's stepping settings a bench varies.
+#[derive(Clone, Copy)]
+struct Stepping {
+    drive: JointDrive,
+    substeps: usize,
+    iterations: usize,
+    merge_fixed_links: bool,
+    friction_in_bias_pass: bool,
+}
+
+impl Default for Stepping {
+    fn default() -> Stepping {
+        Stepping {
+            drive: JointDrive::default(),
+            substeps: SimConfig::DEFAULT_SUBSTEPS,
+            iterations: SimConfig::DEFAULT_SOLVER_ITERATIONS,
+            merge_fixed_links: SimConfig::DEFAULT_MERGE_FIXED_LINKS,
+            friction_in_bias_pass: SimConfig::DEFAULT_FRICTION_IN_BIAS_PASS,
+        }
+    }
+}
+
+/// One bench of the sliding contact with a stepping, with or without the readouts.
 fn contact(
     group: &mut criterion::BenchmarkGroup<'_, criterion::measurement::WallTime>,
     name: &str,
-    (drive, (substeps, iterations)): (JointDrive, (usize, usize)),
+    stepping: Stepping,
     readouts: bool,
-    merge_fixed_links: bool,
 ) {
     let model = RobotModel::from_urdf_file(URDF, "base_link", "tool_tip").unwrap();
     let mut data = RobotData::new(&model);
     forward_kinematics(&model, &mut data, &Q_DOWN).unwrap();
     let tip = data.frame_pose(model.tip_frame()).translation.vector;
     let mut config = SimConfig::new(URDF, &model, "tool_tip", 200.0, 0.7, Q_DOWN.to_vec()).unwrap();
-    config.substeps = substeps;
-    config.solver_iterations = iterations;
-    config.drive = drive;
-    config.merge_fixed_links = merge_fixed_links;
+    config.substeps = stepping.substeps;
+    config.solver_iterations = stepping.iterations;
+    config.drive = stepping.drive;
+    config.merge_fixed_links = stepping.merge_fixed_links;
+    config.friction_in_bias_pass = stepping.friction_in_bias_pass;
     let mut table = Obstacle::table(tip.x, tip.y, tip.z - 0.015, Vector3::new(0.6, 0.8, 0.1));
     table.friction = 0.3;
     config.obstacles.push(table);

@@ -46,8 +46,19 @@ impl Observer for Chatter {
 }
 
 fn chatter(scene_file: &str, duration: f64, physics_dt: Option<f64>) -> Chatter {
+    chatter_with(scene_file, duration, physics_dt, true)
+}
+
+/// [`chatter`] with friction solved in both contact-solver passes or (`false`) in the relax pass
+/// only.
+fn chatter_with(
+    scene_file: &str,
+    duration: f64,
+    physics_dt: Option<f64>,
+    friction_in_bias_pass: bool,
+) -> Chatter {
     let dir = temp_dir(&format!(
-        "chatter-{}-{}",
+        "chatter-{}-{}-{friction_in_bias_pass}",
         scene_file.replace('/', "-"),
         physics_dt.map_or(0.0, |d| d * 1e4)
     ));
@@ -56,7 +67,8 @@ fn chatter(scene_file: &str, duration: f64, physics_dt: Option<f64>) -> Chatter 
         text = text.edit("physics_dt = 0.001", &format!("physics_dt = {dt}"));
     }
     let path = write_scene(&dir, "scene.toml", &text);
-    let scene = Scene::load(&path).unwrap();
+    let mut scene = Scene::load(&path).unwrap();
+    scene.sim.friction_in_bias_pass = friction_in_bias_pass;
     let mut observer = Chatter {
         from: 3.0,
         pressing: 5.0,
@@ -69,8 +81,9 @@ fn chatter(scene_file: &str, duration: f64, physics_dt: Option<f64>) -> Chatter 
     runner::run(&scene, None, &mut [&mut observer], |_, _| {}).unwrap();
     std::fs::remove_dir_all(&dir).unwrap();
     eprintln!(
-        "{scene_file} (physics dt {physics_dt:?}): {} of {} physics steps out of contact over {} \
-         pressed SPG periods",
+        "{scene_file} (physics dt {physics_dt:?}, friction in the bias pass: \
+         {friction_in_bias_pass}): {} of {} physics steps out of contact over {} pressed SPG \
+         periods",
         observer.out_of_contact, observer.steps, observer.pressed_periods
     );
     observer
@@ -113,6 +126,19 @@ fn the_fr3_stays_in_contact_while_sliding_at_half_millisecond_steps() {
     check(
         &chatter("fr3/press_circle.toml", 22.0, Some(0.0005)),
         "FR3, 0.5 ms",
+    );
+}
+
+/// The detector sees the chatter it is there for: with friction solved in the relax pass only
+/// (rapier's default), the FR3's tool leaves the table on many physics steps while sliding.
+#[test]
+fn the_detector_sees_the_fr3_chatter_with_relax_pass_friction() {
+    let c = chatter_with("fr3/press_circle.toml", 22.0, None, false);
+    assert!(
+        c.out_of_contact >= 20,
+        "{} of {} physics steps out of contact",
+        c.out_of_contact,
+        c.steps
     );
 }
 

@@ -34,10 +34,14 @@ pub struct SimConfig {
     pub setpoint_period: f64,
     /// Whether links fixed to their parent (a flange, a tool) are merged into the parent's
     /// engine body: the same rigid-body dynamics with fewer engine links, a step about 10 %
-    /// cheaper (`sim_step/contact_merged`). Off by default: the merged inertia rounds
-    /// differently, and Table I b without the shuffle, whose ending no stepping resolves, then
-    /// ends with the tool past the obstacle instead of stalled at it (`tests/table1.rs`).
+    /// cheaper (`sim_step/contact` against `sim_step/contact_separate_links`).
     pub merge_fixed_links: bool,
+    /// Whether the contact solver solves friction in both passes of a substep, the bias pass
+    /// that resolves penetration as well as the relax pass (rapier's
+    /// `IntegrationParameters::friction_in_bias_pass`, off in rapier by default). With friction
+    /// in the relax pass only, a tool sliding under a light wrist leaves the table on alternate
+    /// steps (the crate documentation, "Step-rate chatter").
+    pub friction_in_bias_pass: bool,
     /// The table and obstacles.
     pub obstacles: Vec<Obstacle>,
 }
@@ -63,6 +67,10 @@ impl SimConfig {
     pub const DEFAULT_SUBSTEPS: usize = 1;
     /// Contact-solver iterations per substep unless a scene says otherwise.
     pub const DEFAULT_SOLVER_ITERATIONS: usize = 4;
+    /// Fixed links merged into their parents' engine bodies ([`SimConfig::merge_fixed_links`]).
+    pub const DEFAULT_MERGE_FIXED_LINKS: bool = true;
+    /// Friction in both solver passes ([`SimConfig::friction_in_bias_pass`]).
+    pub const DEFAULT_FRICTION_IN_BIAS_PASS: bool = true;
 
     /// The paper's IFC on a model: K on every joint, D for a damping ratio `zeta` at the
     /// stretched arm (`D_i = 2 ζ sqrt(K_i M_ii(0))`), 1 ms physics steps with the default
@@ -88,7 +96,8 @@ impl SimConfig {
             substeps: SimConfig::DEFAULT_SUBSTEPS,
             solver_iterations: SimConfig::DEFAULT_SOLVER_ITERATIONS,
             drive: JointDrive::default(),
-            merge_fixed_links: false,
+            merge_fixed_links: SimConfig::DEFAULT_MERGE_FIXED_LINKS,
+            friction_in_bias_pass: SimConfig::DEFAULT_FRICTION_IN_BIAS_PASS,
             setpoint_period: 0.002,
             obstacles: Vec::new(),
         })

@@ -14,7 +14,8 @@
 //! # Stepping: what a setting buys and costs
 //! The scenes step 1 ms with one substep of 4 contact-solver iterations, the joints driven by
 //! the multibody's implicit joint springs ([`JointDrive::Spring`]; `run.physics_dt`,
-//! `run.substeps`, `run.solver_iterations`, `run.joint_drive`). Profiled (`perf` on the
+//! `run.substeps`, `run.solver_iterations`, `run.joint_drive`), friction solved in both solver
+//! passes and the fixed links merged into their parents' engine bodies (both below). Profiled (`perf` on the
 //! `sim_step` bench), a step's cost is the multibody's mass matrix and kinematics, assembled,
 //! factored and used per substep (about 60 % of a step at 4 substeps): the substeps set the
 //! cost; contact-solver iterations are nearly free (13.8 / 13.4 / 14.2 µs for 1 / 2 / 4 at one
@@ -59,25 +60,31 @@
 //! or the stabilization pass off — but those two let the contact solver add energy (the tank's
 //! passivity bound broke in `tests/contact_stress.rs`) and harden impacts (a table raised into
 //! the tool: 55 N over 10 ms against 30 N allowed); contact softness (15–240 Hz, ζ 1–10), 8
-//! PGS iterations, the prediction distance and the corrective velocity change nothing. The FR3
-//! scenes step with two substeps; the LBR-IV, whose wrist is heavier, does not chatter with one.
+//! PGS iterations, the prediction distance and the corrective velocity change nothing.
+//! The cause: rapier 0.36 solves friction only in each substep's relax pass, not in the bias
+//! pass that resolves the penetration (`IntegrationParameters::friction_in_bias_pass`, off in
+//! rapier by default) — by our reading, the friction impulse the relax pass then adds to the
+//! sliding tool lifts it off through the FR3's light wrist. With friction in both passes
+//! ([`SimConfig::friction_in_bias_pass`], the default) and one substep, the FR3 stays in contact
+//! on every physics step while sliding, at 1 ms and at 0.5 ms, and so does the LBR-IV
+//! (`tests/contact_chatter.rs`, which also checks that the count sees the chatter with relax-pass
+//! friction). It costs about 9 % of a step (`sim_step/contact` against
+//! `sim_step/contact_relax_pass_friction`).
 //!
-//! The cause, found since: rapier 0.36 solves friction only in each substep's relax pass, not in
-//! the bias pass that resolves the penetration (`IntegrationParameters::friction_in_bias_pass`,
-//! off by default) — by our reading, the friction impulse the relax pass then adds to the
-//! sliding tool lifts it off through the FR3's light wrist. With friction in both passes and one
-//! substep (measured), the FR3
-//! stays in contact on every step (0 of 19 000 at 1 ms, 0 of 38 000 at 0.5 ms,
-//! `tests/contact_chatter.rs`) and every other test passes but one on Table I b, whose ending no
-//! stepping resolves: without the shuffle the tool stalls 3.7 s at the obstacle, then slips past it
-//! (the test asks for a final stall in the obstacle). Not yet the default.
+//! **Fixed links merged** ([`SimConfig::merge_fixed_links`], the default): the flange and tool
+//! that hang on link_7 by fixed joints are part of its engine body (inertia combined with the
+//! parallel-axis term, colliders moved) — about 6 % cheaper (`sim_step/contact` against
+//! `sim_step/contact_separate_links`), the same static press to 1e-3 (`tests/physics.rs`) and the
+//! same motion: Table I a's tip to 1e-6 m (the CSV's resolution) with and without, until the
+//! tool's first impact on the obstacle, where rounding sends the two runs different ways. The
+//! figures that move are those of that impact and of Table I b's ending (`tests/table1.rs` says
+//! which and by how much).
 //!
-//! **Fixed links merged** (`SimConfig::merge_fixed_links`, off by default): the flange and tool
-//! that hang on link_7 by fixed joints become part of its engine body — 1.10× cheaper
-//! (`sim_step/contact` 19.60 µs against `sim_step/contact_merged` 17.84 µs, one run), the same
-//! static press to 1e-3 (`tests/physics.rs`). It stays off because the merged inertia rounds
-//! differently, and Table I b without the shuffle — whose ending no stepping resolves — then
-//! ends with the tool past the obstacle instead of stalled at it.
+//! Against MuJoCo 4.1 on the same scene (`python3 benches/mujoco/sim_step_ratio.py`, three
+//! rounds in turn): 2.25× MuJoCo's step with both defaults (17.4 µs against 7.7 µs). The target
+//! of 2× is not met; the profile (`perf` on `sim_step/contact`) is rapier's multibody —
+//! `update_mass_matrix` with its `quadform` 32 %, forward kinematics 7 %, the LU solves 7 % —
+//! which the workbench does not control.
 //!
 //! Not changed: contacts are recomputed every step (`contact_recycling` off, for exact
 //! readouts); every robot link's colliders take part (self-contacts off) — with the tool alone

@@ -96,6 +96,7 @@ impl Simulation {
         world.integration_parameters.num_internal_pgs_iterations = config.solver_iterations;
         // Exact per-step contact readouts: recompute contacts every step.
         world.integration_parameters.contact_recycling = false;
+        world.integration_parameters.friction_in_bias_pass = config.friction_in_bias_pass;
 
         let options = UrdfLoaderOptions {
             make_roots_fixed: true,

@@ -259,7 +259,8 @@ fn sim_config(
         solver_iterations: run.solver_iterations,
         drive: run.joint_drive.into(),
         setpoint_period: spg.dt,
-        merge_fixed_links: false,
+        merge_fixed_links: SimConfig::DEFAULT_MERGE_FIXED_LINKS,
+        friction_in_bias_pass: SimConfig::DEFAULT_FRICTION_IN_BIAS_PASS,
         obstacles,
     };
     sim.validate(model.dof()).map_err(|e| match e {
