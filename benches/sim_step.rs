@@ -6,8 +6,10 @@
 //! difference); `…_separate_links`, the flange and tool as engine bodies of their own
 //! (`SimConfig::merge_fixed_links` off); `…_relax_pass_friction`, friction in the relax pass
 //! only (`SimConfig::friction_in_bias_pass` off, rapier's default: the stepping that chattered
-//! on the FR3); `…_old_stepping`, the stepping before all of these (motor-driven joints, 4
-//! substeps of one iteration, separate links, relax-pass friction).
+//! on the FR3); `…_every_limit_row`, every limited joint's limit constraint handed to the engine
+//! every step (`SimConfig::prune_idle_limits` off, rapier's way); `…_old_stepping`, the stepping
+//! before all of these (motor-driven joints, 4 substeps of one iteration, separate links,
+//! relax-pass friction, every limit row).
 
 use std::hint::black_box;
 
@@ -30,6 +32,11 @@ fn sim_step(c: &mut Criterion) {
         ..default
     };
     contact(&mut group, "contact_separate_links", separate, true);
+    let every_limit = Stepping {
+        prune_idle_limits: false,
+        ..default
+    };
+    contact(&mut group, "contact_every_limit_row", every_limit, true);
     let relax = Stepping {
         friction_in_bias_pass: false,
         ..default
@@ -41,6 +48,7 @@ fn sim_step(c: &mut Criterion) {
         iterations: 1,
         merge_fixed_links: false,
         friction_in_bias_pass: false,
+        prune_idle_limits: false,
     };
     contact(&mut group, "contact_old_stepping", old, true);
     group.finish();
@@ -54,6 +62,7 @@ struct Stepping {
     iterations: usize,
     merge_fixed_links: bool,
     friction_in_bias_pass: bool,
+    prune_idle_limits: bool,
 }
 
 impl Default for Stepping {
@@ -64,6 +73,7 @@ impl Default for Stepping {
             iterations: SimConfig::DEFAULT_SOLVER_ITERATIONS,
             merge_fixed_links: SimConfig::DEFAULT_MERGE_FIXED_LINKS,
             friction_in_bias_pass: SimConfig::DEFAULT_FRICTION_IN_BIAS_PASS,
+            prune_idle_limits: SimConfig::DEFAULT_PRUNE_IDLE_LIMITS,
         }
     }
 }
@@ -85,6 +95,7 @@ fn contact(
     config.drive = stepping.drive;
     config.merge_fixed_links = stepping.merge_fixed_links;
     config.friction_in_bias_pass = stepping.friction_in_bias_pass;
+    config.prune_idle_limits = stepping.prune_idle_limits;
     let mut table = Obstacle::table(tip.x, tip.y, tip.z - 0.015, Vector3::new(0.6, 0.8, 0.1));
     table.friction = 0.3;
     config.obstacles.push(table);

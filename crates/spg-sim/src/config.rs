@@ -42,6 +42,13 @@ pub struct SimConfig {
     /// in the relax pass only, a tool sliding under a light wrist leaves the table on alternate
     /// steps (the crate documentation, "Step-rate chatter").
     pub friction_in_bias_pass: bool,
+    /// Whether a spring-driven joint's limit constraint reaches the engine only near the limit
+    /// (within twice a step's travel at its last velocity). rapier builds every limited joint's
+    /// constraint every step, and one whose joint starts the step inside its limits is bounded
+    /// to a zero impulse: leaving it out is the same step (`tests/physics.rs` compares the two),
+    /// about 19 % cheaper on the LBR-IV (`sim_step/contact` against
+    /// `sim_step/contact_every_limit_row`).
+    pub prune_idle_limits: bool,
     /// The table and obstacles.
     pub obstacles: Vec<Obstacle>,
 }
@@ -71,6 +78,8 @@ impl SimConfig {
     pub const DEFAULT_MERGE_FIXED_LINKS: bool = true;
     /// Friction in both solver passes ([`SimConfig::friction_in_bias_pass`]).
     pub const DEFAULT_FRICTION_IN_BIAS_PASS: bool = true;
+    /// Limit constraints only near the limits ([`SimConfig::prune_idle_limits`]).
+    pub const DEFAULT_PRUNE_IDLE_LIMITS: bool = true;
 
     /// The paper's IFC on a model: K on every joint, D for a damping ratio `zeta` at the
     /// stretched arm (`D_i = 2 ζ sqrt(K_i M_ii(0))`), 1 ms physics steps with the default
@@ -98,6 +107,7 @@ impl SimConfig {
             drive: JointDrive::default(),
             merge_fixed_links: SimConfig::DEFAULT_MERGE_FIXED_LINKS,
             friction_in_bias_pass: SimConfig::DEFAULT_FRICTION_IN_BIAS_PASS,
+            prune_idle_limits: SimConfig::DEFAULT_PRUNE_IDLE_LIMITS,
             setpoint_period: 0.002,
             obstacles: Vec::new(),
         })

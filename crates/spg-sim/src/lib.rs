@@ -80,11 +80,21 @@
 //! figures that move are those of that impact and of Table I b's ending (`tests/table1.rs` says
 //! which and by how much).
 //!
+//! **Idle limit rows left out** ([`SimConfig::prune_idle_limits`], the default): rapier builds a
+//! constraint for every limited joint every step — an inverse-mass solve to set it up and a row
+//! in every solver iteration of both passes — though one whose joint starts the step inside its
+//! limits is bounded to a zero impulse and does nothing. The simulator hands the engine a
+//! spring-driven joint's limit only within twice a step's travel of it (and always a
+//! motor-driven joint's, whose target the limit clamps): bit for bit the same step
+//! (`tests/physics.rs`, a joint driven into its stop while the tool slides), about 1.16× cheaper
+//! (`sim_step/contact` against `sim_step/contact_every_limit_row`).
+//!
 //! Against MuJoCo 4.1 on the same scene (`python3 benches/mujoco/sim_step_ratio.py`, three
-//! rounds in turn): 2.25× MuJoCo's step with both defaults (17.4 µs against 7.7 µs). The target
-//! of 2× is not met; the profile (`perf` on `sim_step/contact`) is rapier's multibody —
-//! `update_mass_matrix` with its `quadform` 32 %, forward kinematics 7 %, the LU solves 7 % —
-//! which the workbench does not control.
+//! rounds in turn): 2.25× MuJoCo's step with friction in both passes and the links merged, 2.00×
+//! with the idle limit rows left out as well (rounds 1.73, 2.00, 2.05 on a noisy machine). What
+//! is left is rapier's multibody (`perf` on `sim_step/contact`: `update_mass_matrix` with its
+//! `quadform` 36 %, forward kinematics 8 %, the narrow phase 5 %), which the workbench does not
+//! control.
 //!
 //! Not changed: contacts are recomputed every step (`contact_recycling` off, for exact
 //! readouts); every robot link's colliders take part (self-contacts off) — with the tool alone

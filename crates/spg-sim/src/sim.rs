@@ -18,6 +18,9 @@ struct EngineJoint {
     axis: JointAxis,
     coordinate: usize,
     effort: f64,
+    /// Whether the URDF limits the joint's position (the engine's limit constraint, which
+    /// [`Simulation::drive_joints`] hands the solver only near the limit).
+    limited: bool,
 }
 
 /// The rapier multibody LBR-IV (or any URDF chain) under joint impedance control, with gravity
@@ -157,13 +160,21 @@ impl Simulation {
                 JointKind::Prismatic => (JointAxis::LinX, 0),
                 _ => (JointAxis::AngX, 3),
             };
-            let (_, link_id) = world.multibody_joints.get(handle).expect("inserted above");
+            let (mb, link_id) = world.multibody_joints.get(handle).expect("inserted above");
+            let limited = mb
+                .link(link_id)
+                .expect("inserted above")
+                .joint
+                .data
+                .limit_axes
+                .contains(JointAxesMask::from(axis));
             joints.push(EngineJoint {
                 handle,
                 link_id,
                 axis,
                 coordinate,
                 effort: joint.limits.effort,
+                limited,
             });
         }
 
@@ -253,6 +264,12 @@ impl Simulation {
     /// [`Readout::tau`] reports), or the force-based motor, for every joint under
     /// [`JointDrive::Motor`] and for a joint whose torque at the step's start exceeds its effort
     /// limit, which the motor clamps.
+    ///
+    /// It also hands the engine a spring-driven joint's limit constraint only when the joint is
+    /// near its limit ([`SimConfig::prune_idle_limits`]): rapier builds a limited joint's
+    /// constraint every step (an inverse-mass solve and a row for every solver iteration), but
+    /// one whose joint starts the step inside its limits is bounded to a zero impulse and does
+    /// nothing.
     fn drive_joints(&mut self) {
         let (mb, _) = self
             .world
@@ -267,6 +284,23 @@ impl Simulation {
             let link = mb.link_mut(j.link_id).expect("valid link");
             let dof = link.assembly_id();
             let joint = &mut link.joint;
+            if j.limited {
+                let at = joint.coords()[j.coordinate];
+                let limits = joint.data.limits[j.axis as usize];
+                let margin = 2.0 * (self.readout.qdot[i].abs() * self.config.dt) as f32 + 1e-6;
+                let mask = JointAxesMask::from(j.axis);
+                // A motor-driven joint keeps its limit: the motor's target velocity is clamped
+                // by it.
+                if !self.config.prune_idle_limits
+                    || clamped
+                    || at < limits.min + margin
+                    || at > limits.max - margin
+                {
+                    joint.data.limit_axes.insert(mask);
+                } else {
+                    joint.data.limit_axes.remove(mask);
+                }
+            }
             if clamped {
                 joint.set_spring(j.coordinate, 0.0, 0.0);
                 joint

@@ -406,3 +406,64 @@ fn bad_configurations_name_the_field() {
     assert!(sim.set_setpoint(&[f64::NAN; 7]).is_err());
     assert_eq!(sim.setpoint(), Q_DOWN);
 }
+
+/// Handing the engine a joint's limit constraint only near the limit
+/// (`SimConfig::prune_idle_limits`) is the same step as rapier's way, a row for every limited
+/// joint every step: while the tool slides on the table with friction, and while the last joint
+/// is driven through its limit into the stop and held there.
+#[test]
+fn limit_constraints_only_near_the_limits_change_nothing() {
+    let run = |prune: bool| {
+        let tip = tip_of(&Q_DOWN);
+        let mut cfg = config(&Q_DOWN);
+        cfg.prune_idle_limits = prune;
+        let mut table = Obstacle::table(tip.x, tip.y, tip.z - 0.01, Vector3::new(0.6, 0.8, 0.1));
+        table.friction = 0.3;
+        cfg.obstacles.push(table);
+        let upper = model().joints()[6].limits.upper;
+        let mut sim = Simulation::new(cfg).unwrap();
+        let mut trace = Vec::new();
+        let mut q_v = Q_DOWN;
+        for k in 0..3000 {
+            let t = k as f64 * 1e-3;
+            q_v[0] = 0.15 * (2.0 * t).sin();
+            // Joint 7 runs through its limit at 1.5 rad/s to a set-point 0.2 rad beyond it.
+            q_v[6] = (1.5 * t).min(upper + 0.2);
+            sim.set_setpoint(&q_v).unwrap();
+            let r = sim.step();
+            trace.push((
+                r.q.clone(),
+                r.qdot.clone(),
+                r.tau.clone(),
+                r.tool_wrench_impulse,
+            ));
+        }
+        (trace, upper)
+    };
+    let (pruned, upper) = run(true);
+    let (every, _) = run(false);
+    let last = &pruned.last().unwrap().0;
+    assert!(
+        last[6] > upper - 1e-3 && last[6] < upper + 0.05,
+        "joint 7 at its stop: {} against {upper}",
+        last[6]
+    );
+    assert!(
+        pruned.last().unwrap().3.z.abs() > 0.1,
+        "the tool pressed on the table"
+    );
+    let mut worst = 0.0f64;
+    for ((q, qdot, tau, w), (q2, qdot2, tau2, w2)) in pruned.iter().zip(&every) {
+        for (a, b) in q
+            .iter()
+            .chain(qdot)
+            .chain(tau)
+            .zip(q2.iter().chain(qdot2).chain(tau2))
+        {
+            worst = worst.max((a - b).abs());
+        }
+        worst = worst.max((w - w2).abs().max());
+    }
+    eprintln!("largest difference over 3 s: {worst:e}");
+    assert_eq!(worst, 0.0, "the two steppings differ by up to {worst:e}");
+}

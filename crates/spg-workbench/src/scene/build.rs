@@ -261,6 +261,7 @@ fn sim_config(
         setpoint_period: spg.dt,
         merge_fixed_links: SimConfig::DEFAULT_MERGE_FIXED_LINKS,
         friction_in_bias_pass: SimConfig::DEFAULT_FRICTION_IN_BIAS_PASS,
+        prune_idle_limits: SimConfig::DEFAULT_PRUNE_IDLE_LIMITS,
         obstacles,
     };
     sim.validate(model.dof()).map_err(|e| match e {
