@@ -33,8 +33,8 @@ pub struct SimConfig {
     /// How long a set-point is held (zero-order hold, s): a multiple of `dt`.
     pub setpoint_period: f64,
     /// Whether links fixed to their parent (a flange, a tool) are merged into the parent's
-    /// engine body: the same rigid-body dynamics with fewer engine links, a step about 10 %
-    /// cheaper (`sim_step/contact` against `sim_step/contact_separate_links`).
+    /// engine body: the same rigid-body dynamics with fewer engine links, a step 4–6 % cheaper
+    /// (`sim_step/contact` against `sim_step/contact_separate_links`).
     pub merge_fixed_links: bool,
     /// Whether the contact solver solves friction in both passes of a substep, the bias pass
     /// that resolves penetration as well as the relax pass (rapier's
@@ -46,8 +46,8 @@ pub struct SimConfig {
     /// (within twice a step's travel at its last velocity). rapier builds every limited joint's
     /// constraint every step, and one whose joint starts the step inside its limits is bounded
     /// to a zero impulse: leaving it out is the same step (`tests/physics.rs` compares the two),
-    /// about 19 % cheaper on the LBR-IV (`sim_step/contact` against
-    /// `sim_step/contact_every_limit_row`).
+    /// 1.11× cheaper on the LBR-IV (`sim_step/contact` against
+    /// `sim_step/contact_every_limit_row`, one run).
     pub prune_idle_limits: bool,
     /// The table and obstacles.
     pub obstacles: Vec<Obstacle>,

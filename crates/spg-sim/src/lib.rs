@@ -15,12 +15,13 @@
 //! The scenes step 1 ms with one substep of 4 contact-solver iterations, the joints driven by
 //! the multibody's implicit joint springs ([`JointDrive::Spring`]; `run.physics_dt`,
 //! `run.substeps`, `run.solver_iterations`, `run.joint_drive`), friction solved in both solver
-//! passes and the fixed links merged into their parents' engine bodies (both below). Profiled (`perf` on the
-//! `sim_step` bench), a step's cost is the multibody's mass matrix and kinematics, assembled,
+//! passes, the fixed links merged into their parents' engine bodies and idle joint-limit rows
+//! left out (all three below). Profiled (`perf` on the `sim_step` bench), a step's cost is the multibody's mass matrix and kinematics, assembled,
 //! factored and used per substep (about 60 % of a step at 4 substeps): the substeps set the
 //! cost; contact-solver iterations are nearly free (13.8 / 13.4 / 14.2 µs for 1 / 2 / 4 at one
-//! substep, one run) and the readouts add about 1.3 µs. Measured on the project's 2-core machine (`sim_step` bench, the
-//! tool sliding on the table, readouts included; the first two rows in one run) and the suites:
+//! substep, one run) and the readouts add about 1.3 µs. Measured on the project's 2-core
+//! machine when the spring drive came (`sim_step` bench, the tool sliding on the table, readouts
+//! included; the first two rows in one run) and the suites:
 //!
 //! | joints | substeps × iterations | `sim_step` median | physics tests | workspace tests |
 //! |---|---|---|---|---|
@@ -68,13 +69,13 @@
 //! ([`SimConfig::friction_in_bias_pass`], the default) and one substep, the FR3 stays in contact
 //! on every physics step while sliding, at 1 ms and at 0.5 ms, and so does the LBR-IV
 //! (`tests/contact_chatter.rs`, which also checks that the count sees the chatter with relax-pass
-//! friction). It costs about 9 % of a step (`sim_step/contact` against
-//! `sim_step/contact_relax_pass_friction`).
+//! friction). It costs 2–9 % of a step (`sim_step/contact` against
+//! `sim_step/contact_relax_pass_friction`, two runs).
 //!
 //! **Fixed links merged** ([`SimConfig::merge_fixed_links`], the default): the flange and tool
 //! that hang on link_7 by fixed joints are part of its engine body (inertia combined with the
-//! parallel-axis term, colliders moved) — about 6 % cheaper (`sim_step/contact` against
-//! `sim_step/contact_separate_links`), the same static press to 1e-3 (`tests/physics.rs`) and the
+//! parallel-axis term, colliders moved) — 4–6 % cheaper (`sim_step/contact` against
+//! `sim_step/contact_separate_links`, two runs), the same static press to 1e-3 (`tests/physics.rs`) and the
 //! same motion: Table I a's tip to 1e-6 m (the CSV's resolution) with and without, until the
 //! tool's first impact on the obstacle, where rounding sends the two runs different ways. The
 //! figures that move are those of that impact and of Table I b's ending (`tests/table1.rs` says
@@ -86,8 +87,8 @@
 //! limits is bounded to a zero impulse and does nothing. The simulator hands the engine a
 //! spring-driven joint's limit only within twice a step's travel of it (and always a
 //! motor-driven joint's, whose target the limit clamps): bit for bit the same step
-//! (`tests/physics.rs`, a joint driven into its stop while the tool slides), about 1.16× cheaper
-//! (`sim_step/contact` against `sim_step/contact_every_limit_row`).
+//! (`tests/physics.rs`, a joint driven into its stop while the tool slides), 1.11× cheaper
+//! (`sim_step/contact` against `sim_step/contact_every_limit_row`, one run).
 //!
 //! Against MuJoCo 4.1 on the same scene (`python3 benches/mujoco/sim_step_ratio.py`, three
 //! rounds in turn): 2.25× MuJoCo's step with friction in both passes and the links merged, 2.00×
