@@ -36,9 +36,9 @@ import mink  # noqa: E402
 import mujoco  # noqa: E402
 
 import spg  # noqa: E402
-from lbr4_mujoco import Q0, URDF, model, velocity_limits  # noqa: E402
+from lbr4_mujoco import Q0, model, velocity_limits  # noqa: E402
+from mink_side_by_side import START, TIMES, spg_generator  # noqa: E402
 
-START = [0.0, 0.40, 0.0, -1.85, 0.0, 0.8416, 0.0]
 OFFSET = np.array([0.0, 0.05, 0.0])
 
 
@@ -53,19 +53,8 @@ def clock_pair():
 
 
 def spg_calls(calls, target):
-    gen = spg.SetPointGenerator(
-        URDF, q0=START, stiffness=200.0, damping_ratio=0.7, acceleration_limit=20.0, dt=0.002,
-        stack=[
-            {"name": "orientation", "tasks": [{
-                "name": "orientation", "type": "cartesian_pose", "axes": ["rx", "ry", "rz"],
-                "target": [0.0, 0.0, 0.0], "gain": 10.0}]},
-            {"name": "position", "tasks": [{
-                "name": "position", "type": "cartesian_pose", "axes": ["x", "y", "z"],
-                "target": list(target), "gain": 10.0}]},
-            {"name": "posture", "tasks": [{
-                "name": "posture", "type": "joint_position", "target": Q0, "gain": 0.5}]},
-        ],
-    )
+    # The example's stack, its waypoints all at the one target.
+    gen = spg_generator([list(target)] * len(TIMES))
     q = np.array(START)
     qdot = np.zeros(7)
     python, rust = [], []
