@@ -14,9 +14,11 @@ workbench computes it), the tool pressed on a table (friction 0.3) and sliding: 
 its own C loop; the Python side of that loop is timed on an empty model and printed (well under
 a microsecond per step).
 
-First the Rust bench runs (`cargo bench --bench sim_step -- 'sim_step/contact$'`, its median
-parsed from criterion's output), then MuJoCo, one right after the other on the same machine;
-three such rounds by default, and the median of their ratios.
+Each round times MuJoCo, then the Rust bench (`cargo bench --bench sim_step --
+'sim_step/contact$'`, 3 s of measurement, its median parsed from criterion's output), then
+MuJoCo again, one right after the other on the same machine, and sets the Rust step against the
+mean of the two MuJoCo timings around it; five rounds by default, and the median of their
+ratios.
 """
 
 import argparse
@@ -128,7 +130,8 @@ def mujoco_step_seconds(steps, chunk):
 
 def rust_step_seconds():
     out = subprocess.run(
-        ["cargo", "bench", "--bench", "sim_step", "--", "sim_step/contact$"],
+        ["cargo", "bench", "--bench", "sim_step", "--", "sim_step/contact$",
+         "--warm-up-time", "1", "--measurement-time", "3"],
         cwd=ROOT,
         capture_output=True,
         text=True,
@@ -143,24 +146,29 @@ def rust_step_seconds():
 
 def main():
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--steps", type=int, default=20000)
+    parser.add_argument("--steps", type=int, default=200000,
+                        help="MuJoCo steps timed in each half of a round")
     parser.add_argument(
         "--chunk", type=int, default=10, help="steps per set-point update (C loop length)"
     )
     parser.add_argument("--no-cargo", action="store_true", help="time MuJoCo only")
     parser.add_argument(
-        "--rounds", type=int, default=3,
-        help="Rust, then MuJoCo, this many times in turn: the machine's load drifts between "
-             "two timings, so the ratio of each round and their median are printed",
+        "--rounds", type=int, default=5,
+        help="MuJoCo, Rust, MuJoCo, this many times: the machine's load drifts between two "
+             "timings, so each round sets the Rust step against the mean of the MuJoCo timings "
+             "around it, and the rounds' ratios and their median are printed",
     )
     args = parser.parse_args()
     ratios = []
     for k in range(1 if args.no_cargo else max(1, args.rounds)):
+        before, overhead, normal, version = mujoco_step_seconds(args.steps, args.chunk)
         rust = None if args.no_cargo else rust_step_seconds()
-        step, overhead, normal, version = mujoco_step_seconds(args.steps, args.chunk)
-        print(f"round {k + 1}: MuJoCo {version}: {step * 1e6:.2f} µs per 1 ms step, set-point "
-              f"moved every {args.chunk} steps (the same loop on an empty model: "
-              f"{overhead * 1e6:.2f} µs per step), pressing {normal:.1f} N on average after 0.5 s")
+        after = mujoco_step_seconds(args.steps, args.chunk)[0] if rust is not None else before
+        step = (before + after) / 2
+        print(f"round {k + 1}: MuJoCo {version}: {step * 1e6:.2f} µs per 1 ms step "
+              f"({before * 1e6:.2f} before, {after * 1e6:.2f} after), set-point moved every "
+              f"{args.chunk} steps (the same loop on an empty model: {overhead * 1e6:.2f} µs per "
+              f"step), pressing {normal:.1f} N on average after 0.5 s")
         if rust is not None:
             ratios.append(rust / step)
             print(f"round {k + 1}: sim_step/contact (criterion median): {rust * 1e6:.2f} µs; "

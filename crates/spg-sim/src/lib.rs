@@ -91,8 +91,9 @@
 //! (`sim_step/contact` against `sim_step/contact_every_limit_row`, one run).
 //!
 //! Against MuJoCo 4.1 on the same scene (`python3 benches/mujoco/sim_step_ratio.py`, three
-//! rounds in turn): 2.25× MuJoCo's step with friction in both passes and the links merged, 2.00×
-//! with the idle limit rows left out as well (rounds 1.73, 2.00, 2.05 on a noisy machine). What
+//! rounds in turn): 2.25× MuJoCo's step with friction in both passes and the links merged; about
+//! 2× with the idle limit rows left out as well (medians 2.00× and 2.04× in two runs, rounds from
+//! 1.69 to 2.60 on a noisy machine). What
 //! is left is rapier's multibody (`perf` on `sim_step/contact`: `update_mass_matrix` with its
 //! `quadform` 36 %, forward kinematics 8 %, the narrow phase 5 %), which the workbench does not
 //! control.
