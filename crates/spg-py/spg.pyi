@@ -7,6 +7,7 @@ outputs back. Errors are `SceneError` and `SpgError` (both `ValueError`s) with t
 """
 
 from os import PathLike
+from pathlib import Path
 from typing import Any, Callable, Dict, List, Mapping, Optional, Sequence, Tuple, Union
 
 import numpy as np
@@ -56,7 +57,8 @@ class Scene:
     def name(self) -> str:
         """The file stem; outputs are ``<name>.summary.json``, ``<name>.rrd``, …"""
     @property
-    def path(self) -> str: ...
+    def path(self) -> Path:
+        """The scene file's path."""
     @property
     def description(self) -> str: ...
     @property

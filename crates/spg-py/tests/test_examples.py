@@ -38,3 +38,20 @@ def test_spg_and_mink_follow_the_same_waypoints(tmp_path):
         # impedance, a few millimetres.
         assert r[name]["tip_error_rms_mm"] < 20.0, r
     assert "tip error RMS" in out
+
+
+def test_the_front_pages_python_example_runs(tmp_path):
+    """README.md's Python block, run as it stands from a folder that has the repository's scenes
+    and assets (it writes recordings/ there)."""
+    readme = (ROOT / "README.md").read_text()
+    start = readme.index("```python\nimport spg\n") + len("```python\n")
+    code = readme[start:readme.index("```", start)]
+    for folder in ("scenes", "assets"):
+        (tmp_path / folder).symlink_to(ROOT / folder)
+    done = subprocess.run(
+        [sys.executable, "-c", code], cwd=tmp_path, capture_output=True, text=True, timeout=300
+    )
+    assert done.returncode == 0, done.stderr
+    steps, status, _ = done.stdout.split(" ", 2)
+    assert steps == "2500" and status == "Solved", done.stdout
+    assert (tmp_path / "recordings" / "table1_c.summary.json").exists()
