@@ -43,26 +43,25 @@ EDITS = [
 
 
 @pytest.mark.parametrize("name, old, new, key", EDITS, ids=[e[0] for e in EDITS])
-def test_a_bad_scene_raises_the_message_spg_check_prints(name, old, new, key):
+def test_a_bad_scene_raises_the_message_spg_check_prints(tmp_path, name, old, new, key):
     assert old in BASE, f"{name}: the edit no longer applies to table1_c.toml"
     text = BASE.replace(old, new, 1)
-    # The URDF is relative to the scene: put the scene where its assets are found.
-    path = SCENES / f".test_errors_{name}.toml"
+    # The URDF is relative to the scene: the scene in a scenes/ folder beside the assets.
+    (tmp_path / "assets").symlink_to(SCENES.parent / "assets")
+    (tmp_path / "scenes").mkdir()
+    path = tmp_path / "scenes" / f"{name}.toml"
     path.write_text(text)
-    try:
-        expected = cli_error("check", path)
-        with pytest.raises(spg.SceneError) as loaded:
-            spg.Scene.load(path)
-        assert str(loaded.value) == expected
-        e = loaded.value
-        assert isinstance(e, ValueError)
-        assert e.file == str(path) and e.key == key, (e.file, e.key, e.reason)
-        assert str(e).endswith(e.reason)
-        with pytest.raises(spg.SceneError) as parsed:
-            spg.Scene.from_toml(text, path=path)
-        assert str(parsed.value) == expected
-    finally:
-        path.unlink()
+    expected = cli_error("check", path)
+    with pytest.raises(spg.SceneError) as loaded:
+        spg.Scene.load(path)
+    assert str(loaded.value) == expected
+    e = loaded.value
+    assert isinstance(e, ValueError)
+    assert e.file == str(path) and e.key == key, (e.file, e.key, e.reason)
+    assert str(e).endswith(e.reason)
+    with pytest.raises(spg.SceneError) as parsed:
+        spg.Scene.from_toml(text, path=path)
+    assert str(parsed.value) == expected
 
 
 def test_the_toml_line_is_given_where_known():
