@@ -1,12 +1,13 @@
 //! `spg`, the Python package: the set-point generator and the workbench's scenes, runs and
 //! recordings from Python (PyO3; built by maturin, `pip install ./crates/spg-py`).
 //!
-//! - [`scene::Scene`]: a scene file (or TOML text) loaded and checked as `spg check` does, run as
-//!   `spg run` runs it (same outputs, same summary);
-//! - [`generator::SetPointGenerator`]: the SPG stepped from Python — NumPy arrays in and out, the
-//!   GIL released while it steps, so it sits inside someone else's simulator or loop;
-//! - [`results`]: summaries and recorded series read back as dicts and arrays;
-//! - [`errors`]: `spg.SceneError` and `spg.SpgError` (both `ValueError`s), carrying the CLI's
+//! - `spg.Scene` (`scene.rs`): a scene file (or TOML text) loaded and checked as `spg check`
+//!   does, run as `spg run` runs it (same outputs, same summary);
+//! - `spg.SetPointGenerator` (`generator.rs`): the SPG stepped from Python — NumPy arrays in and
+//!   out, the GIL released while it steps, so it sits inside someone else's simulator or loop;
+//! - `spg.read_summary`, `spg.read_series` (`results.rs`): summaries and recorded series read
+//!   back as dicts and arrays;
+//! - `errors.rs`: `spg.SceneError` and `spg.SpgError` (both `ValueError`s), carrying the CLI's
 //!   messages.
 //!
 //! A thin layer: every check, default and message comes from the crates underneath (the scene
