@@ -92,8 +92,8 @@
 //!
 //! Against MuJoCo 4.1 on the same scene (`python3 benches/mujoco/sim_step_ratio.py`, three
 //! rounds in turn): 2.25× MuJoCo's step with friction in both passes and the links merged; about
-//! 2× with the idle limit rows left out as well (medians 2.00× and 2.04× in two runs, rounds from
-//! 1.69 to 2.60 on a noisy machine). What
+//! 2× with the idle limit rows left out as well (2.00× in a quiet hour, rounds 1.91–2.12; 2.04× in
+//! a noisy one). What
 //! is left is rapier's multibody (`perf` on `sim_step/contact`: `update_mass_matrix` with its
 //! `quadform` 36 %, forward kinematics 8 %, the narrow phase 5 %), which the workbench does not
 //! control.
