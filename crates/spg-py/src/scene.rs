@@ -4,6 +4,7 @@ use std::path::PathBuf;
 use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, Ordering};
 
+use pyo3::exceptions::{PyKeyboardInterrupt, PyTypeError};
 use pyo3::prelude::*;
 use pyo3::types::{PyDict, PyList};
 use spg_robot::Geometry;
@@ -188,6 +189,14 @@ impl Scene {
                 "duration: must be positive, got {d}"
             )));
         }
+        if let Some(f) = &progress
+            && !f.bind(py).is_callable()
+        {
+            return Err(PyTypeError::new_err(format!(
+                "progress: expected a callable taking (steps_done, steps_total), got {}",
+                f.bind(py).get_type().name()?
+            )));
+        }
         let out = out.unwrap_or_else(|| self.inner.output_dir());
         std::fs::create_dir_all(&out).map_err(|e| {
             SpgError::new_err(format!(
@@ -224,13 +233,11 @@ impl Scene {
         });
         let outputs = result.map_err(|e| run_error(&e))?;
         if let Some(e) = raised {
-            return Err(
-                if e.is_instance_of::<pyo3::exceptions::PyKeyboardInterrupt>(py) {
-                    interrupted(&outputs.written)
-                } else {
-                    e
-                },
-            );
+            return Err(if e.is_instance_of::<PyKeyboardInterrupt>(py) {
+                interrupted(&outputs.written)
+            } else {
+                e
+            });
         }
         let summary =
             serde_json::to_value(&outputs.summary).map_err(|e| SpgError::new_err(e.to_string()))?;

@@ -85,6 +85,9 @@ def test_bad_run_arguments(tmp_path):
     for d in (0.0, -1.0, float("nan")):
         with pytest.raises(spg.SpgError, match="duration: must be positive"):
             scene.run(duration=d, out=tmp_path)
+    with pytest.raises(TypeError, match="progress: expected a callable"):
+        scene.run(duration=0.1, out=tmp_path, progress=5)
+    assert os.listdir(tmp_path) == [], "nothing written"
     blocker = tmp_path / "file"
     blocker.write_text("")
     with pytest.raises(spg.SpgError, match="cannot create the output folder"):
