@@ -261,8 +261,8 @@ fn run(name: &str) -> (Checks, runner::RunStats) {
     };
     let stats = runner::run(&scene, None, &mut [&mut checks], |_, _| {}).unwrap();
     eprintln!(
-        "{name}: h_s normal within {:.3} N of 10 N ({:.3} N against the obstacle); true normal force − h_s: {:.3} N RMS; \
-         in-plane error {:.2} mm RMS where the path is clear; longest stall {:.1} s",
+        "{name}: h_s normal within {:.3} N of 10 N ({:.3} N against the obstacle); true normal \
+         force − h_s: {:.3} N RMS; in-plane error {:.2} mm RMS where the path is clear; longest stall {:.1} s",
         checks.h_s_error,
         checks.h_s_obstacle_error,
         (checks.estimate_sq / checks.settled as f64).sqrt(),

@@ -39,10 +39,7 @@ pub fn to_json(value: &Bound<'_, PyAny>, key: &str) -> Result<Value, NotSceneDat
         };
     }
     if let Ok(f) = value.cast::<PyFloat>() {
-        let x = f.value();
-        return Number::from_f64(x)
-            .map(Value::Number)
-            .ok_or_else(|| fail(format!("must be a finite number, got {x}")));
+        return finite_number(f.value(), key);
     }
     if let Ok(s) = value.cast::<PyString>() {
         return Ok(Value::String(s.to_string()));
@@ -84,6 +81,17 @@ pub fn to_json(value: &Bound<'_, PyAny>, key: &str) -> Result<Value, NotSceneDat
         "expected a number, string, bool, list or dict, got {}",
         type_name(value)
     )))
+}
+
+/// A float as a JSON number: finite, or refused (JSON has no NaN or infinity, and no scene value
+/// may be one).
+pub fn finite_number(x: f64, key: &str) -> Result<Value, NotSceneData> {
+    Number::from_f64(x)
+        .map(Value::Number)
+        .ok_or_else(|| NotSceneData {
+            key: key.to_string(),
+            reason: format!("must be a finite number, got {x}"),
+        })
 }
 
 fn type_name(value: &Bound<'_, PyAny>) -> String {

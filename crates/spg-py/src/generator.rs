@@ -8,7 +8,7 @@ use pyo3::types::{PyDict, PyList};
 use serde_json::{Map, Value};
 use spg_core::StepOutcome;
 
-use crate::convert::{NotSceneData, joint_vector, to_json};
+use crate::convert::{NotSceneData, finite_number, joint_vector, to_json};
 use crate::errors::{SceneError, SpgError, scene_error};
 use crate::scene::Scene;
 
@@ -114,15 +114,15 @@ impl SetPointGenerator {
         if let Some(z) = damping_ratio {
             robot.insert(
                 "damping_ratio".into(),
-                number(z, "damping_ratio").map_err(bad)?,
+                finite_number(z, "damping_ratio").map_err(bad)?,
             );
         }
         let mut spg = Map::new();
         if let Some(dt) = dt {
-            spg.insert("dt".into(), number(dt, "dt").map_err(bad)?);
+            spg.insert("dt".into(), finite_number(dt, "dt").map_err(bad)?);
         }
         if let Some(rho) = rho {
-            spg.insert("rho".into(), number(rho, "rho").map_err(bad)?);
+            spg.insert("rho".into(), finite_number(rho, "rho").map_err(bad)?);
         }
         if let Some(s) = solver {
             spg.insert("solver".into(), Value::String(s));
@@ -277,15 +277,6 @@ impl SetPointGenerator {
             spg.config().dt
         ))
     }
-}
-
-fn number(x: f64, key: &str) -> Result<Value, NotSceneData> {
-    serde_json::Number::from_f64(x)
-        .map(Value::Number)
-        .ok_or_else(|| NotSceneData {
-            key: key.into(),
-            reason: format!("must be a finite number, got {x}"),
-        })
 }
 
 /// The step report as a dict of numbers, strings and arrays.

@@ -58,10 +58,7 @@ impl Scene {
         let d = PyDict::new(py);
         d.set_item("joints", s.model.dof())?;
         d.set_item("levels", s.file.levels.len())?;
-        d.set_item(
-            "tasks",
-            s.file.levels.iter().map(|l| l.tasks.len()).sum::<usize>(),
-        )?;
+        d.set_item("tasks", s.task_count())?;
         d.set_item("obstacles", s.sim.obstacles.len())?;
         d.set_item("duration", s.file.run.duration)?;
         Ok(d)

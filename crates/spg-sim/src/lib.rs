@@ -12,16 +12,16 @@
 //! must not depend on the set-point generator or the recorder.
 //!
 //! # Stepping: what a setting buys and costs
-//! The scenes step 1 ms with one substep of 4 contact-solver iterations, the joints driven by
-//! the multibody's implicit joint springs ([`JointDrive::Spring`]; `run.physics_dt`,
-//! `run.substeps`, `run.solver_iterations`, `run.joint_drive`), friction solved in both solver
-//! passes, the fixed links merged into their parents' engine bodies and idle joint-limit rows
-//! left out (all three below). Profiled (`perf` on the `sim_step` bench), a step's cost is the multibody's mass matrix and kinematics, assembled,
-//! factored and used per substep (about 60 % of a step at 4 substeps): the substeps set the
-//! cost; contact-solver iterations are nearly free (13.8 / 13.4 / 14.2 µs for 1 / 2 / 4 at one
-//! substep, one run) and the readouts add about 1.3 µs. Measured on the project's 2-core
-//! machine when the spring drive came (`sim_step` bench, the tool sliding on the table, readouts
-//! included; the first two rows in one run) and the suites:
+//! The scenes step 1 ms with one substep of 4 contact-solver iterations, the joints driven by the
+//! multibody's implicit joint springs ([`JointDrive::Spring`]; `run.physics_dt`, `run.substeps`,
+//! `run.solver_iterations`, `run.joint_drive`), friction solved in both solver passes, the fixed
+//! links merged into their parents' engine bodies and idle joint-limit rows left out (all three
+//! below). Profiled (`perf` on the `sim_step` bench), a step's cost is the multibody's mass matrix
+//! and kinematics, assembled, factored and used per substep (about 60 % of a step at 4 substeps):
+//! the substeps set the cost; contact-solver iterations are nearly free (13.8 / 13.4 / 14.2 µs for
+//! 1 / 2 / 4 at one substep, one run) and the readouts add about 1.3 µs. Measured on the project's
+//! 2-core machine when the spring drive came (`sim_step` bench, the tool sliding on the table,
+//! readouts included; the first two rows in one run) and the suites:
 //!
 //! | joints | substeps × iterations | `sim_step` median | physics tests | workspace tests |
 //! |---|---|---|---|---|
@@ -72,12 +72,12 @@
 //! friction). It costs 2–9 % of a step (`sim_step/contact` against
 //! `sim_step/contact_relax_pass_friction`, two runs).
 //!
-//! **Fixed links merged** ([`SimConfig::merge_fixed_links`], the default): the flange and tool
-//! that hang on link_7 by fixed joints are part of its engine body (inertia combined with the
+//! **Fixed links merged** ([`SimConfig::merge_fixed_links`], the default): the flange and tool that
+//! hang on link_7 by fixed joints are part of its engine body (inertia combined with the
 //! parallel-axis term, colliders moved) — 4–6 % cheaper (`sim_step/contact` against
-//! `sim_step/contact_separate_links`, two runs), the same static press to 1e-3 (`tests/physics.rs`) and the
-//! same motion: Table I a's tip to 1e-6 m (the CSV's resolution) with and without, until the
-//! tool's first impact on the obstacle, where rounding sends the two runs different ways. The
+//! `sim_step/contact_separate_links`, two runs), the same static press to 1e-3 (`tests/physics.rs`)
+//! and the same motion: Table I a's tip to 1e-6 m (the CSV's resolution) with and without, until
+//! the tool's first impact on the obstacle, where rounding sends the two runs different ways. The
 //! figures that move are those of that impact and of Table I b's ending (`tests/table1.rs` says
 //! which and by how much).
 //!
@@ -90,13 +90,12 @@
 //! (`tests/physics.rs`, a joint driven into its stop while the tool slides), 1.11× cheaper
 //! (`sim_step/contact` against `sim_step/contact_every_limit_row`, one run).
 //!
-//! Against MuJoCo 4.1 on the same scene (`python3 benches/mujoco/sim_step_ratio.py`, three
-//! rounds in turn): 2.25× MuJoCo's step with friction in both passes and the links merged; about
-//! 2× with the idle limit rows left out as well (2.00× in a quiet hour, rounds 1.91–2.12; 2.04× in
-//! a noisy one). What
-//! is left is rapier's multibody (`perf` on `sim_step/contact`: `update_mass_matrix` with its
-//! `quadform` 36 %, forward kinematics 8 %, the narrow phase 5 %), which the workbench does not
-//! control.
+//! Against MuJoCo 4.1 on the same scene (`python3 benches/mujoco/sim_step_ratio.py`, the median
+//! of its rounds): 2.25× MuJoCo's step with friction in both passes and the links merged; about 2× with
+//! the idle limit rows left out as well (2.00× in a quiet hour, rounds 1.91–2.12; 2.04× in a noisy
+//! one). What is left is rapier's multibody (`perf` on `sim_step/contact`: `update_mass_matrix`
+//! with its `quadform` 36 %, forward kinematics 8 %, the narrow phase 5 %), which the workbench
+//! does not control.
 //!
 //! Not changed: contacts are recomputed every step (`contact_recycling` off, for exact
 //! readouts); every robot link's colliders take part (self-contacts off) — with the tool alone

@@ -18,13 +18,12 @@ pub struct CheckArgs {
 pub fn run(args: &CheckArgs) -> Result<()> {
     for path in &args.scenes {
         let scene = Scene::load(path)?;
-        let tasks: usize = scene.file.levels.iter().map(|l| l.tasks.len()).sum();
         println!(
             "ok: {} ({} joints, {} levels, {} tasks, {} obstacles, {:.1} s)",
             path.display(),
             scene.model.dof(),
             scene.file.levels.len(),
-            tasks,
+            scene.task_count(),
             scene.sim.obstacles.len(),
             scene.file.run.duration
         );

@@ -82,6 +82,11 @@ impl Scene {
         Ok(scene)
     }
 
+    /// The number of tasks over all levels.
+    pub fn task_count(&self) -> usize {
+        self.stack.levels.iter().map(|l| l.tasks.len()).sum()
+    }
+
     /// A fresh set-point generator at `q0`.
     pub fn spg_generator(&self) -> Result<SetPointGenerator, SceneError> {
         SetPointGenerator::with_environment(
