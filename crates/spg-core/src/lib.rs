@@ -28,6 +28,7 @@
 #[doc = include_str!("../../../README.md")]
 pub struct ReadmeExample;
 
+pub mod bound;
 mod config;
 mod environment;
 mod error;
@@ -40,6 +41,7 @@ pub mod tank;
 pub mod task;
 mod trajectory;
 
+pub use bound::{LevelBound, StepBound};
 pub use config::{JointLimitConfig, SolverConfig, SolverKind, SpgConfig, TankConfig};
 pub use environment::{Environment, Obstacle};
 pub use error::SpgError;

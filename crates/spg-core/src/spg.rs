@@ -5,6 +5,7 @@ use std::time::Instant;
 
 use spg_robot::{PinvDamping, RobotData, RobotModel, forward_kinematics};
 
+use crate::bound::{self, StepBound};
 use crate::config::SpgConfig;
 use crate::environment::Environment;
 use crate::error::SpgError;
@@ -150,6 +151,46 @@ impl SetPointGenerator {
         }
         // The report still describes no step.
         self.report.tip_wrench = [0.0; 6];
+    }
+
+    /// Measures the stack's worst-case step on this machine ([`crate::bound`]): per level, the
+    /// active set's iteration cap and its most expensive iteration for the level's sizes, and
+    /// the stages outside the QPs. Takes a few tens of milliseconds per level; builds its own
+    /// solvers, so the levels' hot starts are untouched. Like the generator's construction, it
+    /// evaluates the stages at the set-point `q_v` at rest, which the kinematics and the report
+    /// then describe until the next step: call it before the first step.
+    pub fn step_bound(&mut self) -> StepBound {
+        let q = self.q_v.clone();
+        let tip_wrench = self.report.tip_wrench;
+        let mut outside_qp = f64::INFINITY;
+        for _ in 0..20 {
+            let clock = Instant::now();
+            self.kinematics(&q);
+            self.evaluate_tasks(0.0, &q);
+            self.shape_bounds(&q, self.config.dt);
+            self.fill_report();
+            outside_qp = outside_qp.min(clock.elapsed().as_secs_f64());
+        }
+        self.report.tip_wrench = tip_wrench;
+        let n = self.model.dof();
+        let levels = self
+            .levels
+            .iter()
+            .map(|l| {
+                bound::measure_level(
+                    &l.name,
+                    &self.rows.kinds,
+                    l.offset..l.offset + l.rows,
+                    n,
+                    self.config.rho,
+                    &self.config.solver,
+                )
+            })
+            .collect();
+        StepBound {
+            outside_qp_seconds: outside_qp,
+            levels,
+        }
     }
 
     /// The robot model.

@@ -9,7 +9,10 @@
 //! later allocation past it would fail, so the lock is refused with the limit named
 //! ([`memory_lock_allowed`]).
 
-// The system calls are libc's (`mlockall`, `sched_setaffinity`, `pthread_setschedparam`): the
+//!
+//! And the clock a loop's cost is measured with on a shared machine, [`thread_cpu_seconds`].
+
+// The system calls are libc's (`mlockall`, `sched_setaffinity`, `pthread_setschedparam`, `clock_gettime`): the
 // one module of the program with `unsafe` blocks, each a single call with its safety stated.
 #![allow(unsafe_code)]
 
@@ -161,6 +164,27 @@ fn kernel() -> Step {
                 .into(),
         ),
     }
+}
+
+/// The CPU time the calling thread has used so far (s), from the thread's own clock: what a
+/// piece of work costs without the time the system gave other threads (a step's cost on a shared
+/// machine, which wall time overstates whenever the thread is preempted). `None` where the
+/// system has no such clock.
+#[cfg(target_os = "linux")]
+pub fn thread_cpu_seconds() -> Option<f64> {
+    let mut t = libc::timespec {
+        tv_sec: 0,
+        tv_nsec: 0,
+    };
+    // SAFETY: clock_gettime writes one timespec through a valid pointer.
+    let rc = unsafe { libc::clock_gettime(libc::CLOCK_THREAD_CPUTIME_ID, &mut t) };
+    (rc == 0).then_some(t.tv_sec as f64 + t.tv_nsec as f64 * 1e-9)
+}
+
+/// See the Linux version: no per-thread clock here.
+#[cfg(not(target_os = "linux"))]
+pub fn thread_cpu_seconds() -> Option<f64> {
+    None
 }
 
 #[cfg(not(target_os = "linux"))]

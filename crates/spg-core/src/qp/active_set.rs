@@ -261,6 +261,12 @@ impl ActiveSetSolver {
         }
     }
 
+    /// Forgets the previous step's working set: the next solve starts cold (as after a failed
+    /// solve). For measuring a level's cost ([`crate::bound`]).
+    pub fn start_cold(&mut self) {
+        self.has_previous = false;
+    }
+
     /// Number of constraints (own rows, held rows, joints).
     fn count(&self) -> usize {
         self.m + self.h + self.n

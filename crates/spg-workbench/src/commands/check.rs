@@ -14,7 +14,8 @@ pub struct CheckArgs {
     pub scenes: Vec<PathBuf>,
 }
 
-/// Runs `spg check`: every scene is loaded and its SPG and stack built; the first error stops.
+/// Runs `spg check`: every scene is loaded and its SPG and stack built, and its worst-case step
+/// measured; the first error stops.
 pub fn run(args: &CheckArgs) -> Result<()> {
     for path in &args.scenes {
         let scene = Scene::load(path)?;
@@ -28,6 +29,7 @@ pub fn run(args: &CheckArgs) -> Result<()> {
             scene.file.run.duration
         );
         print!("{}", ifc_report(&scene));
+        print!("{}", crate::step_bound::measure(&scene)?.describe());
     }
     Ok(())
 }

@@ -9,7 +9,7 @@ use std::path::PathBuf;
 use std::time::Duration;
 
 use anyhow::{Context, Result, bail};
-use spg_franka::{Franka, FrankaOptions, JOINTS, Mode, Stall};
+use spg_franka::{CYCLE, Franka, FrankaOptions, JOINTS, Mode, Stall};
 use spg_ifc::{IfcRobot, RobotError};
 
 use super::run::{INTERRUPTED_EXIT_CODE, STOP, Staged, final_path, format_summary};
@@ -51,6 +51,11 @@ pub struct DriveArgs {
     /// The core the loop's thread is pinned to (with `--realtime`).
     #[arg(long, requires = "realtime", value_name = "CPU")]
     pub cpu: Option<usize>,
+    /// Refuse to run when the stack's worst-case step, measured on this machine before
+    /// connecting, exceeds this budget (`500us`, `0.5ms` or seconds); without it, a bound above
+    /// the robot's 1 kHz cycle is a warning.
+    #[arg(long, value_name = "TIME", value_parser = parse_budget)]
+    pub step_budget: Option<f64>,
     /// If the robot is stopped by a reflex, clear it with its automatic error recovery before
     /// moving (without, a stopped robot is an error).
     #[arg(long)]
@@ -65,6 +70,24 @@ pub struct DriveArgs {
     /// client that misses cycles does.
     #[arg(long, hide = true)]
     pub test_stall: Option<String>,
+}
+
+/// A time budget: a number of seconds, or one with the unit `s`, `ms` or `us` (`µs`).
+fn parse_budget(text: &str) -> Result<f64, String> {
+    let t = text.trim();
+    let (number, scale) = if let Some(v) = t.strip_suffix("us").or(t.strip_suffix("µs")) {
+        (v, 1e-6)
+    } else if let Some(v) = t.strip_suffix("ms") {
+        (v, 1e-3)
+    } else {
+        (t.strip_suffix('s').unwrap_or(t), 1.0)
+    };
+    match number.trim().parse::<f64>() {
+        Ok(v) if v.is_finite() && v > 0.0 => Ok(v * scale),
+        _ => Err(format!(
+            "expected a positive time such as 500us, 0.5ms or 0.0005, got '{text}'"
+        )),
+    }
 }
 
 /// The robot of a `--robot` address.
@@ -130,6 +153,20 @@ pub fn run(args: &DriveArgs) -> Result<()> {
         "--move-velocity: must be positive, got {}",
         args.move_velocity
     );
+    // The stack's worst case against the robot's cycle and the user's budget, before
+    // connecting; the generator measured gives the observers' sample layout.
+    let mut probe = scene.spg_generator()?;
+    let bound = crate::step_bound::measure_on(&scene, &mut probe).for_robot_cycle(CYCLE);
+    if !args.quiet {
+        print!("{}", bound.describe());
+    }
+    if let Some(budget) = args.step_budget {
+        if let Some(why) = bound.over(budget, "--step-budget") {
+            bail!("{}: refused: {why}", scene.path.display());
+        }
+    } else if let Some(why) = bound.over(CYCLE, "the robot's 1 kHz cycle") {
+        eprintln!("warning: {why}");
+    }
     // The scene against the arm, before connecting: its joint count and its numbers.
     let n = scene.model.dof();
     if n != JOINTS {
@@ -229,7 +266,7 @@ pub fn run(args: &DriveArgs) -> Result<()> {
     };
     let mut summary = SummaryObserver::new(scene.spg.dt, &scene.spg.tank.initial);
     // Two seconds of samples in flight at 500 Hz.
-    let template = scene.spg_generator()?.report().clone();
+    let template = probe.report().clone();
     let (mut forward, receive) = deferred::channel(n, 1024, &template);
     let (stats, dropped) = std::thread::scope(|threads| {
         let observer = threads.spawn(|| {

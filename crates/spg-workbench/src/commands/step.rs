@@ -8,6 +8,7 @@ use serde::Serialize;
 
 use crate::commands::model::parse_joint_values;
 use crate::scene::Scene;
+use crate::step_bound::BoundReport;
 
 /// Arguments of `spg step`.
 #[derive(Debug, clap::Args)]
@@ -145,6 +146,8 @@ pub struct StepExplained {
     pub q_v: Vec<f64>,
     /// Tank energy after the step (J).
     pub tank_energy: Vec<f64>,
+    /// The stack's worst-case step on this machine, against the SPG period and the robot's cycle.
+    pub step_bound: BoundReport,
 }
 
 fn finite(v: f64) -> Option<f64> {
@@ -191,6 +194,7 @@ pub fn explain(args: &StepArgs) -> Result<StepExplained> {
         &scene.environment,
         &q_v,
     )?;
+    let step_bound = crate::step_bound::measure_on(&scene, &mut spg);
     spg.step(args.t, &q, Some(&qdot));
     let problems: Vec<Vec<QpRow>> = (0..spg.report().levels.len())
         .map(|k| qp_rows(&spg.level_problem(k)))
@@ -273,6 +277,7 @@ pub fn explain(args: &StepArgs) -> Result<StepExplained> {
         qdot_v: r.qdot_v.clone(),
         q_v: r.q_v.clone(),
         tank_energy: r.tank_energy.clone(),
+        step_bound,
     })
 }
 
@@ -347,6 +352,7 @@ pub fn run(args: &StepArgs) -> Result<()> {
     let _ = writeln!(s, "applied q̇_v {}", row(&e.qdot_v));
     let _ = writeln!(s, "new q_v     {}", row(&e.q_v));
     let _ = writeln!(s, "tank (J)    {}", row(&e.tank_energy));
+    s += &e.step_bound.describe();
     print!("{s}");
     Ok(())
 }
