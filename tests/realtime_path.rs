@@ -102,13 +102,13 @@ fn the_real_time_path_allocates_nothing_and_the_observers_see_every_step() {
             periods: 0,
         };
         let template = scene.spg_generator().unwrap().report().clone();
-        let (mut forward, receive) = deferred::channel(scene.model.dof(), 64, &template);
+        let (mut forward, receive) = deferred::channel(scene.model.dof(), 64, &template, 0);
         let mut summary = SummaryObserver::new(scene.spg.dt, &scene.spg.tank.initial);
         let mut seen = Seen(0);
         let dropped = std::thread::scope(|threads| {
             let observer = threads.spawn(|| {
                 let mut observers: Vec<&mut dyn Observer> = vec![&mut summary, &mut seen];
-                receive.run(&scene.model, &mut observers)
+                receive.run(&scene.model, None, &mut observers)
             });
             let stats = runner::run_robot(
                 &mut robot,

@@ -31,6 +31,15 @@ pub enum SpgError {
     /// The robot model refused something (wrong length, unknown frame, missing inertials).
     #[error(transparent)]
     Model(#[from] spg_robot::ModelError),
+    /// The error of one of several stacks ([`crate::SetPointGenerator::with_stacks`]).
+    #[error("stack {stack}: {error}")]
+    InStack {
+        /// The stack's index.
+        stack: usize,
+        /// Its error.
+        #[source]
+        error: Box<SpgError>,
+    },
 }
 
 impl SpgError {
@@ -51,6 +60,14 @@ impl SpgError {
             field,
             index: Some(index),
             reason: reason.into(),
+        }
+    }
+
+    /// The same error, said of stack `stack` of several.
+    pub(crate) fn in_stack(self, stack: usize) -> SpgError {
+        SpgError::InStack {
+            stack,
+            error: Box::new(self),
         }
     }
 

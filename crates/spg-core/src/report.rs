@@ -108,6 +108,9 @@ pub struct TaskReport {
     /// Rows whose β-bounds crossed this step and were reconciled to their centre
     /// ([`crate::task::reconcile`]).
     pub crossed: Vec<bool>,
+    /// Whether the task takes part in the active stack ([`crate::TaskSpec::active`]); an
+    /// inactive task's bounds read ±∞.
+    pub active: bool,
 }
 
 impl TaskReport {
@@ -234,6 +237,7 @@ impl Clone for TaskReport {
             upper: self.upper.clone(),
             slack: self.slack.clone(),
             crossed: self.crossed.clone(),
+            active: self.active,
         }
     }
 
@@ -245,6 +249,7 @@ impl Clone for TaskReport {
         self.frame.clone_from(&s.frame);
         self.sigma.clone_from(&s.sigma);
         self.lower.clone_from(&s.lower);
+        self.active = s.active;
         self.upper.clone_from(&s.upper);
         self.slack.clone_from(&s.slack);
         self.crossed.clone_from(&s.crossed);

@@ -44,14 +44,31 @@ struct TipWrench {
     value: TaskValue,
 }
 
+/// A stack's runtime levels, rows and report while another stack is active.
+struct Parked {
+    levels: Vec<LevelState>,
+    rows: Rows,
+    report: StepReport,
+}
+
 /// The hierarchical set-point generator for one robot.
 ///
-/// The model, the configuration and the stack are constant; everything else is per-step data
-/// owned here and reused step after step (a step allocates nothing).
+/// The model, the configuration and the stacks are constant; everything else is per-step data
+/// owned here and reused step after step (a step allocates nothing). Of several stacks (the
+/// phases of an application, [`SetPointGenerator::with_stacks`]) one is active; every one is
+/// built with the generator, and [`SetPointGenerator::switch_stack`] swaps them between steps.
 pub struct SetPointGenerator {
     model: RobotModel,
     config: SpgConfig,
-    stack: Stack,
+    stacks: Vec<Stack>,
+    /// The active stack (index into `stacks`) and the time its phase began: its bounds are
+    /// functions of the time since then.
+    active: usize,
+    origin: f64,
+    /// The other stacks' runtime parts (`None` at the active one's place).
+    parked: Vec<Option<Parked>>,
+    /// Where a switch puts the last measured `q` to evaluate the new stack's `"initial"` bounds.
+    q_scratch: Vec<f64>,
     joint_limits: Vec<JointLimit>,
     levels: Vec<LevelState>,
     rows: Rows,
@@ -86,12 +103,44 @@ impl SetPointGenerator {
         environment: &Environment,
         q_v0: &[f64],
     ) -> Result<SetPointGenerator, SpgError> {
+        SetPointGenerator::with_stacks(model, config, vec![stack], environment, q_v0)
+    }
+
+    /// The SPG with several stacks — an application's phases — of which the first is active.
+    /// Every stack is built and prepared here, so that [`SetPointGenerator::switch_stack`]
+    /// allocates nothing. An error names the stack (`stacks[k]`) it comes from.
+    pub fn with_stacks(
+        model: RobotModel,
+        config: SpgConfig,
+        stacks: Vec<Stack>,
+        environment: &Environment,
+        q_v0: &[f64],
+    ) -> Result<SetPointGenerator, SpgError> {
         let n = model.dof();
         config.validate(n)?;
         check_start(&model, &config, q_v0)?;
+        if stacks.is_empty() {
+            return Err(SpgError::config("stacks", "no stack given"));
+        }
         let mut virtual_data = RobotData::new(&model);
         forward_kinematics(&model, &mut virtual_data, q_v0)?;
-        let (levels, rows) = build_levels(&model, &config, &stack, environment, &virtual_data)?;
+        let mut built = Vec::with_capacity(stacks.len());
+        for (k, stack) in stacks.iter().enumerate() {
+            let levels = build_levels(&model, &config, stack, environment, &virtual_data);
+            built.push(levels.map_err(|e| if stacks.len() > 1 { e.in_stack(k) } else { e })?);
+        }
+        let mut built = built.into_iter();
+        let (levels, rows) = built.next().expect("one stack at least");
+        let parked: Vec<Option<Parked>> = std::iter::once(None)
+            .chain(built.map(|(levels, rows)| {
+                let report = empty_report(&model, &levels, &config, q_v0);
+                Some(Parked {
+                    levels,
+                    rows,
+                    report,
+                })
+            }))
+            .collect();
         let joint_limits = (0..n)
             .map(|i| JointLimit {
                 lower: config.limits.lower[i],
@@ -115,7 +164,11 @@ impl SetPointGenerator {
             },
             model,
             config,
-            stack,
+            stacks,
+            active: 0,
+            origin: 0.0,
+            parked,
+            q_scratch: vec![0.0; n],
             joint_limits,
             levels,
             rows,
@@ -134,23 +187,113 @@ impl SetPointGenerator {
         Ok(spg)
     }
 
+    /// The stacks, as specified.
+    pub fn stacks(&self) -> &[Stack] {
+        &self.stacks
+    }
+
+    /// The active stack's index.
+    pub fn active_stack(&self) -> usize {
+        self.active
+    }
+
+    /// Makes stack `k` the active one from time `t` on (between steps; `k` may be the active
+    /// stack, which restarts its phase). Bumpless by construction:
+    /// - `q_v`, the last applied `q̇_v` (which the acceleration limit shapes the next step's
+    ///   bounds from), the tank and the measured state carry over: the next step's `q̇_v` differs
+    ///   from the last by at most `a_M ΔT` per joint;
+    /// - the new stack's bounds are functions of the time since `t`, and its `"initial"` bounds
+    ///   take its tasks' values now — the kinematics at the set-point `q_v` and at the last
+    ///   measured `q` — so that a phase's reference starts where the robot is;
+    /// - a level whose QP has the shape of the outgoing stack's level at the same place (the
+    ///   same row kinds, and the same rows above it) takes over that level's solvers, and with
+    ///   them its hot start.
+    ///
+    /// Allocates nothing. The report is the new stack's from the next step on.
+    pub fn switch_stack(&mut self, k: usize, t: f64) -> Result<(), SpgError> {
+        if k >= self.stacks.len() {
+            return Err(SpgError::config(
+                "stack",
+                format!("no stack {k}: there are {}", self.stacks.len()),
+            ));
+        }
+        if !t.is_finite() {
+            return Err(SpgError::config("t", format!("time {t} is not finite")));
+        }
+        if k != self.active {
+            let incoming = self.parked[k].take().expect("a parked stack");
+            let mut outgoing = Parked {
+                levels: std::mem::replace(&mut self.levels, incoming.levels),
+                rows: std::mem::replace(&mut self.rows, incoming.rows),
+                report: std::mem::replace(&mut self.report, incoming.report),
+            };
+            hand_over_solvers(&mut outgoing, &mut self.levels, &self.rows);
+            self.parked[self.active] = Some(outgoing);
+            self.active = k;
+        }
+        self.origin = t;
+        self.anchor_initial_bounds();
+        Ok(())
+    }
+
+    /// The active stack's `"initial"` bounds at the set-point and the last measured `q` (or
+    /// `q_v`, before any was measured).
+    fn anchor_initial_bounds(&mut self) {
+        if self.measured.has_prev {
+            self.q_scratch.copy_from_slice(&self.measured.q_prev);
+        } else {
+            self.q_scratch.copy_from_slice(&self.q_v);
+        }
+        forward_kinematics(&self.model, &mut self.virtual_data, &self.q_v)
+            .expect("q_v is checked and finite");
+        forward_kinematics(&self.model, &mut self.physical_data, &self.q_scratch)
+            .expect("a measured q is checked");
+        let ctx = TaskContext {
+            model: &self.model,
+            virtual_data: &self.virtual_data,
+            physical_data: &self.physical_data,
+            q: &self.q_scratch,
+            qdot: &self.measured.qdot,
+            q_v: &self.q_v,
+            stiffness: &self.config.stiffness,
+        };
+        for task in self.levels.iter_mut().flat_map(|l| l.tasks.iter_mut()) {
+            task.anchor_initial(&ctx);
+        }
+    }
+
     /// Builds what the steps need beyond the buffers, so that the first step costs what later
     /// steps cost and allocates nothing: every level's Clarabel solver (its symbolic analysis and
     /// equilibration, see [`crate::qp`]), on the problem of the start — the robot at rest at
     /// `q_v0`, at t = 0. Leaves no trace in the steps: the tasks' values and the bounds are
     /// computed afresh by every step, the tank's energy is only read, and no `q` is taken as
     /// measured.
+    /// Every stack's, each in turn made the active one.
     fn prepare(&mut self) {
         let q = self.q_v.clone();
-        self.kinematics(&q);
-        self.evaluate_tasks(0.0, &q);
-        self.measured.q_prev.copy_from_slice(&q);
-        self.shape_bounds(&q, self.config.dt);
-        for level in &mut self.levels {
-            level.qp.prepare(&self.rows, self.config.rho, &self.bounds);
+        for k in 0..self.stacks.len() {
+            self.exchange(k);
+            self.kinematics(&q);
+            self.evaluate_tasks(0.0, &q);
+            self.measured.q_prev.copy_from_slice(&q);
+            self.shape_bounds(&q, self.config.dt);
+            for level in &mut self.levels {
+                level.qp.prepare(&self.rows, self.config.rho, &self.bounds);
+            }
+            // The report still describes no step.
+            self.report.tip_wrench = [0.0; 6];
+            self.exchange(k);
         }
-        // The report still describes no step.
-        self.report.tip_wrench = [0.0; 6];
+    }
+
+    /// Exchanges the active stack's runtime parts with stack k's parked ones (no-op for the
+    /// active stack): twice restores them.
+    fn exchange(&mut self, k: usize) {
+        if let Some(parked) = self.parked[k].as_mut() {
+            std::mem::swap(&mut self.levels, &mut parked.levels);
+            std::mem::swap(&mut self.rows, &mut parked.rows);
+            std::mem::swap(&mut self.report, &mut parked.report);
+        }
     }
 
     /// Measures the stack's worst-case step on this machine ([`crate::bound`]): per level, the
@@ -203,9 +346,9 @@ impl SetPointGenerator {
         &self.config
     }
 
-    /// The stack as specified.
+    /// The active stack as specified.
     pub fn stack(&self) -> &Stack {
-        &self.stack
+        &self.stacks[self.active]
     }
 
     /// The current set-point `q_v` to command.
@@ -280,7 +423,7 @@ impl SetPointGenerator {
         } else {
             let elapsed = self.measure(q, qdot);
             self.kinematics(q);
-            self.evaluate_tasks(t, q);
+            self.evaluate_tasks(t - self.origin, q);
             self.shape_bounds(q, elapsed);
             let outcome = self.solve_levels();
             self.apply(q, outcome);
@@ -489,6 +632,24 @@ impl SetPointGenerator {
     }
 }
 
+/// After a switch from the `outgoing` stack to `levels` (whose stacked rows are `rows`): each
+/// level whose QP has the shape and row kinds of the outgoing level at its place, with the same
+/// rows above, takes that level's solvers (their hot starts); the outgoing level keeps the
+/// incoming one's, for its next turn. Moves, no allocation.
+fn hand_over_solvers(outgoing: &mut Parked, levels: &mut [LevelState], rows: &Rows) {
+    for (old, new) in outgoing.levels.iter_mut().zip(levels.iter_mut()) {
+        let end = new.offset + new.rows;
+        if old.qp.shape() != new.qp.shape()
+            || old.offset != new.offset
+            || outgoing.rows.kinds[..end] != rows.kinds[..end]
+        {
+            // The levels below hold different rows: their working sets mean something else.
+            break;
+        }
+        std::mem::swap(&mut old.qp, &mut new.qp);
+    }
+}
+
 /// `q_v0` has the model's length, is finite and within the joint limits.
 fn check_start(model: &RobotModel, config: &SpgConfig, q_v0: &[f64]) -> Result<(), SpgError> {
     model.check_joint_vector("initial set-point q_v0", q_v0)?;
@@ -604,6 +765,7 @@ fn empty_report(
                     upper: vec![0.0; t.dim()],
                     slack: vec![0.0; t.dim()],
                     crossed: vec![false; t.dim()],
+                    active: t.is_active(),
                 })
             })
             .collect(),

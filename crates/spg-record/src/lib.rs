@@ -653,9 +653,12 @@ pub fn read_poses(path: &Path) -> Result<BTreeMap<String, Poses>, RecordError> {
 
 /// The viewer layout for workbench recordings: the 3D view of `world` beside a column of time
 /// series laid out like the paper's Fig. 5 (joint torques, wrenches, tool positions) with tabs
-/// for tank energies, slacks, contact forces and solver effort.
+/// for tank energies, slacks, contact forces, solver effort, the application's phase and the
+/// log of events and phase switches.
 fn blueprint() -> re_sdk::blueprint::Blueprint {
-    use re_sdk::blueprint::{Blueprint, Horizontal, Spatial3DView, Tabs, TimeSeriesView, Vertical};
+    use re_sdk::blueprint::{
+        Blueprint, Horizontal, Spatial3DView, Tabs, TextLogView, TimeSeriesView, Vertical,
+    };
     let series = |name: &str, contents: &str| {
         TimeSeriesView::new(name)
             .with_origin("/plots")
@@ -671,6 +674,10 @@ fn blueprint() -> re_sdk::blueprint::Blueprint {
             series("slack per level", "+ /plots/slack/**").into(),
             series("QP iterations", "+ /plots/qp_iterations").into(),
             series("other tasks", "+ /plots/task/**").into(),
+            series("phase", "+ /plots/phase").into(),
+            TextLogView::new("events and phase switches")
+                .with_origin("/events")
+                .into(),
         ])
         .into(),
     ]);

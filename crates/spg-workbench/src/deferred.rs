@@ -18,6 +18,7 @@ use spg_ifc::{ContactMeasure, RobotState};
 use spg_robot::{RobotData, RobotModel, forward_kinematics};
 
 use crate::runner::{Observer, Sample};
+use crate::skill::{Application, Switch, Transition};
 
 /// One sample as copied off the real-time thread.
 struct Slot {
@@ -28,6 +29,10 @@ struct Slot {
     qdot: Vec<f64>,
     report: StepReport,
     contact: Option<ContactMeasure>,
+    phase: usize,
+    transition: Option<Transition>,
+    /// The monitors' values at a transition (one per leaf of the application).
+    values: Vec<f64>,
 }
 
 /// The two queues and the counts both ends share.
@@ -39,9 +44,15 @@ struct Shared {
 }
 
 /// Makes the two ends for samples of a robot with `n` joints, `capacity` samples in flight,
-/// every buffer allocated now, in the shape of `report` (the SPG's, before its first step): the
-/// copies on the robot's thread then allocate nothing from the first.
-pub fn channel(n: usize, capacity: usize, report: &StepReport) -> (Forwarder, Receiver) {
+/// every buffer allocated now, in the shape of `report` (the SPG's, before its first step) and
+/// for an application's `leaves` monitor values: the copies on the robot's thread then allocate
+/// nothing from the first.
+pub fn channel(
+    n: usize,
+    capacity: usize,
+    report: &StepReport,
+    leaves: usize,
+) -> (Forwarder, Receiver) {
     let shared = Arc::new(Shared {
         free: ArrayQueue::new(capacity),
         full: ArrayQueue::new(capacity),
@@ -57,6 +68,9 @@ pub fn channel(n: usize, capacity: usize, report: &StepReport) -> (Forwarder, Re
             qdot: vec![0.0; n],
             report: report.clone(),
             contact: None,
+            phase: 0,
+            transition: None,
+            values: vec![0.0; leaves],
         });
         shared
             .free
@@ -112,6 +126,13 @@ impl Observer for Forwarder {
             (Some(to), Some(from)) => to.clone_from(from),
             (to, from) => *to = from.cloned(),
         }
+        slot.phase = s.phase;
+        slot.transition = s.transition.map(|sw| sw.transition);
+        if let Some(sw) = &s.transition
+            && sw.values.len() == slot.values.len()
+        {
+            slot.values.copy_from_slice(sw.values);
+        }
         // Both queues have room for every slot: this cannot fail.
         let _ = self.shared.full.push(slot);
     }
@@ -124,8 +145,14 @@ pub struct Receiver {
 
 impl Receiver {
     /// Hands every queued sample to `observers`, in order, until the forwarder is closed and
-    /// the queue is empty; returns the samples dropped on the way.
-    pub fn run(self, model: &RobotModel, observers: &mut [&mut dyn Observer]) -> u64 {
+    /// the queue is empty; returns the samples dropped on the way. `app`: the scene's phases,
+    /// which the samples' transitions refer to.
+    pub fn run(
+        self,
+        model: &RobotModel,
+        app: Option<&Application>,
+        observers: &mut [&mut dyn Observer],
+    ) -> u64 {
         let mut virtual_data = RobotData::new(model);
         let mut physical_data = RobotData::new(model);
         let mut contact_from: Vec<Vector6<f64>> = Vec::new();
@@ -175,6 +202,12 @@ impl Receiver {
                 contact_measured: slot.contact.is_some(),
                 tip_physical: *physical_data.frame_pose(model.tip_frame()),
                 tip_virtual: *virtual_data.frame_pose(model.tip_frame()),
+                phase: slot.phase,
+                transition: slot.transition.zip(app).map(|(t, app)| Switch {
+                    transition: t,
+                    app,
+                    values: &slot.values,
+                }),
             };
             for o in observers.iter_mut() {
                 o.observe(&sample);

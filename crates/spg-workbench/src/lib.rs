@@ -11,6 +11,7 @@ pub mod realtime;
 pub mod record;
 pub mod runner;
 pub mod scene;
+pub mod skill;
 pub mod step_bound;
 pub mod summary;
 pub mod sweep;

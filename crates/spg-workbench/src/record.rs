@@ -125,6 +125,8 @@ pub struct RunRecorder {
     named: std::collections::BTreeSet<String>,
     /// Whether the robot measured its contact wrench (then its series and arrow are logged).
     contact_measured: bool,
+    /// Whether the scene has phases (then the active phase is a series, each switch a log line).
+    phases: bool,
     error: Option<RecordError>,
 }
 
@@ -273,6 +275,7 @@ impl RunRecorder {
             next_flush: FLUSH_EVERY,
             named: Default::default(),
             contact_measured: false,
+            phases: scene.application.is_some(),
             error: None,
         })
     }
@@ -412,6 +415,18 @@ impl RunRecorder {
             self.series("plots/contact_force", t, &s.contact.as_slice()[..3], xyz);
         }
         self.series("plots/h_s_base", t, &s.h_s.as_slice()[..3], xyz);
+        if self.phases {
+            // The phase as its index, one line per phase switch with what fired it.
+            self.recorder.scalar("plots/phase", t, s.phase as f64);
+            if let Some(sw) = &s.transition {
+                self.recorder.log_at(
+                    "events",
+                    t,
+                    &TextLog::new(sw.describe())
+                        .with_level(re_sdk_types::components::TextLogLevel::INFO),
+                )?;
+            }
+        }
         let rec = &mut self.recorder;
         match &r.outcome {
             StepOutcome::Solved => {}

@@ -12,6 +12,7 @@ use spg_ifc::{Controller, Flow, IfcRobot, LoopReport, RobotError, RobotState};
 use spg_robot::{RobotData, RobotModel};
 
 use crate::scene::{Scene, SceneError};
+use crate::skill::{Sequencer, Switch, Transition};
 
 /// Everything one SPG step of a run makes known, for observers (recorder, summary, tests).
 pub struct Sample<'a> {
@@ -43,6 +44,11 @@ pub struct Sample<'a> {
     pub tip_physical: Isometry3<f64>,
     /// Tip of the virtual robot (at the q_v the step started from).
     pub tip_virtual: Isometry3<f64>,
+    /// The application's phase this step ran in (0 without phases).
+    pub phase: usize,
+    /// The phase's end, if this step's monitors ended it (the next step runs in the next
+    /// phase), with the monitors' state to describe it.
+    pub transition: Option<Switch<'a>>,
 }
 
 impl Sample<'_> {
@@ -94,6 +100,8 @@ pub struct RunStats {
     /// The robot's error that ended the run early, if one did: the observers have seen every
     /// step before it.
     pub robot_error: Option<RobotError>,
+    /// Whether an outcome of the application's phases ended the run (before its duration).
+    pub ended_by_outcome: bool,
 }
 
 /// Runs a scene on its simulated robot for its duration (or `duration` if given), calling
@@ -187,7 +195,12 @@ pub fn run_robot(
             robot_name: robot.describe(),
             robot: LoopReport::default(),
             robot_error: None,
+            ended_by_outcome: false,
         },
+        sequencer: scene
+            .application
+            .as_ref()
+            .map(|app| Sequencer::new(app, 0.0)),
     };
     let start = Instant::now();
     let ended = robot.run(dt, &q_v0, &mut closed);
@@ -218,6 +231,8 @@ struct ClosedLoop<'a, 'o, 'p> {
     progress: &'p mut dyn FnMut(usize, usize),
     contact_from: Vec<Vector6<f64>>,
     stats: RunStats,
+    /// The application's monitors, for a scene with phases.
+    sequencer: Option<Sequencer<'a>>,
 }
 
 impl Controller for ClosedLoop<'_, '_, '_> {
@@ -246,6 +261,12 @@ impl Controller for ClosedLoop<'_, '_, '_> {
         self.spg.step(t, state.q, Some(state.qdot));
         let report = self.spg.report();
         count_outcome(&mut self.stats, report, t);
+        let tip_physical = *self.spg.physical_data().frame_pose(self.model.tip_frame());
+        let phase = self.sequencer.as_ref().map_or(0, |s| s.phase());
+        let transition = self
+            .sequencer
+            .as_mut()
+            .and_then(|s| s.observe(t, t + self.dt, report, &tip_physical.translation.vector));
         let mut contact = Vector6::zeros();
         if let Some(c) = state.contact {
             contact = Vector6::from_column_slice(&c.tool);
@@ -264,14 +285,36 @@ impl Controller for ClosedLoop<'_, '_, '_> {
             contact,
             contact_from: &self.contact_from,
             contact_measured: state.contact.is_some(),
-            tip_physical: *self.spg.physical_data().frame_pose(self.model.tip_frame()),
+            tip_physical,
             tip_virtual: *self.spg.virtual_data().frame_pose(self.model.tip_frame()),
+            phase,
+            transition: transition
+                .zip(self.sequencer.as_ref())
+                .map(|(t, s)| Switch {
+                    transition: t,
+                    app: s.application(),
+                    values: s.values(),
+                }),
         };
         for o in self.observers.iter_mut() {
             o.observe(&sample);
         }
         q_v.copy_from_slice(self.spg.q_v());
         self.step += 1;
+        match transition {
+            Some(Transition { to: Some(next), .. }) => self
+                .spg
+                .switch_stack(next, t + self.dt)
+                .expect("the application's phases are the generator's stacks"),
+            Some(Transition { to: None, .. }) => {
+                // The application's end: this was the last step.
+                self.stats.ended_by_outcome = true;
+                self.steps = self.step;
+                self.stats.steps = self.step;
+                self.stats.duration = self.step as f64 * self.dt;
+            }
+            None => {}
+        }
         (self.progress)(self.step, self.steps);
         Flow::Continue
     }

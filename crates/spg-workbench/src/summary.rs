@@ -25,6 +25,34 @@ pub struct TaskSummary {
     pub crossed_steps: usize,
 }
 
+/// One phase of an application's run.
+#[derive(Debug, Clone, Serialize)]
+pub struct PhaseSummary {
+    /// The phase's name.
+    pub name: String,
+    /// Its first step's time (s).
+    pub start: f64,
+    /// The time its last step ended (s).
+    pub end: f64,
+    /// The outcome that ended it; `None`: the run's end (the clock, an interrupt) ended it.
+    pub outcome: Option<String>,
+    /// What fired, with the values it read (the recording's log line).
+    pub ended_by: Option<String>,
+    /// Per task that took part in the phase: its bound errors over the phase.
+    pub tasks: Vec<PhaseTaskError>,
+}
+
+/// A task's bound errors over one phase.
+#[derive(Debug, Clone, Serialize)]
+pub struct PhaseTaskError {
+    /// Task name.
+    pub name: String,
+    /// RMS of the bound violation per row.
+    pub rms_error: Vec<f64>,
+    /// Largest bound violation per row.
+    pub max_error: Vec<f64>,
+}
+
 /// `summary.json`.
 #[derive(Debug, Clone, Default, Serialize)]
 pub struct Summary {
@@ -138,6 +166,12 @@ pub struct Summary {
     /// Samples the observers missed on a real robot (they fell behind its loop; 0 in
     /// simulation).
     pub dropped_samples: u64,
+    /// The outcome that ended the application, for a scene with phases (`None`: the run's
+    /// duration, or an interrupt, ended it first; and for a scene without phases).
+    pub outcome: Option<String>,
+    /// The phases in the order they ran (empty for a scene without phases).
+    #[serde(skip_serializing_if = "Vec::is_empty")]
+    pub phases: Vec<PhaseSummary>,
 }
 
 impl Summary {
@@ -159,6 +193,15 @@ pub const CONTACT_FORCE: f64 = 0.5;
 /// The window of [`Summary::peak_contact_force`] (s): long against a physics step, short against
 /// the tracking (10 ms = 5 SPG steps at 500 Hz).
 pub const CONTACT_WINDOW: f64 = 0.01;
+
+/// The running phase's numbers: which, since when, its steps, and per task row the sum of
+/// squared and the largest bound errors.
+struct OpenPhase {
+    phase: usize,
+    start: f64,
+    steps: usize,
+    rows: Vec<Vec<(f64, f64)>>,
+}
 
 /// Accumulates a [`Summary`] step by step.
 pub struct SummaryObserver {
@@ -199,6 +242,13 @@ pub struct SummaryObserver {
     active_set_solves: usize,
     hot_starts: usize,
     max_iterations: u32,
+    /// The scene's phase names (empty without phases), the phases ended so far, the running one.
+    phase_names: Vec<String>,
+    phases: Vec<PhaseSummary>,
+    open_phase: Option<OpenPhase>,
+    /// Which tasks took part in the last step.
+    phase_active: Vec<bool>,
+    outcome: Option<String>,
 }
 
 impl SummaryObserver {
@@ -233,6 +283,102 @@ impl SummaryObserver {
             active_set_solves: 0,
             hot_starts: 0,
             max_iterations: 0,
+            phase_names: Vec::new(),
+            phases: Vec::new(),
+            open_phase: None,
+            phase_active: Vec::new(),
+            outcome: None,
+        }
+    }
+
+    /// The observer of a run of `scene`, with its phases' names.
+    pub fn for_scene(scene: &crate::scene::Scene) -> SummaryObserver {
+        let mut s = SummaryObserver::new(scene.spg.dt, &scene.spg.tank.initial);
+        if let Some(app) = &scene.application {
+            s.phase_names = app.phases.iter().map(|p| p.name.clone()).collect();
+        }
+        s
+    }
+
+    /// Per-phase errors of the step, and the phase's end at a transition.
+    fn observe_phase(&mut self, s: &Sample<'_>) {
+        if self.phase_names.is_empty() {
+            return;
+        }
+        let r = s.report;
+        let open = self.open_phase.get_or_insert_with(|| {
+            let rows = r
+                .tasks
+                .iter()
+                .map(|t| vec![(0.0, 0.0); t.sigma.len()])
+                .collect();
+            OpenPhase {
+                phase: s.phase,
+                start: s.t,
+                steps: 0,
+                rows,
+            }
+        });
+        open.steps += 1;
+        self.phase_active.clear();
+        self.phase_active.extend(r.tasks.iter().map(|t| t.active));
+        for (acc, t) in open.rows.iter_mut().zip(&r.tasks) {
+            for (i, a) in acc.iter_mut().enumerate() {
+                let e = violation(t.sigma[i], t.lower[i], t.upper[i]);
+                a.0 += e * e;
+                a.1 = a.1.max(e);
+            }
+        }
+        if let Some(sw) = &s.transition {
+            let outcome = sw.outcome().to_string();
+            let ended_by = sw.describe();
+            self.close_phase(s.t + self.dt, Some(outcome.clone()), Some(ended_by));
+            if sw.transition.to.is_none() {
+                self.outcome = Some(outcome);
+            }
+        }
+    }
+
+    fn close_phase(&mut self, end: f64, outcome: Option<String>, ended_by: Option<String>) {
+        if let Some(open) = self.open_phase.take() {
+            let phase = self.phase_summary(&open, end, outcome, ended_by);
+            self.phases.push(phase);
+        }
+    }
+
+    /// The summary of a phase from its running numbers, the tasks that took part in its last
+    /// step (an inactive task's bounds read ±∞).
+    fn phase_summary(
+        &self,
+        open: &OpenPhase,
+        end: f64,
+        outcome: Option<String>,
+        ended_by: Option<String>,
+    ) -> PhaseSummary {
+        let n = open.steps.max(1) as f64;
+        let tasks = open
+            .rows
+            .iter()
+            .zip(&self.tasks)
+            .zip(&self.phase_active)
+            .filter(|(_, active)| **active)
+            .map(|((acc, t), _)| PhaseTaskError {
+                name: t.name.clone(),
+                rms_error: acc.iter().map(|a| (a.0 / n).sqrt()).collect(),
+                max_error: acc.iter().map(|a| a.1).collect(),
+            })
+            .collect();
+        PhaseSummary {
+            name: self
+                .phase_names
+                .get(open.phase)
+                .cloned()
+                .unwrap_or_default(),
+            start: open.start,
+            end,
+            outcome,
+            ended_by,
+            tasks,
         }
     }
 }
@@ -333,6 +479,7 @@ impl Observer for SummaryObserver {
             self.qp.record(r.qp_seconds());
             self.step.record(r.seconds);
         }
+        self.observe_phase(s);
         for l in &r.levels {
             if let Some(why) = l.active_set_failure {
                 *self.fallback_reasons.entry(format!("{why:?}")).or_default() += 1;
@@ -463,6 +610,17 @@ impl SummaryObserver {
             cycle_overruns: stats.robot.timing.as_ref().map(|t| t.overruns),
             command_success_rate: stats.robot.command_success_rate,
             dropped_samples: 0,
+            outcome: self.outcome.clone(),
+            phases: self
+                .phases
+                .iter()
+                .cloned()
+                .chain(
+                    self.open_phase
+                        .as_ref()
+                        .map(|open| self.phase_summary(open, stats.duration, None, None)),
+                )
+                .collect(),
         }
     }
 }

@@ -71,6 +71,7 @@ const COMMON: &[&str] = &[
     "upper",
     "gain",
     "feed_forward",
+    "active",
 ];
 
 /// The function keys of every task type (each type takes some of them, [`TaskType::keys`]).
@@ -135,6 +136,7 @@ impl<'de> Visitor<'de> for TaskVisitor {
         let (mut target, mut lower, mut upper) = (None, None, None);
         let mut gain: Option<Gain> = None;
         let mut feed_forward: Option<bool> = None;
+        let mut active: Option<bool> = None;
         let mut keys = FunctionKeys::default();
         while let Some(key) = map.next_key::<String>()? {
             let Some(&known) = COMMON.iter().chain(FUNCTION).find(|k| **k == key) else {
@@ -162,6 +164,7 @@ impl<'de> Visitor<'de> for TaskVisitor {
                 "upper" => upper = Some(map.next_value()?),
                 "gain" => gain = Some(map.next_value()?),
                 "feed_forward" => feed_forward = Some(map.next_value()?),
+                "active" => active = Some(map.next_value()?),
                 "frame" => keys.frame = Some(map.next_value()?),
                 "axes" => keys.axes = Some(map.next_value()?),
                 "task_frame_rpy_deg" => {
@@ -220,6 +223,7 @@ impl<'de> Visitor<'de> for TaskVisitor {
             upper,
             gain: gain.unwrap_or_else(Gain::one),
             feed_forward: feed_forward.unwrap_or(true),
+            active: active.unwrap_or(true),
         })
     }
 }
@@ -308,8 +312,8 @@ impl<'de> Deserialize<'de> for Bound {
             type Value = Bound;
             fn expecting(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
                 f.write_str(
-                    "a bound: a list (one value per row), \"initial\", or a ramp, circle or \
-                     waypoints table",
+                    "a bound: a list (one value per row), \"initial\", a ramp, circle or \
+                     waypoints table, or `relative` to the initial value",
                 )
             }
             fn visit_str<E: de::Error>(self, v: &str) -> Result<Bound, E> {
@@ -325,8 +329,11 @@ impl<'de> Deserialize<'de> for Bound {
             fn visit_seq<A: SeqAccess<'de>>(self, seq: A) -> Result<Bound, A::Error> {
                 TrajectoryVisitor.visit_seq(seq).map(Bound::Given)
             }
-            fn visit_map<A: MapAccess<'de>>(self, map: A) -> Result<Bound, A::Error> {
-                TrajectoryVisitor.visit_map(map).map(Bound::Given)
+            fn visit_map<A: MapAccess<'de>>(self, mut map: A) -> Result<Bound, A::Error> {
+                Ok(match trajectory_table(&mut map, true)? {
+                    Table::Trajectory(t) => Bound::Given(t),
+                    Table::Relative(t) => Bound::Relative(t),
+                })
             }
         }
         d.deserialize_any(V)
@@ -384,6 +391,25 @@ impl<'de> Visitor<'de> for TrajectoryVisitor {
     }
 
     fn visit_map<A: MapAccess<'de>>(self, mut map: A) -> Result<Trajectory, A::Error> {
+        match trajectory_table(&mut map, false)? {
+            Table::Trajectory(t) | Table::Relative(t) => Ok(t),
+        }
+    }
+}
+
+/// A trajectory table, or (where a bound is read) `{ relative = … }`.
+enum Table {
+    Trajectory(Trajectory),
+    Relative(Trajectory),
+}
+
+/// Reads a one-key trajectory table (`ramp`, `circle`, `waypoints`; `relative` too if
+/// `relative`).
+fn trajectory_table<'de, A: MapAccess<'de>>(
+    map: &mut A,
+    relative: bool,
+) -> Result<Table, A::Error> {
+    {
         const KINDS: &[&str] = &["ramp", "circle", "waypoints"];
         let Some(kind) = map.next_key::<String>()? else {
             return Err(de::Error::custom(
@@ -391,6 +417,15 @@ impl<'de> Visitor<'de> for TrajectoryVisitor {
             ));
         };
         let trajectory = match kind.as_str() {
+            "relative" if relative => {
+                let t: Trajectory = map.next_value()?;
+                if let Some(extra) = map.next_key::<String>()? {
+                    map.next_value_seed(Refuse(format!(
+                        "a `relative` table has one key, not also `{extra}`"
+                    )))?;
+                }
+                return Ok(Table::Relative(t));
+            }
             "ramp" => {
                 let r: Ramp = map.next_value()?;
                 Trajectory::Ramp {
@@ -436,7 +471,7 @@ impl<'de> Visitor<'de> for TrajectoryVisitor {
                 list(KINDS)
             )))?;
         }
-        Ok(trajectory)
+        Ok(Table::Trajectory(trajectory))
     }
 }
 

@@ -178,6 +178,14 @@ pub struct Task {
     function: Box<dyn TaskFunction>,
     subspace: Subspace,
     bounds: Bounds,
+    /// Which of the bounds' sides were `"initial"` (in the order of `Bounds::trajectories`): a
+    /// switch to the task's stack anchors them anew ([`Task::anchor_initial`]).
+    initial: [bool; 2],
+    /// The offsets of the sides that are [`Bound::Relative`] (the task's value where the stack
+    /// began), in the same order; `None` for the others.
+    relative: [Option<Vec<f64>>; 2],
+    /// See [`crate::TaskSpec::active`].
+    active: bool,
     gain: Vec<f64>,
     feed_forward: bool,
     // Per-step buffers.
@@ -233,6 +241,9 @@ impl Task {
             subspace,
             // Replaced below, once the task can evaluate its own initial value.
             bounds: Bounds::Lower(Trajectory::Constant(Vec::new())),
+            initial: [false; 2],
+            relative: [None, None],
+            active: spec.active,
             gain: spec.gain.per_row(name, m)?,
             feed_forward: spec.feed_forward,
             full: TaskValue::zeros(full_dim, n),
@@ -244,20 +255,60 @@ impl Task {
             upper_rate: vec![0.0; m],
             crossed: vec![false; m],
         };
+        if !spec.active && spec.target.is_none() && spec.lower.is_none() && spec.upper.is_none() {
+            // An inactive task without bounds: nothing to resolve, nothing ever read.
+            task.bounds = Bounds::Lower(Trajectory::Constant(vec![0.0; m]));
+            return Ok(task);
+        }
         let sides = spec.sides()?;
-        let mut initial = None;
+        let initial_side = |b: &Bound| matches!(b, Bound::Initial);
+        task.initial = match &sides {
+            Bounds::Equal(a) | Bounds::Lower(a) | Bounds::Upper(a) => [initial_side(a), false],
+            Bounds::Range { lower, upper } => [initial_side(lower), initial_side(upper)],
+        };
+        let start_value = task.value(start);
+        let relative_side =
+            |b: &Bound| matches!(b, Bound::Relative(_)).then(|| start_value.clone());
+        task.relative = match &sides {
+            Bounds::Equal(a) | Bounds::Lower(a) | Bounds::Upper(a) => [relative_side(a), None],
+            Bounds::Range { lower, upper } => [relative_side(lower), relative_side(upper)],
+        };
         let resolve = |b: &Bound| -> Trajectory {
             match b {
-                Bound::Given(t) => t.clone(),
-                Bound::Initial => {
-                    Trajectory::Constant(initial.get_or_insert_with(|| task.value(start)).clone())
-                }
+                Bound::Given(t) | Bound::Relative(t) => t.clone(),
+                Bound::Initial => Trajectory::Constant(start_value.clone()),
             }
         };
         let bounds = sides.map(resolve);
         check_bounds(name, &bounds, m)?;
         task.bounds = bounds;
         Ok(task)
+    }
+
+    /// Sets the `"initial"` sides of the bounds to the task's value `Sᵀσ` at the state of
+    /// `ctx` (a switch to the task's stack: its phase starts where the robot is). In place: no
+    /// allocation.
+    pub(crate) fn anchor_initial(&mut self, ctx: &TaskContext<'_>) {
+        if self.initial == [false; 2] && self.relative.iter().all(Option::is_none) {
+            return;
+        }
+        self.function.evaluate(ctx, &mut self.full);
+        let s = self.subspace.matrix();
+        for i in 0..s.ncols() {
+            self.sigma[i] = s.column(i).dot(&self.full.sigma);
+        }
+        let sides: [Option<&mut Trajectory>; 2] = match &mut self.bounds {
+            Bounds::Equal(a) | Bounds::Lower(a) | Bounds::Upper(a) => [Some(a), None],
+            Bounds::Range { lower, upper } => [Some(lower), Some(upper)],
+        };
+        for (side, initial) in sides.into_iter().zip(self.initial) {
+            if let (Some(Trajectory::Constant(v)), true) = (side, initial) {
+                v.copy_from_slice(&self.sigma);
+            }
+        }
+        for offset in self.relative.iter_mut().flatten() {
+            offset.copy_from_slice(&self.sigma);
+        }
     }
 
     /// `Sᵀσ` at the state of `ctx`.
@@ -299,9 +350,18 @@ impl Task {
         &self.bounds
     }
 
-    /// The task's row kind.
+    /// The task's row kind: an inactive task's rows are two-sided without bounds.
     pub fn row_kind(&self) -> RowKind {
-        self.bounds.kind()
+        if self.active {
+            self.bounds.kind()
+        } else {
+            RowKind::Range
+        }
+    }
+
+    /// Whether the task takes part ([`crate::TaskSpec::active`]).
+    pub fn is_active(&self) -> bool {
+        self.active
     }
 
     /// Evaluates the task at time `t` and writes its projected Jacobian `SᵀA` into `a` (m × n)
@@ -325,6 +385,15 @@ impl Task {
             self.sigma[i] = col.dot(&full.sigma);
             self.gamma[i] = col.dot(&full.gamma);
         }
+        if !self.active {
+            // Evaluated for its σ; its rows are free.
+            self.lower.fill(f64::NEG_INFINITY);
+            self.upper.fill(f64::INFINITY);
+            beta_lower[..m].fill(f64::NEG_INFINITY);
+            beta_upper[..m].fill(f64::INFINITY);
+            self.crossed.fill(false);
+            return;
+        }
         let (lower_traj, upper_traj) = match &self.bounds {
             Bounds::Equal(d) => (Some(d), Some(d)),
             Bounds::Range { lower, upper } => (Some(lower), Some(upper)),
@@ -338,6 +407,27 @@ impl Task {
         match upper_traj {
             Some(tr) => tr.evaluate(t, &mut self.upper, &mut self.upper_rate),
             None => self.upper.fill(f64::INFINITY),
+        }
+        // Relative sides: the offset of where the stack began (the first trajectory is the
+        // lower side, or the target; a range's second its upper side).
+        let (first, second) = match &self.bounds {
+            Bounds::Equal(_) => (Some(0), None),
+            Bounds::Range { .. } => (Some(0), Some(1)),
+            Bounds::Lower(_) => (Some(0), None),
+            Bounds::Upper(_) => (None, Some(0)),
+        };
+        if let Some(off) = first.and_then(|i| self.relative[i].as_ref()) {
+            for (v, o) in self.lower.iter_mut().zip(off) {
+                *v += o;
+            }
+            if matches!(self.bounds, Bounds::Equal(_)) {
+                self.upper.copy_from_slice(&self.lower);
+            }
+        }
+        if let Some(off) = second.and_then(|i| self.relative[i].as_ref()) {
+            for (v, o) in self.upper.iter_mut().zip(off) {
+                *v += o;
+            }
         }
         let ff = if self.feed_forward { 1.0 } else { 0.0 };
         for i in 0..m {

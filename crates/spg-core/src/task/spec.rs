@@ -62,6 +62,11 @@ pub struct TaskSpec {
     pub gain: Gain,
     /// Whether the bounds' time derivative is fed forward (default true).
     pub feed_forward: bool,
+    /// Whether the task takes part (default true). An inactive task is evaluated and reported
+    /// (its `σ` can be watched) but constrains nothing: its rows enter its level's QP without
+    /// bounds, and it may leave its bounds out. An application's phases switch tasks on and off
+    /// this way, keeping every phase's stack the same shape for observers.
+    pub active: bool,
 }
 
 impl TaskSpec {
@@ -81,7 +86,14 @@ impl TaskSpec {
             upper,
             gain: Gain::All(1.0),
             feed_forward: true,
+            active: true,
         }
+    }
+
+    /// Switches the task on or off ([`TaskSpec::active`]).
+    pub fn with_active(mut self, on: bool) -> TaskSpec {
+        self.active = on;
+        self
     }
 
     /// Sets the gain `Λ`: one value per row, or one value for all rows.
@@ -160,6 +172,10 @@ pub enum Bound {
     Initial,
     /// A function of time.
     Given(Trajectory),
+    /// A function of time added to the task's own value at the start (`{ relative = … }` in a
+    /// scene file): in an application's phase, where the phase began — "5 cm down from where
+    /// the tool touched".
+    Relative(Trajectory),
 }
 
 /// The gain `Λ`: one value for every row, or one per row.

@@ -264,17 +264,18 @@ pub fn run(args: &DriveArgs) -> Result<()> {
         Some(rrd) => Some(RunRecorder::create(Some(rrd), None, &scene)?),
         None => None,
     };
-    let mut summary = SummaryObserver::new(scene.spg.dt, &scene.spg.tank.initial);
+    let mut summary = SummaryObserver::for_scene(&scene);
     // Two seconds of samples in flight at 500 Hz.
     let template = probe.report().clone();
-    let (mut forward, receive) = deferred::channel(n, 1024, &template);
+    let leaves = scene.application.as_ref().map_or(0, |a| a.leaves.len());
+    let (mut forward, receive) = deferred::channel(n, 1024, &template, leaves);
     let (stats, dropped) = std::thread::scope(|threads| {
         let observer = threads.spawn(|| {
             let mut observers: Vec<&mut dyn Observer> = vec![&mut summary];
             if let Some(r) = recorder.as_mut() {
                 observers.push(r);
             }
-            receive.run(&scene.model, &mut observers)
+            receive.run(&scene.model, scene.application.as_ref(), &mut observers)
         });
         // After the observer thread is spawned: it must not inherit the loop's scheduling.
         if args.realtime {

@@ -120,7 +120,7 @@ pub fn run_scene(
     progress: &mut dyn FnMut(usize, usize),
     stop: &AtomicBool,
 ) -> Result<(Summary, crate::runner::RunStats)> {
-    let mut summary = SummaryObserver::new(scene.spg.dt, &scene.spg.tank.initial);
+    let mut summary = SummaryObserver::for_scene(scene);
     let stats = {
         let mut observers: Vec<&mut dyn Observer> = vec![&mut summary];
         observers.extend(extra.into_iter().map(|o| o as &mut dyn Observer));
@@ -175,6 +175,30 @@ pub fn format_summary(s: &Summary) -> String {
             s.relaxed
         ),
     );
+    if !s.phases.is_empty() {
+        let sequence: Vec<String> = s
+            .phases
+            .iter()
+            .map(|p| {
+                format!(
+                    "{} ({:.2}–{:.2} s{})",
+                    p.name,
+                    p.start,
+                    p.end,
+                    p.outcome
+                        .as_ref()
+                        .map_or(", cut by the run's end".to_string(), |o| format!(": {o}"))
+                )
+            })
+            .collect();
+        out += &format!(
+            "  phases: {}\n  outcome: {}\n",
+            sequence.join(" → "),
+            s.outcome
+                .as_deref()
+                .unwrap_or("none: the application had not ended")
+        );
+    }
     out += &format!(
         "  {:<14} {:<15} {:>5}  {:<34} {}\n",
         "task", "type", "level", "rms error per row", "max error per row"

@@ -79,6 +79,7 @@ pub(super) fn scene(path: &Path, file: SceneFile) -> Result<Scene, SceneError> {
         spg,
         sim,
         stack,
+        application: None,
         environment,
         urdf: parsed,
     })

@@ -28,6 +28,12 @@ pub struct SceneFile {
     /// Changes of the environment during the run.
     #[serde(default)]
     pub events: Vec<EventSpec>,
+    /// The application's phases (`crate::skill`); none: the stack runs for the duration.
+    #[serde(default)]
+    pub phases: Vec<crate::skill::format::PhaseSpec>,
+    /// Monitors watched in every phase.
+    #[serde(default)]
+    pub guards: Vec<crate::skill::format::GuardSpec>,
 }
 
 /// `[[events]]`: at time `t`, remove an obstacle or move it to a new centre.

@@ -36,6 +36,9 @@ pub struct Scene {
     pub sim: SimConfig,
     /// The task stack (the file's `[[levels]]`), built once.
     pub stack: Stack,
+    /// The phases and guards (`[[phases]]`, `[[guards]]`), checked and compiled; `None`: the
+    /// stack runs for the scene's duration.
+    pub application: Option<crate::skill::Application>,
     /// The obstacles as the SPG knows them (shape and pose), for its distance tasks.
     pub environment: Environment,
     /// The URDF, parsed once: the model, the simulator and the recorder's visuals come from it.
@@ -79,9 +82,20 @@ impl Scene {
 
     /// Checks a parsed scene section by section and builds its parts.
     fn checked(path: &Path, file: SceneFile) -> Result<Scene, SceneError> {
-        let scene = build::scene(path, file)?;
-        // Build the SPG once: everything it checks is checked now, not mid-run.
-        scene.spg_generator()?;
+        let mut scene = build::scene(path, file)?;
+        // Build the SPG once: everything it checks is checked now, not mid-run; then the
+        // phases against its tasks, and the SPG again with every phase's stack.
+        let base = scene.spg_generator()?;
+        scene.application = crate::skill::Application::build(
+            path,
+            &scene.file.phases,
+            &scene.file.guards,
+            &scene.stack,
+            base.report(),
+        )?;
+        if scene.application.is_some() {
+            scene.spg_generator()?;
+        }
         Ok(scene)
     }
 
@@ -90,12 +104,17 @@ impl Scene {
         self.stack.levels.iter().map(|l| l.tasks.len()).sum()
     }
 
-    /// A fresh set-point generator at `q0`.
+    /// A fresh set-point generator at `q0`: with the scene's stack, or with every phase's
+    /// stack, the first active.
     pub fn spg_generator(&self) -> Result<SetPointGenerator, SceneError> {
-        SetPointGenerator::with_environment(
+        let stacks = match &self.application {
+            Some(app) => app.stacks.clone(),
+            None => vec![self.stack.clone()],
+        };
+        SetPointGenerator::with_stacks(
             self.model.clone(),
             self.spg.clone(),
-            self.stack.clone(),
+            stacks,
             &self.environment,
             &self.file.robot.q0,
         )
@@ -184,6 +203,18 @@ impl Scene {
                 SceneError::new(&self.path, key, reason)
             }
             SpgError::Model(m) => SceneError::new(&self.path, "robot", m.to_string()),
+            SpgError::InStack { stack, error } => {
+                let name = self
+                    .file
+                    .phases
+                    .get(stack)
+                    .map_or(String::new(), |p| p.name.clone());
+                SceneError::new(
+                    &self.path,
+                    format!("phases[{stack}]"),
+                    format!("phase '{name}': {error}"),
+                )
+            }
         }
     }
 }
