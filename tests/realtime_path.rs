@@ -146,3 +146,64 @@ fn the_real_time_path_allocates_nothing_and_the_observers_see_every_step() {
         std::fs::remove_dir_all(&dir).unwrap();
     }
 }
+
+#[test]
+fn phase_switches_on_the_real_time_path_allocate_nothing_and_reach_the_observers() {
+    // The FR3 wipe with every phase ended by its clock (this robot touches nothing).
+    let name = "skills/fr3_wipe.toml";
+    let text = scene_text(name)
+        .edit(
+            "when = { h_s = { axis = \"fz\", below = -8.0 } }",
+            "when = { time = { above = 0.3 } }",
+        )
+        .edit(
+            "when = { error = { task = \"wrench\", below = 1.0, for = 0.3 } }",
+            "when = { time = { above = 0.3 } }",
+        )
+        .edit("{ time = { above = 6.5 } }", "{ time = { above = 0.3 } }");
+    let scene = Scene::from_text(root().join("scenes").join(name), &text).unwrap();
+    let mut robot = Counted {
+        n: scene.model.dof(),
+        allocations: 0,
+        first: 0,
+        periods: 0,
+    };
+    let template = scene.spg_generator().unwrap().report().clone();
+    let leaves = scene.application.as_ref().unwrap().leaves.len();
+    let (mut forward, receive) = deferred::channel(scene.model.dof(), 4096, &template, leaves);
+    let mut summary = SummaryObserver::for_scene(&scene);
+    let mut seen = Seen(0);
+    let (stats, dropped) = std::thread::scope(|threads| {
+        let observer = threads.spawn(|| {
+            let mut observers: Vec<&mut dyn Observer> = vec![&mut summary, &mut seen];
+            receive.run(&scene.model, scene.application.as_ref(), &mut observers)
+        });
+        let stats = runner::run_robot(
+            &mut robot,
+            &scene,
+            None,
+            &mut [&mut forward],
+            |_, _| {},
+            &AtomicBool::new(false),
+        )
+        .unwrap();
+        forward.close();
+        (stats, observer.join().unwrap())
+    });
+    assert!(stats.ended_by_outcome, "{stats:?}");
+    assert_eq!(
+        robot.first + robot.allocations,
+        0,
+        "allocations in the control periods"
+    );
+    assert_eq!(dropped, 0, "a pool of 4096 holds the whole run");
+    let summary = summary.finish(&scene.name, scene.spg.solver.kind, &stats, 0);
+    let names: Vec<&str> = summary.phases.iter().map(|p| p.name.as_str()).collect();
+    assert_eq!(names, ["approach", "press", "wipe", "retract"]);
+    assert!(summary.phases[..3].iter().all(|p| {
+        p.ended_by
+            .as_deref()
+            .is_some_and(|e| e.contains("time above 0.3"))
+    }));
+    assert!(summary.outcome.is_some(), "{:?}", summary.phases);
+}

@@ -73,6 +73,10 @@ pub fn scene_text(name: &str) -> String {
         "urdf = \"../../assets/fr3/fr3.urdf\"",
         &format!("urdf = \"{}\"", fr3.display()),
     )
+    .replace(
+        "urdf = \"../../assets/lbr4/lbr4.urdf\"",
+        &format!("urdf = \"{}\"", lbr4.display()),
+    )
 }
 
 /// Writes `text` as `dir/name` and returns the path as a string.

@@ -77,6 +77,8 @@ pub struct StepBound {
     pub outside_qp_seconds: f64,
     /// Every level's bound, highest priority first.
     pub levels: Vec<LevelBound>,
+    /// The stack it is of (of several, the costliest: an application's phases).
+    pub stack: usize,
 }
 
 impl StepBound {
@@ -274,6 +276,7 @@ mod tests {
         let bound = StepBound {
             outside_qp_seconds: 10e-6,
             levels: vec![level("a", 100e-6), level("b", 200e-6), level("c", 50e-6)],
+            stack: 0,
         };
         assert!((bound.seconds() - 360e-6).abs() < 1e-15);
         assert!((bound.fallback_seconds() - 3510e-6).abs() < 1e-15);

@@ -296,13 +296,29 @@ impl SetPointGenerator {
         }
     }
 
-    /// Measures the stack's worst-case step on this machine ([`crate::bound`]): per level, the
-    /// active set's iteration cap and its most expensive iteration for the level's sizes, and
-    /// the stages outside the QPs. Takes a few tens of milliseconds per level; builds its own
-    /// solvers, so the levels' hot starts are untouched. Like the generator's construction, it
-    /// evaluates the stages at the set-point `q_v` at rest, which the kinematics and the report
-    /// then describe until the next step: call it before the first step.
+    /// Measures the worst-case step on this machine ([`crate::bound`]): per level, the active
+    /// set's iteration cap and its most expensive iteration for the level's sizes, and the
+    /// stages outside the QPs — of the costliest of the stacks ([`StepBound::stack`]). Takes a
+    /// few tens of milliseconds per level; builds its own solvers, so the levels' hot starts
+    /// are untouched. Like the generator's construction, it evaluates the stages at the
+    /// set-point `q_v` at rest, which the kinematics and the report then describe until the next
+    /// step: call it before the first step.
     pub fn step_bound(&mut self) -> StepBound {
+        let mut worst: Option<StepBound> = None;
+        for k in 0..self.stacks.len() {
+            self.exchange(k);
+            let mut bound = self.active_step_bound();
+            self.exchange(k);
+            bound.stack = k;
+            if worst.as_ref().is_none_or(|w| bound.seconds() > w.seconds()) {
+                worst = Some(bound);
+            }
+        }
+        worst.expect("one stack at least")
+    }
+
+    /// [`SetPointGenerator::step_bound`] of the stack in place.
+    fn active_step_bound(&mut self) -> StepBound {
         let q = self.q_v.clone();
         let tip_wrench = self.report.tip_wrench;
         let mut outside_qp = f64::INFINITY;
@@ -333,6 +349,7 @@ impl SetPointGenerator {
         StepBound {
             outside_qp_seconds: outside_qp,
             levels,
+            stack: self.active,
         }
     }
 

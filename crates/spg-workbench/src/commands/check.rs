@@ -29,6 +29,9 @@ pub fn run(args: &CheckArgs) -> Result<()> {
             scene.file.run.duration
         );
         print!("{}", ifc_report(&scene));
+        if let Some(app) = &scene.application {
+            print!("{}", app.describe());
+        }
         print!("{}", crate::step_bound::measure(&scene)?.describe());
     }
     Ok(())
