@@ -147,8 +147,8 @@ impl Observer for Bumpless {
         let r = s.report;
         if let Some((q_v, qdot_v)) = &self.last {
             assert_eq!(&r.q_v_start, q_v, "t = {}", s.t);
-            for j in 0..q_v.len() {
-                let change = (r.qdot_v[j] - qdot_v[j]).abs() / (self.a_max[j] * self.dt);
+            for ((now, before), a_max) in r.qdot_v.iter().zip(qdot_v).zip(&self.a_max) {
+                let change = (now - before).abs() / (a_max * self.dt);
                 self.worst = self.worst.max(change);
             }
         }
@@ -388,9 +388,8 @@ fn a_bad_application_is_refused_naming_its_key() {
     let exit = "[[phases.exits]]\nwhen = { time = { above = 1.0 } }\noutcome = \"done\"\n";
     let cases: &[(String, &str, &str)] = &[
         (
-            format!(
-                "[[phases]]\nname = \"a\"\n[[phases.exits]]\nwhen = {{ time = {{ above = 1.0 }} }}\noutcome = \"x\"\nnext = \"nowhere\"\n"
-            ),
+            "[[phases]]\nname = \"a\"\n[[phases.exits]]\nwhen = { time = { above = 1.0 } }\noutcome = \"x\"\nnext = \"nowhere\"\n"
+            .to_string(),
             "phases[0].exits[0].next",
             "no phase 'nowhere'",
         ),
@@ -400,9 +399,8 @@ fn a_bad_application_is_refused_naming_its_key() {
             "no task 'nothing' in the stack",
         ),
         (
-            format!(
-                "[[phases]]\nname = \"a\"\n[[phases.exits]]\nwhen = {{ sigma = {{ task = \"wrench\", row = 3, above = 1.0 }} }}\noutcome = \"x\"\n"
-            ),
+            "[[phases]]\nname = \"a\"\n[[phases.exits]]\nwhen = { sigma = { task = \"wrench\", row = 3, above = 1.0 } }\noutcome = \"x\"\n"
+            .to_string(),
             "phases[0].exits[0].when.sigma.row",
             "task 'wrench' has 3 rows",
         ),
@@ -417,17 +415,15 @@ fn a_bad_application_is_refused_naming_its_key() {
             "phase 'b' is never reached",
         ),
         (
-            format!(
-                "[[phases]]\nname = \"a\"\n[[phases.exits]]\nwhen = {{ time = {{ above = 1.0 }} }}\noutcome = \"x\"\nnext = \"b\"\n\
-                 [[phases]]\nname = \"b\"\n[[phases.exits]]\nwhen = {{ time = {{ above = 1.0 }} }}\noutcome = \"y\"\nnext = \"a\"\n"
-            ),
+            "[[phases]]\nname = \"a\"\n[[phases.exits]]\nwhen = { time = { above = 1.0 } }\noutcome = \"x\"\nnext = \"b\"\n\
+                 [[phases]]\nname = \"b\"\n[[phases.exits]]\nwhen = { time = { above = 1.0 } }\noutcome = \"y\"\nnext = \"a\"\n"
+            .to_string(),
             "phases[0].exits",
             "no exit ever ends the application",
         ),
         (
-            format!(
-                "[[phases]]\nname = \"a\"\n[[phases.exits]]\nwhen = {{ time = {{ above = 1.0, below = 2.0 }} }}\noutcome = \"x\"\n"
-            ),
+            "[[phases]]\nname = \"a\"\n[[phases.exits]]\nwhen = { time = { above = 1.0, below = 2.0 } }\noutcome = \"x\"\n"
+            .to_string(),
             "phases[0].exits[0].when.time",
             "give one of `above` and `below`",
         ),
@@ -439,9 +435,8 @@ fn a_bad_application_is_refused_naming_its_key() {
             "no phase 'elsewhere'",
         ),
         (
-            format!(
-                "[[phases]]\nname = \"a\"\n[[phases.exits]]\nwhen = {{ h_s = {{ axis = \"fw\", above = 1.0 }} }}\noutcome = \"x\"\n"
-            ),
+            "[[phases]]\nname = \"a\"\n[[phases.exits]]\nwhen = { h_s = { axis = \"fw\", above = 1.0 } }\noutcome = \"x\"\n"
+            .to_string(),
             "phases[0].exits[0].when.h_s.axis",
             "unknown axis 'fw'",
         ),
