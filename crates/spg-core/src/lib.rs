@@ -16,7 +16,10 @@
 //! 5. apply the increment, update the tank, integrate `q_v`, and fill the [`StepReport`].
 //!
 //! The stack is plain data ([`Stack`] of [`TaskSpec`]s, built once and cloneable); the generator
-//! builds its runtime tasks from it and owns every per-step buffer.
+//! builds its runtime tasks from it and owns every per-step buffer. An application's phases are
+//! several stacks of one generator ([`SetPointGenerator::with_stacks`]), swapped between steps
+//! without a jump or an allocation ([`SetPointGenerator::switch_stack`]); what decides when is
+//! the caller's (the workbench's monitors, or a user's own state machine).
 //!
 //! This crate depends on the robot model, nalgebra, clarabel and parry (the distance task's
 //! geometry) only — no simulator, recorder or file format; with the optional `serde` feature the
