@@ -41,6 +41,11 @@ struct Server {
 
 impl Server {
     fn start(dir: &Path, table: bool) -> Server {
+        Server::with_table(dir, table.then_some(TABLE))
+    }
+
+    /// A server whose scene has the table `table` (centre and size, m), if any.
+    fn with_table(dir: &Path, table: Option<[f64; 6]>) -> Server {
         let python = std::env::var("SPG_FRANKA_SIM_PYTHON").unwrap_or_else(|_| "python3".into());
         let port = free_port();
         let contacts = dir.join(format!("contacts-{port}.csv"));
@@ -50,8 +55,8 @@ impl Server {
             .arg(&contacts)
             .stdout(Stdio::null())
             .stderr(Stdio::null());
-        if table {
-            cmd.arg("--table").args(TABLE.map(|v| v.to_string()));
+        if let Some(table) = table {
+            cmd.arg("--table").args(table.map(|v| v.to_string()));
         }
         let child = cmd.spawn().unwrap_or_else(|e| {
             panic!("cannot start `{python}` ({e}): these tests need franka-sim 1.1.7 (SPG_FRANKA_SIM_PYTHON)")
@@ -339,6 +344,56 @@ fn pressing_on_the_table_over_fci_the_estimate_matches_mujocos_contact_force() {
         "h_s at most {worst_hold:.2} N off 10 N and {worst_gap:.2} N from MuJoCo's contact \
          force (0.5 s means)"
     );
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
+#[test]
+#[ignore = "needs franka-sim 1.1.7 (SPG_FRANKA_SIM_PYTHON): cargo test --release --test franka_sim -- --ignored"]
+fn the_wipe_runs_its_phases_over_fci_sequenced_by_the_estimate() {
+    let _turn = one_at_a_time();
+    let dir = temp_dir("franka-wipe");
+    // The table of `scenes/skills/fr3_wipe.toml`: its top 5 cm below the tool at q0.
+    let server = Server::with_table(&dir, Some([0.45, 0.0, 0.3753, 0.6, 0.8, 0.1]));
+    let out = dir.join("out");
+    let o = drive(&[
+        "scenes/skills/fr3_wipe.toml",
+        "--robot",
+        &server.url(),
+        "--out",
+        out.to_str().unwrap(),
+        "--quiet",
+    ]);
+    assert!(o.status.success(), "{}", text(&o));
+    drop(server);
+    let s = summary(&out.join("fr3_wipe.summary.json"));
+    // The monitors ran in the robot's callback; the switches reached the observers' thread.
+    let phases: Vec<(&str, &str)> = s["phases"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|p| {
+            (
+                p["name"].as_str().unwrap(),
+                p["outcome"].as_str().unwrap_or("-"),
+            )
+        })
+        .collect();
+    assert_eq!(
+        phases,
+        [
+            ("approach", "touched"),
+            ("press", "pressing"),
+            ("wipe", "wiped"),
+            ("retract", "done")
+        ],
+        "{s}"
+    );
+    assert_eq!(s["outcome"], "done");
+    assert_eq!(s["dropped_samples"], 0, "{s}");
+    // The touch was detected on MuJoCo's table, 5 cm below: after about 2.5 s of the 2 cm/s
+    // approach (the estimate's 8 N threshold and the lag add a few tenths).
+    let touched = s["phases"][0]["end"].as_f64().unwrap();
+    assert!((2.4..3.5).contains(&touched), "touched at {touched} s");
     std::fs::remove_dir_all(&dir).unwrap();
 }
 
