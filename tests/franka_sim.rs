@@ -388,7 +388,7 @@ fn the_wipe_runs_its_phases_over_fci_sequenced_by_the_estimate() {
         ],
         "{s}"
     );
-    assert_eq!(s["outcome"], "done");
+    assert_eq!(s["application_outcome"], "done");
     assert_eq!(s["dropped_samples"], 0, "{s}");
     // The touch was detected on MuJoCo's table, 5 cm below: after about 2.5 s of the 2 cm/s
     // approach (the estimate's 8 N threshold and the lag add a few tenths).

@@ -205,5 +205,9 @@ fn phase_switches_on_the_real_time_path_allocate_nothing_and_reach_the_observers
             .as_deref()
             .is_some_and(|e| e.contains("time above 0.3"))
     }));
-    assert!(summary.outcome.is_some(), "{:?}", summary.phases);
+    assert!(
+        summary.application_outcome.is_some(),
+        "{:?}",
+        summary.phases
+    );
 }

@@ -74,7 +74,7 @@ fn the_wipe_runs_its_phases_to_done_on_both_arms_and_the_recording_shows_them() 
             ],
             "{scene}"
         );
-        assert_eq!(summary["outcome"], "done", "{scene}");
+        assert_eq!(summary["application_outcome"], "done", "{scene}");
         // The application's end ended the run, well before the scene's bound of 30 s.
         let duration = summary["duration"].as_f64().unwrap();
         assert!(duration < 20.0, "{scene}: {duration}");
@@ -130,7 +130,10 @@ fn the_guard_fires_when_the_table_rises_into_the_tool_and_the_run_ends_backing_o
         ended_by.contains("by guard 'force ceiling': h_s.force above 18"),
         "{ended_by}"
     );
-    assert_eq!(summary["outcome"], "stopped by the force ceiling");
+    assert_eq!(
+        summary["application_outcome"],
+        "stopped by the force ceiling"
+    );
 }
 
 /// Checks every step against the one before: `q_v` continuous and `q̇_v` within `a_M ΔT`.

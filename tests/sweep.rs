@@ -435,3 +435,32 @@ fn the_slurm_scripts_run_every_shard_and_merge_after_them() {
     assert_eq!(without_wall(&a), without_wall(&b));
     std::fs::remove_dir_all(&dir).unwrap();
 }
+
+#[test]
+fn a_phase_parameter_is_an_axis_and_phase_results_are_metrics() {
+    // The shipped sweep: the wipe's approach threshold on h_s, four values.
+    let out = temp_dir("sweep-phases");
+    let sweep = root().join("scenes/sweeps/wipe_touch_threshold.toml");
+    let o = sweep_cmd(&sweep, &out, &[]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let table = Table::read(&out.join("results.csv")).unwrap();
+    let column = |name: &str| table.header.iter().position(|h| h == name).unwrap();
+    let (threshold, done, touched) = (
+        column("phases.approach.exits.0.when.h_s.below"),
+        column("application_outcome"),
+        column("phases.approach.end"),
+    );
+    assert_eq!(table.rows.len(), 4);
+    let mut rows: Vec<(f64, f64)> = table
+        .rows
+        .iter()
+        .map(|r| {
+            assert_eq!(r[done], "done", "{r:?}");
+            (r[threshold].parse().unwrap(), r[touched].parse().unwrap())
+        })
+        .collect();
+    // The deeper the threshold, the later the touch is called (the press builds up the force).
+    rows.sort_by(|a, b| b.0.total_cmp(&a.0));
+    assert!(rows.windows(2).all(|w| w[1].1 > w[0].1), "{rows:?}");
+    std::fs::remove_dir_all(&out).unwrap();
+}

@@ -167,10 +167,10 @@ pub struct Summary {
     /// simulation).
     pub dropped_samples: u64,
     /// The outcome that ended the application, for a scene with phases (`None`: the run's
-    /// duration, or an interrupt, ended it first; and for a scene without phases).
-    pub outcome: Option<String>,
+    /// duration, or an interrupt, ended it first; and for a scene without phases). Not
+    /// `outcome`: a sweep's results table has that column for its points.
+    pub application_outcome: Option<String>,
     /// The phases in the order they ran (empty for a scene without phases).
-    #[serde(skip_serializing_if = "Vec::is_empty")]
     pub phases: Vec<PhaseSummary>,
 }
 
@@ -610,7 +610,7 @@ impl SummaryObserver {
             cycle_overruns: stats.robot.timing.as_ref().map(|t| t.overruns),
             command_success_rate: stats.robot.command_success_rate,
             dropped_samples: 0,
-            outcome: self.outcome.clone(),
+            application_outcome: self.outcome.clone(),
             phases: self
                 .phases
                 .iter()

@@ -194,7 +194,7 @@ pub fn format_summary(s: &Summary) -> String {
         out += &format!(
             "  phases: {}\n  outcome: {}\n",
             sequence.join(" → "),
-            s.outcome
+            s.application_outcome
                 .as_deref()
                 .unwrap_or("none: the application had not ended")
         );
