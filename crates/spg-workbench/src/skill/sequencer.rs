@@ -83,6 +83,14 @@ impl<'a> Sequencer<'a> {
         }
     }
 
+    /// At the start of phase `phase`, at time `t0` (a program that resumes an application, a
+    /// bench that watches one phase).
+    pub fn starting_in(app: &'a Application, phase: usize, t0: f64) -> Sequencer<'a> {
+        let mut s = Sequencer::new(app, t0);
+        s.phase = phase.min(app.phases.len() - 1);
+        s
+    }
+
     /// The active phase.
     pub fn phase(&self) -> usize {
         self.phase
