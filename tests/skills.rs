@@ -491,3 +491,64 @@ fn a_scene_file_with_a_bad_phase_is_refused_by_spg_check_with_file_key_and_reaso
         "{err}"
     );
 }
+
+#[test]
+fn spg_step_explains_a_phase_and_its_monitors() {
+    let scene = root().join("scenes/skills/wipe.toml");
+    let scene = scene.to_str().unwrap();
+    let o = spg(&["step", scene, "--phase", "approach", "--t", "0.1", "--json"]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let json: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    let phase = &json["phase"];
+    assert_eq!(phase["name"], "approach");
+    let monitors = phase["monitors"].as_array().unwrap();
+    let names: Vec<&str> = monitors
+        .iter()
+        .map(|m| m["monitor"].as_str().unwrap())
+        .collect();
+    assert_eq!(names, ["exit 0", "exit 1", "guard 'force ceiling'"]);
+    // The touch exit is armed only 0.2 s into the phase; the time-out reads the phase's time.
+    assert_eq!(monitors[0]["armed"], false);
+    assert_eq!(monitors[1]["armed"], true);
+    assert_eq!(monitors[1]["tests"][0]["value"], 0.1);
+    assert_eq!(monitors[1]["tests"][0]["holds"], false);
+    let closest = phase["closest"].as_str().unwrap();
+    assert!(!closest.starts_with("exit 0"), "{closest}");
+    // The approach's relative ramp, 0.1 s in: the height's target 2 mm below where it began.
+    let height = json["levels"][3]["tasks"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .find(|t| t[0] == "height")
+        .unwrap()[1][0]
+        .clone();
+    let (value, target) = (
+        height["value"].as_f64().unwrap(),
+        height["lower"].as_f64().unwrap(),
+    );
+    assert!((target - value - 0.002).abs() < 1e-9, "{height}");
+    // In the retract, the guard that leads there is not watched.
+    let o = spg(&["step", scene, "--phase", "retract", "--json"]);
+    let json: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    let monitors = json["phase"]["monitors"].as_array().unwrap();
+    assert!(
+        monitors
+            .iter()
+            .all(|m| m["monitor"].as_str().unwrap().starts_with("exit"))
+    );
+    // Unknown phases, and phases of a scene without any, are errors.
+    let o = spg(&["step", scene, "--phase", "nope"]);
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(
+        !o.status.success()
+            && err.contains("--phase nope: no such phase (phases: approach, press, wipe, retract)"),
+        "{err}"
+    );
+    let table = root().join("scenes/table1_c.toml");
+    let o = spg(&["step", table.to_str().unwrap(), "--phase", "approach"]);
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(
+        !o.status.success() && err.contains("the scene has no phases"),
+        "{err}"
+    );
+}

@@ -27,9 +27,52 @@ pub struct StepArgs {
     /// The set-point q_v before the step; q by default.
     #[arg(long, allow_hyphen_values = true)]
     pub qv: Option<String>,
+    /// For a scene with phases: the phase whose stack steps (its name; the first by default).
+    /// `--t` is then the time into the phase.
+    #[arg(long)]
+    pub phase: Option<String>,
     /// Print one JSON object.
     #[arg(long)]
     pub json: bool,
+}
+
+/// One test of a monitor at the explained step.
+#[derive(Debug, Serialize)]
+pub struct TestExplained {
+    /// How the scene says it (`h_s.fz below -5`).
+    pub test: String,
+    /// The value it reads at this step (the path travelled taken as 0).
+    pub value: f64,
+    /// Whether it holds (its hold time aside).
+    pub holds: bool,
+}
+
+/// One exit of the phase, or one guard, at the explained step.
+#[derive(Debug, Serialize)]
+pub struct MonitorExplained {
+    /// `exit K` or `guard 'NAME'`.
+    pub monitor: String,
+    /// The outcome it gives.
+    pub outcome: String,
+    /// The phase it leads to (null: the end).
+    pub next: Option<String>,
+    /// Whether it is armed at `--t`.
+    pub armed: bool,
+    /// How far from firing ([`crate::skill::Condition::distance`]; ≤ 0: it holds).
+    pub distance: f64,
+    /// Its tests.
+    pub tests: Vec<TestExplained>,
+}
+
+/// The phase of a scene with phases, at the explained step.
+#[derive(Debug, Serialize)]
+pub struct PhaseExplained {
+    /// Its name.
+    pub name: String,
+    /// Its exits, then the guards watched in it.
+    pub monitors: Vec<MonitorExplained>,
+    /// The armed monitor closest to firing.
+    pub closest: Option<String>,
 }
 
 /// One task row as explained.
@@ -148,6 +191,8 @@ pub struct StepExplained {
     pub tank_energy: Vec<f64>,
     /// The stack's worst-case step on this machine, against the SPG period and the robot's cycle.
     pub step_bound: BoundReport,
+    /// For a scene with phases: the phase stepped and its monitors at this step.
+    pub phase: Option<PhaseExplained>,
 }
 
 fn finite(v: f64) -> Option<f64> {
@@ -187,14 +232,23 @@ pub fn explain(args: &StepArgs) -> Result<StepExplained> {
         Some(s) => parse_joint_values(s, n, "--qv")?,
         None => q.clone(),
     };
-    let mut spg = spg_core::SetPointGenerator::with_environment(
-        scene.model.clone(),
-        scene.spg.clone(),
-        scene.stack.clone(),
-        &scene.environment,
-        &q_v,
-    )?;
+    let mut spg = scene.spg_generator_at(&q_v)?;
     let step_bound = crate::step_bound::measure_on(&scene, &mut spg);
+    let phase = match (&scene.application, &args.phase) {
+        (None, Some(p)) => bail!("--phase {p}: the scene has no phases"),
+        (None, None) => None,
+        (Some(app), name) => {
+            let k = match name {
+                None => 0,
+                Some(n) => app.phase(n).ok_or_else(|| {
+                    let names: Vec<&str> = app.phases.iter().map(|p| p.name.as_str()).collect();
+                    anyhow::anyhow!("--phase {n}: no such phase (phases: {})", names.join(", "))
+                })?,
+            };
+            spg.switch_stack(k, 0.0)?;
+            Some(k)
+        }
+    };
     spg.step(args.t, &q, Some(&qdot));
     let problems: Vec<Vec<QpRow>> = (0..spg.report().levels.len())
         .map(|k| qp_rows(&spg.level_problem(k)))
@@ -278,7 +332,81 @@ pub fn explain(args: &StepArgs) -> Result<StepExplained> {
         q_v: r.q_v.clone(),
         tank_energy: r.tank_energy.clone(),
         step_bound,
+        phase: phase.map(|k| explain_phase(&scene, k, args.t, r)),
     })
+}
+
+/// Phase `k`'s exits and the guards watched in it, at a step `t` into the phase.
+fn explain_phase(scene: &Scene, k: usize, t: f64, r: &spg_core::StepReport) -> PhaseExplained {
+    let app = scene.application.as_ref().expect("a scene with phases");
+    let values: Vec<f64> = app
+        .leaves
+        .iter()
+        .map(|l| crate::skill::signal_value(l.signal, t, 0.0, r))
+        .collect();
+    let monitor = |name: String,
+                   outcome: &str,
+                   next: Option<usize>,
+                   armed: bool,
+                   condition: &crate::skill::Condition,
+                   leaves: &[usize]| MonitorExplained {
+        monitor: name,
+        outcome: outcome.to_string(),
+        next: next.map(|q| app.phases[q].name.clone()),
+        armed,
+        distance: condition.distance(&app.leaves, &values),
+        tests: leaves
+            .iter()
+            .map(|&l| {
+                let leaf = &app.leaves[l];
+                TestExplained {
+                    test: leaf.text.clone(),
+                    value: values[l],
+                    holds: if leaf.above {
+                        values[l] > leaf.threshold
+                    } else {
+                        values[l] < leaf.threshold
+                    },
+                }
+            })
+            .collect(),
+    };
+    let phase = &app.phases[k];
+    let mut monitors: Vec<MonitorExplained> = phase
+        .exits
+        .iter()
+        .enumerate()
+        .map(|(j, e)| {
+            monitor(
+                format!("exit {j}"),
+                &e.outcome,
+                e.next,
+                t + 1e-12 >= e.after,
+                &e.condition,
+                &e.leaves,
+            )
+        })
+        .collect();
+    monitors.extend(app.guards.iter().filter(|g| g.then != Some(k)).map(|g| {
+        monitor(
+            format!("guard '{}'", g.name),
+            &g.name,
+            g.then,
+            true,
+            &g.condition,
+            &g.leaves,
+        )
+    }));
+    let closest = monitors
+        .iter()
+        .filter(|m| m.armed)
+        .min_by(|a, b| a.distance.total_cmp(&b.distance))
+        .map(|m| format!("{} ({})", m.monitor, m.outcome));
+    PhaseExplained {
+        name: phase.name.clone(),
+        monitors,
+        closest,
+    }
 }
 
 fn row(v: &[f64]) -> String {
@@ -352,6 +480,35 @@ pub fn run(args: &StepArgs) -> Result<()> {
     let _ = writeln!(s, "applied q̇_v {}", row(&e.qdot_v));
     let _ = writeln!(s, "new q_v     {}", row(&e.q_v));
     let _ = writeln!(s, "tank (J)    {}", row(&e.tank_energy));
+    if let Some(p) = &e.phase {
+        let _ = writeln!(s, "phase '{}':", p.name);
+        for m in &p.monitors {
+            let tests: Vec<String> = m
+                .tests
+                .iter()
+                .map(|t| {
+                    format!(
+                        "{} (reads {:.4}{})",
+                        t.test,
+                        t.value,
+                        if t.holds { ", holds" } else { "" }
+                    )
+                })
+                .collect();
+            let _ = writeln!(
+                s,
+                "  {} → {}{}: {}; distance {:.3}",
+                m.monitor,
+                m.outcome,
+                if m.armed { "" } else { " (not armed yet)" },
+                tests.join(", "),
+                m.distance
+            );
+        }
+        if let Some(c) = &p.closest {
+            let _ = writeln!(s, "  closest to firing: {c}");
+        }
+    }
     s += &e.step_bound.describe();
     print!("{s}");
     Ok(())

@@ -107,18 +107,27 @@ impl Scene {
     /// A fresh set-point generator at `q0`: with the scene's stack, or with every phase's
     /// stack, the first active.
     pub fn spg_generator(&self) -> Result<SetPointGenerator, SceneError> {
-        let stacks = match &self.application {
-            Some(app) => app.stacks.clone(),
-            None => vec![self.stack.clone()],
-        };
+        self.spg_generator_at(&self.file.robot.q0)
+    }
+
+    /// As [`Scene::spg_generator`], starting at the set-point `q_v0` instead of `q0`.
+    pub fn spg_generator_at(&self, q_v0: &[f64]) -> Result<SetPointGenerator, SceneError> {
         SetPointGenerator::with_stacks(
             self.model.clone(),
             self.spg.clone(),
-            stacks,
+            self.stacks(),
             &self.environment,
-            &self.file.robot.q0,
+            q_v0,
         )
         .map_err(|e| self.spg_error(e))
+    }
+
+    /// The generator's stacks: every phase's, or the scene's one.
+    pub fn stacks(&self) -> Vec<Stack> {
+        match &self.application {
+            Some(app) => app.stacks.clone(),
+            None => vec![self.stack.clone()],
+        }
     }
 
     /// The scene's simulated robot, at `q0`, with the scene's obstacle events.

@@ -18,7 +18,7 @@ use std::path::Path;
 
 use spg_core::{Stack, StepReport};
 
-pub use sequencer::{Firing, Sequencer, Switch, Transition, describe, outcome};
+pub use sequencer::{Firing, Sequencer, Switch, Transition, describe, outcome, signal_value};
 
 use self::format::{ConditionSpec, GuardSpec, PhaseSpec};
 use crate::scene::SceneError;
@@ -81,6 +81,31 @@ pub enum Condition {
 }
 
 impl Condition {
+    /// How far it is from holding, given each leaf's value: per leaf the distance of its value
+    /// from its threshold on the side that does not fire, relative to `1 + |threshold|` (≤ 0:
+    /// the test holds, its hold time aside); the largest of an `all`, the least of an `any`.
+    pub fn distance(&self, leaves: &[Leaf], values: &[f64]) -> f64 {
+        match self {
+            Condition::Leaf(l) => {
+                let leaf = &leaves[*l];
+                let margin = if leaf.above {
+                    leaf.threshold - values[*l]
+                } else {
+                    values[*l] - leaf.threshold
+                };
+                margin / (1.0 + leaf.threshold.abs())
+            }
+            Condition::All(c) => c
+                .iter()
+                .map(|c| c.distance(leaves, values))
+                .fold(f64::NEG_INFINITY, f64::max),
+            Condition::Any(c) => c
+                .iter()
+                .map(|c| c.distance(leaves, values))
+                .fold(f64::INFINITY, f64::min),
+        }
+    }
+
     /// The leaves it reads.
     fn leaves(&self, out: &mut Vec<usize>) {
         match self {

@@ -205,6 +205,14 @@ impl<'a> Sequencer<'a> {
     }
 
     fn read(&self, signal: Signal, t: f64, r: &StepReport) -> f64 {
+        signal_value(signal, t - self.start, self.travelled, r)
+    }
+}
+
+/// What `signal` reads in a step's report, `time_in_phase` into the phase with the tip
+/// `travelled` metres along.
+pub fn signal_value(signal: Signal, time_in_phase: f64, travelled: f64, r: &StepReport) -> f64 {
+    {
         let norm = |v: &[f64]| v.iter().map(|x| x * x).sum::<f64>().sqrt();
         match signal {
             Signal::Sigma { task, row } => r.tasks[task].sigma[row],
@@ -221,8 +229,8 @@ impl<'a> Sequencer<'a> {
             Signal::Torque(j) => r.tau_s[j],
             Signal::TorqueNorm => norm(&r.tau_s),
             Signal::Speed => r.qdot_v.iter().fold(0.0, |a, v| a.max(v.abs())),
-            Signal::Travelled => self.travelled,
-            Signal::Time => t - self.start,
+            Signal::Travelled => travelled,
+            Signal::Time => time_in_phase,
         }
     }
 }
