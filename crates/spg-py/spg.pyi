@@ -125,12 +125,24 @@ class SetPointGenerator:
         tank: Optional[Mapping[str, Any]] = None,
         obstacles: Optional[Sequence[Mapping[str, Any]]] = None,
         ifc: Optional[Mapping[str, Any]] = None,
+        phases: Optional[Sequence[Mapping[str, Any]]] = None,
     ) -> None:
         """Raises SceneError naming the argument at fault (``SetPointGenerator(): stiffness[3]:
-        is NaN``)."""
+        is NaN``). `phases`: the scene format's ``[[phases]]`` without exits, one stack per phase
+        (the first active) for a state machine of your own, switched with `switch`."""
     @staticmethod
     def from_scene(scene: Scene) -> "SetPointGenerator":
-        """The scene's generator, at its q0."""
+        """The scene's generator, at its q0 (every phase's stack, for a scene with phases)."""
+    def switch(self, phase: Union[int, str], t: float) -> None:
+        """Makes `phase` (name or index) active from time `t` on, between steps: q_v, the last
+        q̇_v and the tank carry over; the phase's bounds run on the time since `t`, its
+        "initial" and "relative" bounds start where the robot is. SpgError for no such phase."""
+    @property
+    def phases(self) -> List[str]:
+        """The phases' names (empty without phases)."""
+    @property
+    def active_phase(self) -> int:
+        """The active phase's index."""
     def step(
         self, t: float, q: _Vector, qdot: Optional[_Vector] = None
     ) -> npt.NDArray[np.float64]:

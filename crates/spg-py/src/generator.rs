@@ -29,19 +29,27 @@ const ARGUMENTS: &str = "SetPointGenerator()";
 /// counts), `[spg]`, `[[levels]]` as `stack`, `[[obstacles]]`; see scenes/README.md), and
 /// what is not given takes the scene format's default. Then call `step(t, q, qdot)` once per
 /// period. The GIL is released while it steps.
+///
+/// `phases=[{"name": ..., "activate": [...], "deactivate": [...], "tasks": {...}}, ...]` (the
+/// scene format's `[[phases]]` without exits) builds one stack per phase, the first active, for
+/// a state machine of your own: `switch(phase, t)` changes the stack between steps, bumplessly
+/// and without allocating; a scene's phases come with `from_scene`.
 #[pyclass(name = "SetPointGenerator", module = "spg", frozen)]
 pub struct SetPointGenerator {
     /// The generator; locked by the thread that steps or reads it (with the GIL released while
     /// it steps, so that a thread waiting for it never holds the GIL the stepping thread needs).
     spg: Mutex<spg_core::SetPointGenerator>,
     dof: usize,
+    /// The phases' names, one per stack (empty: one stack, no phases).
+    phases: Vec<String>,
 }
 
 impl SetPointGenerator {
-    fn new_from(spg: spg_core::SetPointGenerator) -> SetPointGenerator {
+    fn new_from(spg: spg_core::SetPointGenerator, phases: Vec<String>) -> SetPointGenerator {
         SetPointGenerator {
             dof: spg.model().dof(),
             spg: Mutex::new(spg),
+            phases,
         }
     }
 
@@ -71,7 +79,7 @@ impl SetPointGenerator {
     #[new]
     #[pyo3(signature = (urdf, *, q0, stiffness, acceleration_limit, stack, base = None, tip = None,
         damping = None, damping_ratio = None, limits = None, dt = None, rho = None, solver = None,
-        tank = None, obstacles = None, ifc = None))]
+        tank = None, obstacles = None, ifc = None, phases = None))]
     #[allow(clippy::too_many_arguments)]
     fn new(
         urdf: std::path::PathBuf,
@@ -90,6 +98,7 @@ impl SetPointGenerator {
         tank: Option<&Bound<'_, PyAny>>,
         obstacles: Option<&Bound<'_, PyAny>>,
         ifc: Option<&Bound<'_, PyAny>>,
+        phases: Option<&Bound<'_, PyAny>>,
     ) -> PyResult<SetPointGenerator> {
         let bad =
             |e: NotSceneData| SceneError::new_err(format!("{ARGUMENTS}: {}: {}", e.key, e.reason));
@@ -147,15 +156,87 @@ impl SetPointGenerator {
                 e.key = argument_key(&e.key);
                 scene_error(&e)
             })?;
-        let spg = scene.spg_generator().map_err(|e| scene_error(&e))?;
-        Ok(SetPointGenerator::new_from(spg))
+        let base = scene.spg_generator().map_err(|e| scene_error(&e))?;
+        let Some(phases) = phases else {
+            return Ok(SetPointGenerator::new_from(base, Vec::new()));
+        };
+        let phases: Vec<spg_workbench::skill::format::PhaseSpec> = {
+            let value = to_json(phases, "phases").map_err(bad)?;
+            serde_path_to_error::deserialize(value).map_err(|e| {
+                let key = e.path().to_string();
+                SceneError::new_err(format!(
+                    "{ARGUMENTS}: phases{}: {}",
+                    if key == "." {
+                        String::new()
+                    } else {
+                        format!(".{key}")
+                    },
+                    e.into_inner()
+                ))
+            })?
+        };
+        let stacks = spg_workbench::skill::phase_stacks(
+            std::path::Path::new(ARGUMENTS),
+            &phases,
+            &scene.stack,
+            base.report(),
+        )
+        .map_err(|e| scene_error(&e))?;
+        let spg = scene
+            .spg_generator_with(stacks)
+            .map_err(|e| scene_error(&e))?;
+        Ok(SetPointGenerator::new_from(
+            spg,
+            phases.into_iter().map(|p| p.name).collect(),
+        ))
     }
 
-    /// The scene's generator, at its q0.
+    /// The scene's generator, at its q0 (with every phase's stack, the first active, for a
+    /// scene with phases).
     #[staticmethod]
     fn from_scene(scene: &Scene) -> PyResult<SetPointGenerator> {
         let spg = scene.inner.spg_generator().map_err(|e| scene_error(&e))?;
-        Ok(SetPointGenerator::new_from(spg))
+        let phases = scene.inner.application.as_ref().map_or(Vec::new(), |a| {
+            a.phases.iter().map(|p| p.name.clone()).collect()
+        });
+        Ok(SetPointGenerator::new_from(spg, phases))
+    }
+
+    /// Makes phase `phase` (its name, or its index) the active one from time `t` on, between
+    /// steps: `q_v`, the last `q̇_v` and the tank carry over, the phase's bounds run on the time
+    /// since `t`, its `"initial"` and `relative` bounds start where the robot is. Raises
+    /// `spg.SpgError` for a phase that does not exist.
+    fn switch(&self, py: Python<'_>, phase: &Bound<'_, PyAny>, t: f64) -> PyResult<()> {
+        let k = if let Ok(k) = phase.extract::<usize>() {
+            k
+        } else if let Ok(name) = phase.extract::<String>() {
+            self.phases.iter().position(|p| *p == name).ok_or_else(|| {
+                SpgError::new_err(format!(
+                    "no phase '{name}' (phases: {})",
+                    self.phases.join(", ")
+                ))
+            })?
+        } else {
+            return Err(pyo3::exceptions::PyTypeError::new_err(
+                "phase: a phase's name or index",
+            ));
+        };
+        let _ = py;
+        self.lock()?
+            .switch_stack(k, t)
+            .map_err(|e| SpgError::new_err(e.to_string()))
+    }
+
+    /// The phases' names (empty without phases).
+    #[getter]
+    fn phases(&self) -> Vec<String> {
+        self.phases.clone()
+    }
+
+    /// The active phase's index.
+    #[getter]
+    fn active_phase(&self) -> PyResult<usize> {
+        Ok(self.lock()?.active_stack())
     }
 
     /// One SPG step at time `t` (s) with the measured joint positions `q` and, if known, the

@@ -122,6 +122,19 @@ impl Scene {
         .map_err(|e| self.spg_error(e))
     }
 
+    /// A generator at `q0` with `stacks` (a caller's own phases, [`crate::skill::phase_stacks`]);
+    /// an error of one names `phases[k]`.
+    pub fn spg_generator_with(&self, stacks: Vec<Stack>) -> Result<SetPointGenerator, SceneError> {
+        SetPointGenerator::with_stacks(
+            self.model.clone(),
+            self.spg.clone(),
+            stacks,
+            &self.environment,
+            &self.file.robot.q0,
+        )
+        .map_err(|e| self.spg_error(e))
+    }
+
     /// The generator's stacks: every phase's, or the scene's one.
     pub fn stacks(&self) -> Vec<Stack> {
         match &self.application {

@@ -407,6 +407,45 @@ impl Application {
     }
 }
 
+/// The stacks of `phases` — the scene's `stack` with each phase's activations and new dynamics —
+/// for a caller that switches them itself (its own state machine: no exits, no guards). Every
+/// problem names its key (`phases[i]…`); a phase with exits is refused (monitors are a scene's).
+pub fn phase_stacks(
+    path: &Path,
+    phases: &[PhaseSpec],
+    stack: &Stack,
+    layout: &StepReport,
+) -> Result<Vec<Stack>, SceneError> {
+    let tasks: HashMap<&str, usize> = layout
+        .tasks
+        .iter()
+        .enumerate()
+        .map(|(k, t)| (t.name.as_str(), k))
+        .collect();
+    let mut names = std::collections::HashSet::new();
+    phases
+        .iter()
+        .enumerate()
+        .map(|(i, p)| {
+            if !names.insert(p.name.as_str()) {
+                return Err(SceneError::new(
+                    path,
+                    format!("phases[{i}].name"),
+                    format!("phase '{}' is named twice", p.name),
+                ));
+            }
+            if !p.exits.is_empty() {
+                return Err(SceneError::new(
+                    path,
+                    format!("phases[{i}].exits"),
+                    "the caller switches these phases: exits are a scene's monitors".to_string(),
+                ));
+            }
+            phase_stack(path, i, p, stack, &tasks)
+        })
+        .collect()
+}
+
 fn names(phases: &[PhaseSpec]) -> String {
     phases
         .iter()
