@@ -552,3 +552,42 @@ fn spg_step_explains_a_phase_and_its_monitors() {
         "{err}"
     );
 }
+
+#[test]
+fn the_hole_search_finds_the_hole_by_the_tips_drop_and_inserts_to_its_bottom() {
+    let (summary, rrd) = run_skill("skills/hole_search.toml");
+    let seen = phases(&summary);
+    let sequence: Vec<(&str, Option<&str>)> = seen
+        .iter()
+        .map(|p| (p.0.as_str(), p.3.as_deref()))
+        .collect();
+    assert_eq!(
+        sequence,
+        [
+            ("approach", Some("touched")),
+            ("press", Some("pressing")),
+            ("search", Some("found")),
+            ("insert", Some("inserted")),
+            ("retract", Some("done")),
+        ]
+    );
+    // The spiral reached the hole (4.5 cm from the touch-down) after more than a turn.
+    let search = &seen[2];
+    assert!(search.2 - search.1 > 3.0, "{seen:?}");
+    // Where the insert ended, the measured tip sat on the hole's bottom (the sphere's centre
+    // 15 mm above the table's top at 0.1778 m), inside the hole's 4 cm square.
+    let series = spg_record::read_series(&rrd).unwrap();
+    let position = &series["/plots/position"];
+    let end = seen[3].2 - 0.01;
+    let k = position.times.iter().position(|t| *t >= end).unwrap();
+    let (x, y, z) = (
+        position.rows[k][3],
+        position.rows[k][4],
+        position.rows[k][5],
+    );
+    assert!(
+        (0.4848..0.5248).contains(&x) && (0.0..0.04).contains(&y),
+        "({x}, {y})"
+    );
+    assert!((z - 0.1928).abs() < 2e-3, "z = {z}");
+}

@@ -332,17 +332,34 @@ pub fn explain(args: &StepArgs) -> Result<StepExplained> {
         q_v: r.q_v.clone(),
         tank_energy: r.tank_energy.clone(),
         step_bound,
-        phase: phase.map(|k| explain_phase(&scene, k, args.t, r)),
+        phase: phase.map(|k| {
+            let tip = spg
+                .physical_data()
+                .frame_pose(scene.model.tip_frame())
+                .translation
+                .vector;
+            explain_phase(&scene, k, args.t, r, [tip.x, tip.y, tip.z])
+        }),
     })
 }
 
-/// Phase `k`'s exits and the guards watched in it, at a step `t` into the phase.
-fn explain_phase(scene: &Scene, k: usize, t: f64, r: &spg_core::StepReport) -> PhaseExplained {
+/// Phase `k`'s exits and the guards watched in it, at a step `t` into the phase with the tip at
+/// `tip`.
+fn explain_phase(
+    scene: &Scene,
+    k: usize,
+    t: f64,
+    r: &spg_core::StepReport,
+    tip: [f64; 3],
+) -> PhaseExplained {
     let app = scene.application.as_ref().expect("a scene with phases");
     let values: Vec<f64> = app
         .leaves
         .iter()
-        .map(|l| crate::skill::signal_value(l.signal, t, 0.0, r))
+        .map(|l| match l.signal {
+            crate::skill::Signal::Tip(axis) => tip[axis],
+            s => crate::skill::signal_value(s, t, 0.0, r),
+        })
         .collect();
     let monitor = |name: String,
                    outcome: &str,

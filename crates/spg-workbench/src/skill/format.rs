@@ -89,6 +89,9 @@ pub enum ConditionSpec {
     /// One joint's `τ_s = K (q_v − q)`, or `norm` over the joints (`joint` left out).
     #[serde(rename = "tau_s")]
     TorqueEstimate(JointTest),
+    /// The tool tip's position (the measured robot's), base axes: `x`, `y`, `z` — a
+    /// workspace box is `any` of such tests.
+    Tip(TipTest),
     /// The largest joint speed of the set-point, `|q̇_v|_∞`.
     Speed(Test),
     /// The tool tip's path length since the phase began (m).
@@ -151,6 +154,21 @@ pub struct TaskTest {
 #[serde(deny_unknown_fields)]
 pub struct AxisTest {
     /// `fx`, `fy`, `fz`, `tx`, `ty`, `tz` or `force`.
+    pub axis: String,
+    /// The value exceeds this.
+    pub above: Option<f64>,
+    /// The value is below this.
+    pub below: Option<f64>,
+    /// For at least this long (s).
+    #[serde(default, rename = "for")]
+    pub hold: f64,
+}
+
+/// A test on the tip's position.
+#[derive(Debug, Deserialize, Clone)]
+#[serde(deny_unknown_fields)]
+pub struct TipTest {
+    /// `x`, `y` or `z`.
     pub axis: String,
     /// The value exceeds this.
     pub above: Option<f64>,

@@ -46,6 +46,8 @@ pub enum Signal {
     Torque(usize),
     /// `|τ_s|`.
     TorqueNorm,
+    /// The tip's position along a base axis (0–2).
+    Tip(usize),
     /// `|q̇_v|_∞`.
     Speed,
     /// The tip's path length in the phase.
@@ -604,6 +606,26 @@ impl Compiler<'_> {
                     }
                 };
                 (signal, t.above, t.below, t.hold, name, key)
+            }
+            ConditionSpec::Tip(t) => {
+                let key = format!("{key}.tip");
+                let axis = ["x", "y", "z"]
+                    .iter()
+                    .position(|a| *a == t.axis)
+                    .ok_or_else(|| {
+                        err(
+                            format!("{key}.axis"),
+                            format!("unknown axis '{}': x, y or z", t.axis),
+                        )
+                    })?;
+                (
+                    Signal::Tip(axis),
+                    t.above,
+                    t.below,
+                    t.hold,
+                    format!("tip.{}", t.axis),
+                    key,
+                )
             }
             ConditionSpec::Speed(t) => (
                 Signal::Speed,

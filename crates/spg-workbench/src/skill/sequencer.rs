@@ -205,12 +205,16 @@ impl<'a> Sequencer<'a> {
     }
 
     fn read(&self, signal: Signal, t: f64, r: &StepReport) -> f64 {
-        signal_value(signal, t - self.start, self.travelled, r)
+        match signal {
+            Signal::Tip(axis) => self.last_tip.map_or(f64::NAN, |p| p[axis]),
+            _ => signal_value(signal, t - self.start, self.travelled, r),
+        }
     }
 }
 
 /// What `signal` reads in a step's report, `time_in_phase` into the phase with the tip
-/// `travelled` metres along.
+/// `travelled` metres along (the tip's position is not in the report: NaN for [`Signal::Tip`],
+/// which the [`Sequencer`] reads from the tip it is given).
 pub fn signal_value(signal: Signal, time_in_phase: f64, travelled: f64, r: &StepReport) -> f64 {
     {
         let norm = |v: &[f64]| v.iter().map(|x| x * x).sum::<f64>().sqrt();
@@ -230,6 +234,7 @@ pub fn signal_value(signal: Signal, time_in_phase: f64, travelled: f64, r: &Step
             Signal::TorqueNorm => norm(&r.tau_s),
             Signal::Speed => r.qdot_v.iter().fold(0.0, |a, v| a.max(v.abs())),
             Signal::Travelled => travelled,
+            Signal::Tip(_) => f64::NAN,
             Signal::Time => time_in_phase,
         }
     }
