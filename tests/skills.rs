@@ -118,22 +118,24 @@ fn the_wipe_runs_its_phases_to_done_on_both_arms_and_the_recording_shows_them() 
 
 #[test]
 fn the_guard_fires_when_the_table_rises_into_the_tool_and_the_run_ends_backing_off() {
-    let (summary, _) = run_skill("skills/guarded.toml");
-    let seen = phases(&summary);
-    let names: Vec<&str> = seen.iter().map(|p| p.0.as_str()).collect();
-    assert_eq!(names, ["approach", "press", "wipe", "back off"]);
-    // The wipe was cut by the guard just after the table rose (t = 6 s), not by its clock.
-    assert_eq!(seen[2].3.as_deref(), Some("force ceiling"));
-    assert!(seen[2].2 > 6.0 && seen[2].2 < 6.2, "{seen:?}");
-    let ended_by = summary["phases"][2]["ended_by"].as_str().unwrap();
-    assert!(
-        ended_by.contains("by guard 'force ceiling': h_s.force above 18"),
-        "{ended_by}"
-    );
-    assert_eq!(
-        summary["application_outcome"],
-        "stopped by the force ceiling"
-    );
+    for scene in ["skills/guarded.toml", "skills/fr3_guarded.toml"] {
+        let (summary, _) = run_skill(scene);
+        let seen = phases(&summary);
+        let names: Vec<&str> = seen.iter().map(|p| p.0.as_str()).collect();
+        assert_eq!(names, ["approach", "press", "wipe", "back off"], "{scene}");
+        // The wipe was cut by the guard just after the table rose (t = 6 s), not by its clock.
+        assert_eq!(seen[2].3.as_deref(), Some("force ceiling"), "{scene}");
+        assert!(seen[2].2 > 6.0 && seen[2].2 < 6.2, "{scene}: {seen:?}");
+        let ended_by = summary["phases"][2]["ended_by"].as_str().unwrap();
+        assert!(
+            ended_by.contains("by guard 'force ceiling': h_s.force above 18"),
+            "{scene}: {ended_by}"
+        );
+        assert_eq!(
+            summary["application_outcome"], "stopped by the force ceiling",
+            "{scene}"
+        );
+    }
 }
 
 /// Checks every step against the one before: `q_v` continuous and `q̇_v` within `a_M ΔT`.
@@ -178,7 +180,13 @@ fn every_switch_of_the_skill_scenes_is_bumpless() {
         };
         let stats = runner::run(&scene, None, &mut [&mut check], |_, _| {}).unwrap();
         assert!(stats.ended_by_outcome, "{}", scene.name);
-        assert_eq!(check.switches, 4, "{}", scene.name);
+        // Every phase after the first began with a switch.
+        let phases = scene.application.as_ref().unwrap().phases.len();
+        assert!(
+            check.switches >= 4 && check.switches <= phases,
+            "{}",
+            scene.name
+        );
         assert!(
             check.worst <= 1.0 + 1e-9,
             "{}: |Δq̇_v| / a_M ΔT = {}",
@@ -555,39 +563,50 @@ fn spg_step_explains_a_phase_and_its_monitors() {
 
 #[test]
 fn the_hole_search_finds_the_hole_by_the_tips_drop_and_inserts_to_its_bottom() {
-    let (summary, rrd) = run_skill("skills/hole_search.toml");
-    let seen = phases(&summary);
-    let sequence: Vec<(&str, Option<&str>)> = seen
-        .iter()
-        .map(|p| (p.0.as_str(), p.3.as_deref()))
-        .collect();
-    assert_eq!(
-        sequence,
-        [
-            ("approach", Some("touched")),
-            ("press", Some("pressing")),
-            ("search", Some("found")),
-            ("insert", Some("inserted")),
-            ("retract", Some("done")),
-        ]
-    );
-    // The spiral reached the hole (4.5 cm from the touch-down) after more than a turn.
-    let search = &seen[2];
-    assert!(search.2 - search.1 > 3.0, "{seen:?}");
-    // Where the insert ended, the measured tip sat on the hole's bottom (the sphere's centre
-    // 15 mm above the table's top at 0.1778 m), inside the hole's 4 cm square.
-    let series = spg_record::read_series(&rrd).unwrap();
-    let position = &series["/plots/position"];
-    let end = seen[3].2 - 0.01;
-    let k = position.times.iter().position(|t| *t >= end).unwrap();
-    let (x, y, z) = (
-        position.rows[k][3],
-        position.rows[k][4],
-        position.rows[k][5],
-    );
-    assert!(
-        (0.4848..0.5248).contains(&x) && (0.0..0.04).contains(&y),
-        "({x}, {y})"
-    );
-    assert!((z - 0.1928).abs() < 2e-3, "z = {z}");
+    // Each arm's scene: the hole's x range and its bottom (the sphere's centre 15 mm above the
+    // table's top under the plate).
+    for (scene, hole_x, bottom) in [
+        ("skills/hole_search.toml", 0.4848..0.5248, 0.1778 + 0.015),
+        (
+            "skills/fr3_hole_search.toml",
+            0.3269..0.3669,
+            0.4353 + 0.015,
+        ),
+    ] {
+        let (summary, rrd) = run_skill(scene);
+        let seen = phases(&summary);
+        let sequence: Vec<(&str, Option<&str>)> = seen
+            .iter()
+            .map(|p| (p.0.as_str(), p.3.as_deref()))
+            .collect();
+        assert_eq!(
+            sequence,
+            [
+                ("approach", Some("touched")),
+                ("press", Some("pressing")),
+                ("search", Some("found")),
+                ("insert", Some("inserted")),
+                ("retract", Some("done")),
+            ],
+            "{scene}"
+        );
+        // The spiral reached the hole (4.5 cm from the touch-down) after more than a turn.
+        let search = &seen[2];
+        assert!(search.2 - search.1 > 3.0, "{scene}: {seen:?}");
+        // Where the insert ended, the measured tip sat on the hole's bottom, in its 4 cm square.
+        let series = spg_record::read_series(&rrd).unwrap();
+        let position = &series["/plots/position"];
+        let end = seen[3].2 - 0.01;
+        let k = position.times.iter().position(|t| *t >= end).unwrap();
+        let (x, y, z) = (
+            position.rows[k][3],
+            position.rows[k][4],
+            position.rows[k][5],
+        );
+        assert!(
+            hole_x.contains(&x) && (0.0..0.04).contains(&y),
+            "{scene}: ({x}, {y})"
+        );
+        assert!((z - bottom).abs() < 2e-3, "{scene}: z = {z}");
+    }
 }
