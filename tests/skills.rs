@@ -106,6 +106,17 @@ fn the_wipe_runs_its_phases_to_done_on_both_arms_and_the_recording_shows_them() 
             }
         }
         assert_eq!(changes.len(), seen.len(), "{scene}: {changes:?}");
+        // One log line per phase switch, at the step whose monitors ended the phase (the
+        // scene's only other events would be fallbacks and held steps: none here).
+        let contents = spg_record::read_contents(&rrd).unwrap();
+        let events = &contents["/events"].times;
+        assert_eq!(events.len(), seen.len(), "{scene}: {events:?}");
+        for (t, p) in events.iter().zip(&seen) {
+            assert!(
+                (t + 0.002 - p.2).abs() < 1e-6,
+                "{scene}: {events:?} against {seen:?}"
+            );
+        }
         for (k, ((t, index), p)) in changes.iter().zip(&seen).enumerate() {
             assert_eq!(*index, k as f64, "{scene}");
             assert!(

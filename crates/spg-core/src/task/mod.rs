@@ -266,7 +266,16 @@ impl Task {
             Bounds::Equal(a) | Bounds::Lower(a) | Bounds::Upper(a) => [initial_side(a), false],
             Bounds::Range { lower, upper } => [initial_side(lower), initial_side(upper)],
         };
-        let start_value = task.value(start);
+        // The task's value at the start, evaluated only where a bound needs it (a function is
+        // evaluated no more often than its bounds ask).
+        let needs_start = [&spec.target, &spec.lower, &spec.upper]
+            .iter()
+            .any(|b| matches!(b, Some(Bound::Initial | Bound::Relative(_))));
+        let start_value = if needs_start {
+            task.value(start)
+        } else {
+            Vec::new()
+        };
         let relative_side =
             |b: &Bound| matches!(b, Bound::Relative(_)).then(|| start_value.clone());
         task.relative = match &sides {
