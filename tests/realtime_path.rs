@@ -86,6 +86,56 @@ impl Observer for Seen {
     }
 }
 
+/// What a run through the real-time path gave.
+struct PathRun {
+    stats: runner::RunStats,
+    robot: Counted,
+    summary: SummaryObserver,
+    seen: usize,
+    dropped: u64,
+}
+
+/// Runs `scene` on the counted robot the way `spg drive` runs a real one: the loop on this
+/// thread with the forwarder as its one observer, the summary and a sample counter on their own
+/// thread, `capacity` samples in flight.
+fn through_the_real_time_path(scene: &Scene, capacity: usize) -> PathRun {
+    let mut robot = Counted {
+        n: scene.model.dof(),
+        allocations: 0,
+        first: 0,
+        periods: 0,
+    };
+    let template = scene.spg_generator().unwrap().report().clone();
+    let leaves = scene.application.as_ref().map_or(0, |a| a.leaves.len());
+    let (mut forward, receive) = deferred::channel(scene.model.dof(), capacity, &template, leaves);
+    let mut summary = SummaryObserver::for_scene(scene);
+    let mut seen = Seen(0);
+    let (stats, dropped) = std::thread::scope(|threads| {
+        let observer = threads.spawn(|| {
+            let mut observers: Vec<&mut dyn Observer> = vec![&mut summary, &mut seen];
+            receive.run(&scene.model, scene.application.as_ref(), &mut observers)
+        });
+        let stats = runner::run_robot(
+            &mut robot,
+            scene,
+            None,
+            &mut [&mut forward],
+            |_, _| {},
+            &AtomicBool::new(false),
+        )
+        .unwrap();
+        forward.close();
+        (stats, observer.join().unwrap())
+    });
+    PathRun {
+        stats,
+        robot,
+        summary,
+        seen: seen.0,
+        dropped,
+    }
+}
+
 #[test]
 fn the_real_time_path_allocates_nothing_and_the_observers_see_every_step() {
     for name in ["fr3/waypoints.toml", "fr3/press_circle.toml"] {
@@ -95,34 +145,14 @@ fn the_real_time_path_allocates_nothing_and_the_observers_see_every_step() {
             &with_duration(&scene_text(name), 2.0),
         )
         .unwrap();
-        let mut robot = Counted {
-            n: scene.model.dof(),
-            allocations: 0,
-            first: 0,
-            periods: 0,
-        };
-        let template = scene.spg_generator().unwrap().report().clone();
-        let (mut forward, receive) = deferred::channel(scene.model.dof(), 64, &template, 0);
-        let mut summary = SummaryObserver::new(scene.spg.dt, &scene.spg.tank.initial);
-        let mut seen = Seen(0);
-        let dropped = std::thread::scope(|threads| {
-            let observer = threads.spawn(|| {
-                let mut observers: Vec<&mut dyn Observer> = vec![&mut summary, &mut seen];
-                receive.run(&scene.model, None, &mut observers)
-            });
-            let stats = runner::run_robot(
-                &mut robot,
-                &scene,
-                None,
-                &mut [&mut forward],
-                |_, _| {},
-                &AtomicBool::new(false),
-            )
-            .unwrap();
-            assert_eq!(stats.steps, 1000);
-            forward.close();
-            observer.join().unwrap()
-        });
+        let PathRun {
+            stats,
+            robot,
+            seen,
+            dropped,
+            ..
+        } = through_the_real_time_path(&scene, 64);
+        assert_eq!(stats.steps, 1000, "{name}");
         assert_eq!(robot.periods, 1000, "{name}");
         assert_eq!(
             robot.first, 0,
@@ -136,12 +166,12 @@ fn the_real_time_path_allocates_nothing_and_the_observers_see_every_step() {
         );
         // This robot runs as fast as it can, not in real time: the observers may fall behind
         // and the pool run dry; every step is then either observed or counted as dropped.
-        assert!(seen.0 > 0, "{name}: nothing observed");
+        assert!(seen > 0, "{name}: nothing observed");
         assert_eq!(
-            seen.0 as u64 + dropped,
+            seen as u64 + dropped,
             1000,
             "{name}: {} seen, {dropped} dropped",
-            seen.0
+            seen
         );
         std::fs::remove_dir_all(&dir).unwrap();
     }
@@ -162,34 +192,13 @@ fn phase_switches_on_the_real_time_path_allocate_nothing_and_reach_the_observers
         )
         .edit("{ time = { above = 6.5 } }", "{ time = { above = 0.3 } }");
     let scene = Scene::from_text(root().join("scenes").join(name), &text).unwrap();
-    let mut robot = Counted {
-        n: scene.model.dof(),
-        allocations: 0,
-        first: 0,
-        periods: 0,
-    };
-    let template = scene.spg_generator().unwrap().report().clone();
-    let leaves = scene.application.as_ref().unwrap().leaves.len();
-    let (mut forward, receive) = deferred::channel(scene.model.dof(), 4096, &template, leaves);
-    let mut summary = SummaryObserver::for_scene(&scene);
-    let mut seen = Seen(0);
-    let (stats, dropped) = std::thread::scope(|threads| {
-        let observer = threads.spawn(|| {
-            let mut observers: Vec<&mut dyn Observer> = vec![&mut summary, &mut seen];
-            receive.run(&scene.model, scene.application.as_ref(), &mut observers)
-        });
-        let stats = runner::run_robot(
-            &mut robot,
-            &scene,
-            None,
-            &mut [&mut forward],
-            |_, _| {},
-            &AtomicBool::new(false),
-        )
-        .unwrap();
-        forward.close();
-        (stats, observer.join().unwrap())
-    });
+    let PathRun {
+        stats,
+        robot,
+        summary,
+        dropped,
+        ..
+    } = through_the_real_time_path(&scene, 4096);
     assert!(stats.ended_by_outcome, "{stats:?}");
     assert_eq!(
         robot.first + robot.allocations,

@@ -176,18 +176,26 @@ fn drive_refuses_a_step_budget_below_the_bound_naming_the_level_before_it_connec
     let scene = scene.to_str().unwrap();
     // Nothing listens on the port: a refusal that comes before connecting says so.
     let robot = format!("franka://127.0.0.1:{}", free_port());
-    let refused = spg(&[
-        "drive",
-        scene,
-        "--robot",
-        &robot,
-        "--dry-run",
-        "--quiet",
-        "--step-budget",
-        "1us",
-    ]);
-    let err = String::from_utf8_lossy(&refused.stderr);
-    assert_eq!(refused.status.code(), Some(1), "{err}");
+    // `spg drive SCENE --robot ROBOT --dry-run --quiet --step-budget BUDGET`: its exit code and
+    // what it said.
+    let drive = |budget: &str| {
+        let o = spg(&[
+            "drive",
+            scene,
+            "--robot",
+            &robot,
+            "--dry-run",
+            "--quiet",
+            "--step-budget",
+            budget,
+        ]);
+        (
+            o.status.code(),
+            String::from_utf8_lossy(&o.stderr).into_owned(),
+        )
+    };
+    let (code, err) = drive("1us");
+    assert_eq!(code, Some(1), "{err}");
     assert!(
         err.contains("refused: the step's worst case")
             && err.contains("exceeds --step-budget (1 µs)")
@@ -196,34 +204,15 @@ fn drive_refuses_a_step_budget_below_the_bound_naming_the_level_before_it_connec
     );
     assert!(!err.contains("cannot connect"), "{err}");
     // A budget the bound fits: the check passes, and only then does the connection fail.
-    let passed = spg(&[
-        "drive",
-        scene,
-        "--robot",
-        &robot,
-        "--dry-run",
-        "--quiet",
-        "--step-budget",
-        "1s",
-    ]);
-    let err = String::from_utf8_lossy(&passed.stderr);
-    assert_eq!(passed.status.code(), Some(1), "{err}");
+    let (code, err) = drive("1s");
+    assert_eq!(code, Some(1), "{err}");
     assert!(
         err.contains("cannot connect") && !err.contains("refused: the step's"),
         "{err}"
     );
     // A malformed budget is an argument error.
-    let bad = spg(&[
-        "drive",
-        scene,
-        "--robot",
-        &robot,
-        "--dry-run",
-        "--step-budget",
-        "0ms",
-    ]);
-    let err = String::from_utf8_lossy(&bad.stderr);
-    assert_eq!(bad.status.code(), Some(2), "{err}");
+    let (code, err) = drive("0ms");
+    assert_eq!(code, Some(2), "{err}");
     assert!(
         err.contains("--step-budget") && err.contains("positive"),
         "{err}"

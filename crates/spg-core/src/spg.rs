@@ -221,14 +221,11 @@ impl SetPointGenerator {
             return Err(SpgError::config("t", format!("time {t} is not finite")));
         }
         if k != self.active {
-            let incoming = self.parked[k].take().expect("a parked stack");
-            let mut outgoing = Parked {
-                levels: std::mem::replace(&mut self.levels, incoming.levels),
-                rows: std::mem::replace(&mut self.rows, incoming.rows),
-                report: std::mem::replace(&mut self.report, incoming.report),
-            };
-            hand_over_solvers(&mut outgoing, &mut self.levels, &self.rows);
-            self.parked[self.active] = Some(outgoing);
+            // Stack k's parts in place; the outgoing ones in k's slot, then in their own.
+            self.exchange(k);
+            let outgoing = self.parked[k].as_mut().expect("the outgoing stack");
+            hand_over_solvers(outgoing, &mut self.levels, &self.rows);
+            self.parked.swap(k, self.active);
             self.active = k;
         }
         self.origin = t;

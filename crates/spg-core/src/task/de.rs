@@ -409,70 +409,68 @@ fn trajectory_table<'de, A: MapAccess<'de>>(
     map: &mut A,
     relative: bool,
 ) -> Result<Table, A::Error> {
-    {
-        const KINDS: &[&str] = &["ramp", "circle", "waypoints"];
-        let Some(kind) = map.next_key::<String>()? else {
-            return Err(de::Error::custom(
-                "an empty table: expected one of `ramp`, `circle`, `waypoints`",
-            ));
-        };
-        let trajectory = match kind.as_str() {
-            "relative" if relative => {
-                let t: Trajectory = map.next_value()?;
-                if let Some(extra) = map.next_key::<String>()? {
-                    map.next_value_seed(Refuse(format!(
-                        "a `relative` table has one key, not also `{extra}`"
-                    )))?;
-                }
-                return Ok(Table::Relative(t));
+    const KINDS: &[&str] = &["ramp", "circle", "waypoints"];
+    let Some(kind) = map.next_key::<String>()? else {
+        return Err(de::Error::custom(
+            "an empty table: expected one of `ramp`, `circle`, `waypoints`",
+        ));
+    };
+    let trajectory = match kind.as_str() {
+        "relative" if relative => {
+            let t: Trajectory = map.next_value()?;
+            if let Some(extra) = map.next_key::<String>()? {
+                map.next_value_seed(Refuse(format!(
+                    "a `relative` table has one key, not also `{extra}`"
+                )))?;
             }
-            "ramp" => {
-                let r: Ramp = map.next_value()?;
-                Trajectory::Ramp {
-                    from: r.from,
-                    to: r.to,
-                    t0: r.t0,
-                    t1: r.t1,
-                }
-            }
-            "circle" => {
-                let c: Circle = map.next_value()?;
-                Trajectory::Circle {
-                    center: c.center,
-                    u: c.u,
-                    v: c.v,
-                    radius: c.radius,
-                    frequency: c.frequency,
-                    phase: c.phase_deg.to_radians(),
-                    t0: c.t0,
-                }
-            }
-            "waypoints" => {
-                let w: Waypoints = map.next_value()?;
-                Trajectory::Waypoints {
-                    times: w.times,
-                    points: w.points,
-                }
-            }
-            other => {
-                let message = format!(
-                    "unknown trajectory `{other}`, expected one of {}",
-                    list(KINDS)
-                );
-                return match map.next_value_seed(Refuse(message.clone())) {
-                    Err(e) => Err(e),
-                    Ok(()) => Err(de::Error::custom(message)),
-                };
-            }
-        };
-        if let Some(extra) = map.next_key::<String>()? {
-            map.next_value_seed(Refuse(format!(
-                "a trajectory table has one key ({}), not also `{extra}`",
-                list(KINDS)
-            )))?;
+            return Ok(Table::Relative(t));
         }
-        Ok(Table::Trajectory(trajectory))
+        "ramp" => {
+            let r: Ramp = map.next_value()?;
+            Trajectory::Ramp {
+                from: r.from,
+                to: r.to,
+                t0: r.t0,
+                t1: r.t1,
+            }
+        }
+        "circle" => {
+            let c: Circle = map.next_value()?;
+            Trajectory::Circle {
+                center: c.center,
+                u: c.u,
+                v: c.v,
+                radius: c.radius,
+                frequency: c.frequency,
+                phase: c.phase_deg.to_radians(),
+                t0: c.t0,
+            }
+        }
+        "waypoints" => {
+            let w: Waypoints = map.next_value()?;
+            Trajectory::Waypoints {
+                times: w.times,
+                points: w.points,
+            }
+        }
+        other => {
+            let message = format!(
+                "unknown trajectory `{other}`, expected one of {}",
+                list(KINDS)
+            );
+            return match map.next_value_seed(Refuse(message.clone())) {
+                Err(e) => Err(e),
+                Ok(()) => Err(de::Error::custom(message)),
+            };
+        }
+    };
+    if let Some(extra) = map.next_key::<String>()? {
+        map.next_value_seed(Refuse(format!(
+            "a trajectory table has one key ({}), not also `{extra}`",
+            list(KINDS)
+        )))?;
     }
+    Ok(Table::Trajectory(trajectory))
 }
 
 impl<'de> Deserialize<'de> for cartesian_pose::OrientationSpec {

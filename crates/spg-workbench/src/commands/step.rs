@@ -338,7 +338,7 @@ pub fn explain(args: &StepArgs) -> Result<StepExplained> {
                 .frame_pose(scene.model.tip_frame())
                 .translation
                 .vector;
-            explain_phase(&scene, k, args.t, r, [tip.x, tip.y, tip.z])
+            explain_phase(&scene, k, args.t, r, &tip)
         }),
     })
 }
@@ -350,16 +350,13 @@ fn explain_phase(
     k: usize,
     t: f64,
     r: &spg_core::StepReport,
-    tip: [f64; 3],
+    tip: &nalgebra::Vector3<f64>,
 ) -> PhaseExplained {
     let app = scene.application.as_ref().expect("a scene with phases");
     let values: Vec<f64> = app
         .leaves
         .iter()
-        .map(|l| match l.signal {
-            crate::skill::Signal::Tip(axis) => tip[axis],
-            s => crate::skill::signal_value(s, t, 0.0, r),
-        })
+        .map(|l| crate::skill::signal_value(l.signal, t, 0.0, tip, r))
         .collect();
     let monitor = |name: String,
                    outcome: &str,
@@ -379,11 +376,7 @@ fn explain_phase(
                 TestExplained {
                     test: leaf.text.clone(),
                     value: values[l],
-                    holds: if leaf.above {
-                        values[l] > leaf.threshold
-                    } else {
-                        values[l] < leaf.threshold
-                    },
+                    holds: leaf.holds(values[l]),
                 }
             })
             .collect(),

@@ -71,6 +71,17 @@ pub struct Leaf {
     pub text: String,
 }
 
+impl Leaf {
+    /// Whether the test holds for `value` (its hold time aside).
+    pub fn holds(&self, value: f64) -> bool {
+        if self.above {
+            value > self.threshold
+        } else {
+            value < self.threshold
+        }
+    }
+}
+
 /// A condition over leaves (indices into [`Application::leaves`]).
 #[derive(Debug, Clone, PartialEq)]
 pub enum Condition {
@@ -206,12 +217,7 @@ impl Application {
                 ));
             }
         }
-        let tasks: HashMap<&str, usize> = layout
-            .tasks
-            .iter()
-            .enumerate()
-            .map(|(k, t)| (t.name.as_str(), k))
-            .collect();
+        let tasks = task_index(layout);
         let mut compiler = Compiler {
             layout,
             tasks: &tasks,
@@ -253,9 +259,7 @@ impl Application {
                         )
                     })?),
                 };
-                let condition = compiler.condition(&e.when, &format!("{key}.when"))?;
-                let mut leaves = Vec::new();
-                condition.leaves(&mut leaves);
+                let (condition, leaves) = compiler.monitor(&e.when, &format!("{key}.when"))?;
                 exits.push(Exit {
                     condition,
                     leaves,
@@ -284,9 +288,7 @@ impl Application {
                     )
                 })?),
             };
-            let condition = compiler.condition(&spec.when, &format!("{key}.when"))?;
-            let mut leaves = Vec::new();
-            condition.leaves(&mut leaves);
+            let (condition, leaves) = compiler.monitor(&spec.when, &format!("{key}.when"))?;
             compiled_guards.push(Guard {
                 name: spec.name.clone(),
                 condition,
@@ -418,12 +420,7 @@ pub fn phase_stacks(
     stack: &Stack,
     layout: &StepReport,
 ) -> Result<Vec<Stack>, SceneError> {
-    let tasks: HashMap<&str, usize> = layout
-        .tasks
-        .iter()
-        .enumerate()
-        .map(|(k, t)| (t.name.as_str(), k))
-        .collect();
+    let tasks = task_index(layout);
     let mut names = std::collections::HashSet::new();
     phases
         .iter()
@@ -445,6 +442,16 @@ pub fn phase_stacks(
             }
             phase_stack(path, i, p, stack, &tasks)
         })
+        .collect()
+}
+
+/// The report's tasks by name: their index.
+fn task_index(layout: &StepReport) -> HashMap<&str, usize> {
+    layout
+        .tasks
+        .iter()
+        .enumerate()
+        .map(|(k, t)| (t.name.as_str(), k))
         .collect()
 }
 
@@ -524,6 +531,18 @@ struct Compiler<'a> {
 }
 
 impl Compiler<'_> {
+    /// A monitor's condition, and the leaves it reads.
+    fn monitor(
+        &mut self,
+        spec: &ConditionSpec,
+        key: &str,
+    ) -> Result<(Condition, Vec<usize>), SceneError> {
+        let condition = self.condition(spec, key)?;
+        let mut leaves = Vec::new();
+        condition.leaves(&mut leaves);
+        Ok((condition, leaves))
+    }
+
     fn condition(&mut self, spec: &ConditionSpec, key: &str) -> Result<Condition, SceneError> {
         let err = |k: String, reason: String| SceneError::new(self.path, k, reason);
         let (signal, above, below, hold, name, key) = match spec {

@@ -179,14 +179,10 @@ impl<'a> Sequencer<'a> {
     fn update(&mut self, leaves: &[usize], t: f64, report: &StepReport) {
         for &l in leaves {
             let leaf = &self.app.leaves[l];
-            let v = self.read(leaf.signal, t, report);
+            let tip = self.last_tip.unwrap_or_else(|| Vector3::repeat(f64::NAN));
+            let v = signal_value(leaf.signal, t - self.start, self.travelled, &tip, report);
             self.values[l] = v;
-            let holds = if leaf.above {
-                v > leaf.threshold
-            } else {
-                v < leaf.threshold
-            };
-            self.since[l] = if holds {
+            self.since[l] = if leaf.holds(v) {
                 self.since[l].or(Some(t))
             } else {
                 None
@@ -203,76 +199,70 @@ impl<'a> Sequencer<'a> {
             Condition::Any(cs) => cs.iter().any(|c| self.holds(c, t)),
         }
     }
-
-    fn read(&self, signal: Signal, t: f64, r: &StepReport) -> f64 {
-        match signal {
-            Signal::Tip(axis) => self.last_tip.map_or(f64::NAN, |p| p[axis]),
-            _ => signal_value(signal, t - self.start, self.travelled, r),
-        }
-    }
 }
 
-/// What `signal` reads in a step's report, `time_in_phase` into the phase with the tip
-/// `travelled` metres along (the tip's position is not in the report: NaN for [`Signal::Tip`],
-/// which the [`Sequencer`] reads from the tip it is given).
-pub fn signal_value(signal: Signal, time_in_phase: f64, travelled: f64, r: &StepReport) -> f64 {
-    {
-        let norm = |v: &[f64]| v.iter().map(|x| x * x).sum::<f64>().sqrt();
-        match signal {
-            Signal::Sigma { task, row } => r.tasks[task].sigma[row],
-            Signal::Error { task } => {
-                let task = &r.tasks[task];
-                task.sigma
-                    .iter()
-                    .zip(task.lower.iter().zip(&task.upper))
-                    .map(|(s, (lo, hi))| (lo - s).max(s - hi).max(0.0))
-                    .fold(0.0, f64::max)
-            }
-            Signal::Wrench(i) => r.tip_wrench[i],
-            Signal::Force => norm(&r.tip_wrench[..3]),
-            Signal::Torque(j) => r.tau_s[j],
-            Signal::TorqueNorm => norm(&r.tau_s),
-            Signal::Speed => r.qdot_v.iter().fold(0.0, |a, v| a.max(v.abs())),
-            Signal::Travelled => travelled,
-            Signal::Tip(_) => f64::NAN,
-            Signal::Time => time_in_phase,
+/// What `signal` reads in a step's report, `time_in_phase` into the phase, the tool tip at
+/// `tip` (base axes; the report does not hold it) and `travelled` metres along.
+pub fn signal_value(
+    signal: Signal,
+    time_in_phase: f64,
+    travelled: f64,
+    tip: &Vector3<f64>,
+    r: &StepReport,
+) -> f64 {
+    let norm = |v: &[f64]| v.iter().map(|x| x * x).sum::<f64>().sqrt();
+    match signal {
+        Signal::Sigma { task, row } => r.tasks[task].sigma[row],
+        Signal::Error { task } => {
+            let task = &r.tasks[task];
+            task.sigma
+                .iter()
+                .zip(task.lower.iter().zip(&task.upper))
+                .map(|(s, (lo, hi))| (lo - s).max(s - hi).max(0.0))
+                .fold(0.0, f64::max)
         }
+        Signal::Wrench(i) => r.tip_wrench[i],
+        Signal::Force => norm(&r.tip_wrench[..3]),
+        Signal::Torque(j) => r.tau_s[j],
+        Signal::TorqueNorm => norm(&r.tau_s),
+        Signal::Speed => r.qdot_v.iter().fold(0.0, |a, v| a.max(v.abs())),
+        Signal::Travelled => travelled,
+        Signal::Tip(axis) => tip[axis],
+        Signal::Time => time_in_phase,
     }
 }
 
 /// The log line of a transition: the phase, what fired and the values (`values`, per leaf) it
 /// read.
 pub fn describe(app: &Application, tr: &Transition, values: &[f64]) -> String {
-    {
-        let (what, leaves, outcome) = match tr.by {
-            Firing::Exit(j) => {
-                let e = &app.phases[tr.from].exits[j];
-                (format!("exit {j}"), &e.leaves, e.outcome.as_str())
-            }
-            Firing::Guard(g) => {
-                let guard = &app.guards[g];
-                (
-                    format!("guard '{}'", guard.name),
-                    &guard.leaves,
-                    guard.name.as_str(),
-                )
-            }
-        };
-        let values: Vec<String> = leaves
-            .iter()
-            .map(|&l| format!("{} (read {:.4})", app.leaves[l].text, values[l]))
-            .collect();
-        let next = match tr.to {
-            Some(q) => format!("→ '{}'", app.phases[q].name),
-            None => "→ end".into(),
-        };
-        format!(
-            "t = {:.3} s: phase '{}' ended with '{outcome}' by {what}: {} {next}",
-            tr.t,
-            app.phases[tr.from].name,
-            values.join(", ")
-        )
-    }
+    let (what, leaves, outcome) = match tr.by {
+        Firing::Exit(j) => {
+            let e = &app.phases[tr.from].exits[j];
+            (format!("exit {j}"), &e.leaves, e.outcome.as_str())
+        }
+        Firing::Guard(g) => {
+            let guard = &app.guards[g];
+            (
+                format!("guard '{}'", guard.name),
+                &guard.leaves,
+                guard.name.as_str(),
+            )
+        }
+    };
+    let values: Vec<String> = leaves
+        .iter()
+        .map(|&l| format!("{} (read {:.4})", app.leaves[l].text, values[l]))
+        .collect();
+    let next = match tr.to {
+        Some(q) => format!("→ '{}'", app.phases[q].name),
+        None => "→ end".into(),
+    };
+    format!(
+        "t = {:.3} s: phase '{}' ended with '{outcome}' by {what}: {} {next}",
+        tr.t,
+        app.phases[tr.from].name,
+        values.join(", ")
+    )
 }
 
 /// The outcome a transition gives.
