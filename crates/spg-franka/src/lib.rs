@@ -319,6 +319,7 @@ impl Cycle {
             robot_time: self.time,
             cycles: self.cycle,
             timing: Some(CycleTiming {
+                what: "controller + IFC law",
                 period: CYCLE,
                 p50: s(self.work.value_at_quantile(0.5)),
                 p99: s(self.work.value_at_quantile(0.99)),
@@ -326,6 +327,7 @@ impl Cycle {
                 overruns: self.overruns,
             }),
             command_success_rate: Some(self.success_rate),
+            stale_periods: None,
         }
     }
 }

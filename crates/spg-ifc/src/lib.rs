@@ -134,12 +134,17 @@ pub struct LoopReport {
     /// The fraction of commands the robot received in time (the last reported), where it
     /// reports one.
     pub command_success_rate: Option<f64>,
+    /// Control periods no fresh state started in time (the robot's states came late or were
+    /// lost), where the robot's states arrive on their own clock.
+    pub stale_periods: Option<u64>,
 }
 
 /// The work of a real-time cycle (the controller and the IFC law), measured on the robot's
 /// thread.
 #[derive(Clone, Debug, Default, PartialEq)]
 pub struct CycleTiming {
+    /// What is timed, for messages (`controller + IFC law`).
+    pub what: &'static str,
     /// The cycle's period (s).
     pub period: f64,
     /// Median work per cycle (s).

@@ -237,6 +237,7 @@ impl IfcRobot for SimRobot {
             cycles: r.steps,
             timing: None,
             command_success_rate: None,
+            stale_periods: None,
         })
     }
 }

@@ -9,6 +9,7 @@ pub mod deferred;
 pub mod plot;
 pub mod realtime;
 pub mod record;
+pub mod ros2_view;
 pub mod runner;
 pub mod scene;
 pub mod skill;

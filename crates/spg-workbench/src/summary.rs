@@ -160,6 +160,12 @@ pub struct Summary {
     pub cycle_max: Option<f64>,
     /// Cycles whose work overran the period.
     pub cycle_overruns: Option<u64>,
+    /// What the cycle's timing measures (`controller + IFC law`; on ROS 2 `joint state in to
+    /// set-point out`).
+    pub cycle_timed: Option<String>,
+    /// Control periods no fresh joint state started in time, where the robot's states arrive on
+    /// their own clock (ROS 2).
+    pub stale_periods: Option<u64>,
     /// The robot's command success rate at the end (the fraction of commands it received in
     /// time), where it reports one.
     pub command_success_rate: Option<f64>,
@@ -608,6 +614,8 @@ impl SummaryObserver {
             cycle_p99: stats.robot.timing.as_ref().map(|t| t.p99),
             cycle_max: stats.robot.timing.as_ref().map(|t| t.max),
             cycle_overruns: stats.robot.timing.as_ref().map(|t| t.overruns),
+            cycle_timed: stats.robot.timing.as_ref().map(|t| t.what.to_string()),
+            stale_periods: stats.robot.stale_periods,
             command_success_rate: stats.robot.command_success_rate,
             dropped_samples: 0,
             application_outcome: self.outcome.clone(),

@@ -1,9 +1,11 @@
-//! `spg drive`: a scene on a real robot — a Franka arm over FCI (`--robot franka://HOST[:PORT]`).
-//! The scene is checked against the robot before anything moves; the arm is brought to the
-//! scene's `q0` with a bounded-velocity joint move; then the scene runs in the robot's real
-//! time, the SPG stepped in the robot's 1 kHz callback, the recorder and the summary fed from
-//! another thread. Outputs as `spg run`'s; a run cut short (Ctrl-C, or a robot error) writes
-//! what it recorded as `<scene>.interrupted.*` and leaves the last complete outputs alone.
+//! `spg drive`: a scene on a real robot — a Franka arm over FCI (`--robot franka://HOST[:PORT]`)
+//! or any robot on ROS 2 (`--robot ros2://DOMAIN/NAMESPACE?…`, its joint states in, the
+//! set-point out, over DDS). The scene is checked against the robot before anything moves; the
+//! arm is brought to the scene's `q0` with a bounded-velocity joint move; then the scene runs in
+//! the robot's time — the SPG stepped in the robot's 1 kHz callback, or on each joint state
+//! that starts a period — the recorder and the summary fed from another thread. Outputs as
+//! `spg run`'s; a run cut short (Ctrl-C, or a robot error) writes what it recorded as
+//! `<scene>.interrupted.*` and leaves the last complete outputs alone.
 
 use std::path::PathBuf;
 use std::time::Duration;
@@ -11,10 +13,12 @@ use std::time::Duration;
 use anyhow::{Context, Result, bail};
 use spg_franka::{CYCLE, Franka, FrankaOptions, JOINTS, Mode, Stall};
 use spg_ifc::{IfcRobot, RobotError};
+use spg_ros2::{Ros2Options, Ros2Robot};
 
 use super::run::{INTERRUPTED_EXIT_CODE, STOP, Staged, final_path, format_summary};
 use crate::deferred;
 use crate::record::RunRecorder;
+use crate::ros2_view::Ros2View;
 use crate::runner::{self, Observer};
 use crate::scene::Scene;
 use crate::summary::SummaryObserver;
@@ -24,10 +28,12 @@ use crate::summary::SummaryObserver;
 pub struct DriveArgs {
     /// The scene (its robot must be the arm's: 7 joints, limits that hold the arm's state).
     pub scene: PathBuf,
-    /// The robot: `franka://HOST[:PORT]` (FCI, port 1337 by default).
+    /// The robot: `franka://HOST[:PORT]` (FCI, port 1337 by default) or
+    /// `ros2://DOMAIN/NAMESPACE?key=value&…` (ROS 2 over DDS; keys in
+    /// `crates/spg-ros2/README.md`).
     #[arg(long)]
     pub robot: String,
-    /// How the IFC is realised: `torque` (τ = K(q_v − q) − D q̇ in the robot's callback with the
+    /// A Franka's IFC: `torque` (τ = K(q_v − q) − D q̇ in the robot's callback with the
     /// scene's K and D) or `position` (q_v as the robot's joint-position command).
     #[arg(long, default_value = "torque")]
     pub mode: String,
@@ -115,7 +121,7 @@ fn joints<const N: usize>(scene: &Scene, what: &str, v: &[f64]) -> Result<[f64; 
 /// Checks the scene against the robot's reported joint state: every joint inside the scene's
 /// URDF limits (a robot outside them is not the scene's robot, or is in a pose the scene
 /// cannot start from).
-fn check_state(scene: &Scene, robot: &str, q: &[f64; JOINTS]) -> Result<(), RobotError> {
+fn check_state(scene: &Scene, robot: &str, q: &[f64]) -> Result<(), RobotError> {
     for (i, (j, q)) in scene.model.joints().iter().zip(q).enumerate() {
         let margin = 1e-3;
         if *q < j.limits.lower - margin || *q > j.limits.upper + margin {
@@ -130,13 +136,40 @@ fn check_state(scene: &Scene, robot: &str, q: &[f64; JOINTS]) -> Result<(), Robo
     Ok(())
 }
 
+/// The robot a `--robot` address names.
+enum Address {
+    Franka(String),
+    Ros2(Box<Ros2Options>),
+}
+
+fn address(robot: &str) -> Result<Address> {
+    if robot.starts_with("ros2://") {
+        return Ok(Address::Ros2(Box::new(Ros2Options::parse(robot)?)));
+    }
+    if !robot.starts_with("franka://") {
+        bail!("--robot {robot}: expected franka://HOST[:PORT] or ros2://DOMAIN/NAMESPACE?…");
+    }
+    Ok(Address::Franka(franka_address(robot)?))
+}
+
 /// Runs `spg drive`.
 pub fn run(args: &DriveArgs) -> Result<()> {
     let scene = Scene::load(&args.scene)?;
     // The scene's model of the robot's own law (its preset): unstable joints said before anything
     // moves.
     eprint!("{}", super::check::ifc_report(&scene));
-    let address = franka_address(&args.robot)?;
+    let robot = address(&args.robot)?;
+    if let Address::Ros2(_) = robot {
+        for (given, flag) in [
+            (args.mode != "torque", "--mode"),
+            (args.recover, "--recover"),
+            (args.test_stall.is_some(), "--test-stall"),
+        ] {
+            if given {
+                bail!("{flag}: a franka:// option; a ROS 2 robot's controller is its own");
+            }
+        }
+    }
     let mode = match args.mode.as_str() {
         "torque" => Mode::Torque,
         "position" => Mode::JointPosition,
@@ -155,18 +188,42 @@ pub fn run(args: &DriveArgs) -> Result<()> {
     );
     // The stack's worst case against the robot's cycle and the user's budget, before
     // connecting; the generator measured gives the observers' sample layout.
+    let cycle = match robot {
+        Address::Franka(_) => CYCLE,
+        // A ROS 2 robot's states start the periods: the SPG's period is the cycle.
+        Address::Ros2(_) => scene.spg.dt,
+    };
     let mut probe = scene.spg_generator()?;
-    let bound = crate::step_bound::measure_on(&scene, &mut probe).for_robot_cycle(CYCLE);
+    let bound = crate::step_bound::measure_on(&scene, &mut probe).for_robot_cycle(cycle);
     if !args.quiet {
         print!("{}", bound.describe());
     }
+    let cycle_name = match robot {
+        Address::Franka(_) => "the robot's 1 kHz cycle".to_string(),
+        Address::Ros2(_) => format!("the SPG's period of {:.3} ms", cycle * 1e3),
+    };
     if let Some(budget) = args.step_budget {
         if let Some(why) = bound.over(budget, "--step-budget") {
             bail!("{}: refused: {why}", scene.path.display());
         }
-    } else if let Some(why) = bound.over(CYCLE, "the robot's 1 kHz cycle") {
+    } else if let Some(why) = bound.over(cycle, &cycle_name) {
         eprintln!("warning: {why}");
     }
+    let template = probe.report().clone();
+    match robot {
+        Address::Franka(address) => drive_franka(args, &scene, &address, mode, &template),
+        Address::Ros2(options) => drive_ros2(args, &scene, &options, &template),
+    }
+}
+
+/// A Franka over FCI: connect, check, move to q0, run.
+fn drive_franka(
+    args: &DriveArgs,
+    scene: &Scene,
+    address: &str,
+    mode: Mode,
+    template: &spg_core::StepReport,
+) -> Result<()> {
     // The scene against the arm, before connecting: its joint count and its numbers.
     let n = scene.model.dof();
     if n != JOINTS {
@@ -192,12 +249,12 @@ pub fn run(args: &DriveArgs) -> Result<()> {
         }
     };
     let options = FrankaOptions {
-        address: address.clone(),
+        address: address.to_string(),
         mode,
-        stiffness: joints(&scene, "robot.stiffness", &scene.sim.stiffness)?,
-        damping: joints(&scene, "the robot's damping", &scene.sim.damping)?,
+        stiffness: joints(scene, "robot.stiffness", &scene.sim.stiffness)?,
+        damping: joints(scene, "the robot's damping", &scene.sim.damping)?,
         torque_limit: joints(
-            &scene,
+            scene,
             "the URDF's effort limits",
             &scene
                 .model
@@ -216,7 +273,7 @@ pub fn run(args: &DriveArgs) -> Result<()> {
     if !args.dry_run {
         robot.ensure_ready(args.recover)?;
     }
-    check_state(&scene, &robot.describe(), &q)?;
+    check_state(scene, &robot.describe(), &q)?;
     let q0 = &scene.file.robot.q0;
     let distance = q0
         .iter()
@@ -242,9 +299,6 @@ pub fn run(args: &DriveArgs) -> Result<()> {
         );
         return Ok(());
     }
-    let out = args.out.clone().unwrap_or_else(|| scene.output_dir());
-    std::fs::create_dir_all(&out)
-        .with_context(|| format!("{}: cannot create the output folder", out.display()))?;
     super::run::install_interrupt_handler();
     if !args.quiet {
         println!(
@@ -254,26 +308,108 @@ pub fn run(args: &DriveArgs) -> Result<()> {
         );
     }
     robot.move_to(q0, args.move_velocity)?;
+    drive(args, scene, &mut robot, template, None)
+}
+
+/// A robot on ROS 2: join its domain, wait for its joint states, check them, move to q0, run.
+fn drive_ros2(
+    args: &DriveArgs,
+    scene: &Scene,
+    options: &Ros2Options,
+    template: &spg_core::StepReport,
+) -> Result<()> {
+    let joints: Vec<String> = scene
+        .model
+        .joints()
+        .iter()
+        .map(|j| j.name.clone())
+        .collect();
+    let mut robot = Ros2Robot::connect(options, &joints, &scene.sim.stiffness, &scene.sim.damping)?;
+    let q = robot.first_state()?;
+    check_state(scene, &robot.describe(), &q)?;
+    let q0 = &scene.file.robot.q0;
+    let distance = q0
+        .iter()
+        .zip(&q)
+        .map(|(a, b)| (a - b).abs())
+        .fold(0.0, f64::max);
+    if args.dry_run {
+        println!(
+            "dry run: {}: joint states on {}{}; the arm is at q = {q:.4?}\n  would move to q0 = \
+             {q0:.4?} (largest joint change {distance:.3} rad, at most {} rad/s), then run {} \
+             for {:.1} s, commands on {}; nothing moved, nothing written",
+            robot.describe(),
+            options.joint_states,
+            if robot.velocities_estimated() {
+                " (no velocities: estimated)"
+            } else {
+                ""
+            },
+            args.move_velocity,
+            scene.name,
+            args.duration.unwrap_or(scene.file.run.duration),
+            options.command,
+        );
+        return Ok(());
+    }
+    super::run::install_interrupt_handler();
+    if !args.quiet {
+        println!(
+            "{}: moving to q0 ({distance:.3} rad at most, {} rad/s peak)",
+            robot.describe(),
+            args.move_velocity
+        );
+    }
+    robot.move_to(q0, args.move_velocity)?;
+    let tasks: Vec<String> = template.tasks.iter().map(|t| t.name.clone()).collect();
+    let mut view = if options.view {
+        Some(Ros2View::open(options, scene, &tasks)?)
+    } else {
+        None
+    };
+    drive(
+        args,
+        scene,
+        &mut robot,
+        template,
+        view.as_mut().map(|v| v as &mut (dyn Observer + Send)),
+    )
+}
+
+/// The shared run: stage the outputs, observers on their own thread, the loop on the robot,
+/// then the summary and the staged files committed (as `.interrupted.*` when cut short).
+fn drive(
+    args: &DriveArgs,
+    scene: &Scene,
+    robot: &mut dyn IfcRobot,
+    template: &spg_core::StepReport,
+    extra: Option<&mut (dyn Observer + Send)>,
+) -> Result<()> {
+    let n = scene.model.dof();
     if !args.quiet {
         println!("{}: running {} in real time", robot.describe(), scene.name);
     }
-
+    let out = args.out.clone().unwrap_or_else(|| scene.output_dir());
+    std::fs::create_dir_all(&out)
+        .with_context(|| format!("{}: cannot create the output folder", out.display()))?;
     let mut staged = Staged::new(&out, &scene.name);
     let rrd = (!args.no_record).then(|| staged.temp("rrd"));
     let mut recorder = match &rrd {
-        Some(rrd) => Some(RunRecorder::create(Some(rrd), None, &scene)?),
+        Some(rrd) => Some(RunRecorder::create(Some(rrd), None, scene)?),
         None => None,
     };
-    let mut summary = SummaryObserver::for_scene(&scene);
+    let mut summary = SummaryObserver::for_scene(scene);
     // Two seconds of samples in flight at 500 Hz.
-    let template = probe.report().clone();
     let leaves = scene.application.as_ref().map_or(0, |a| a.leaves.len());
-    let (mut forward, receive) = deferred::channel(n, 1024, &template, leaves);
+    let (mut forward, receive) = deferred::channel(n, 1024, template, leaves);
     let (stats, dropped) = std::thread::scope(|threads| {
         let observer = threads.spawn(|| {
             let mut observers: Vec<&mut dyn Observer> = vec![&mut summary];
             if let Some(r) = recorder.as_mut() {
                 observers.push(r);
+            }
+            if let Some(e) = extra {
+                observers.push(e);
             }
             receive.run(&scene.model, scene.application.as_ref(), &mut observers)
         });
@@ -285,8 +421,8 @@ pub fn run(args: &DriveArgs) -> Result<()> {
             );
         }
         let stats = runner::run_robot(
-            &mut robot,
-            &scene,
+            robot,
+            scene,
             args.duration,
             &mut [&mut forward],
             |_, _| {},

@@ -303,10 +303,17 @@ pub fn format_summary(s: &Summary) -> String {
         (s.cycle_p50, s.cycle_p99, s.cycle_max, s.cycle_overruns)
     {
         out += &format!(
-            "  robot cycle (controller + IFC law): p50 {:.0} us, p99 {:.0} us, max {:.0} us; {over} overruns\n",
+            "  robot cycle ({}): p50 {:.0} us, p99 {:.0} us, max {:.0} us; {over} overruns\n",
+            s.cycle_timed.as_deref().unwrap_or("controller + IFC law"),
             p50 * 1e6,
             p99 * 1e6,
             max * 1e6
+        );
+    }
+    if let Some(stale) = s.stale_periods {
+        out += &format!(
+            "  periods without a fresh joint state: {stale} of {}\n",
+            s.steps
         );
     }
     if let Some(rate) = s.command_success_rate {

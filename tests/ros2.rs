@@ -1,0 +1,769 @@
+//! `spg drive --robot ros2://…`: the workbench's FR3 as a simulated ROS 2 robot written against
+//! an independent DDS implementation — `tests/ros2/robot.py`, MuJoCo behind Eclipse Cyclone DDS
+//! (`cyclonedds` from PyPI), publishing `sensor_msgs/JointState` and applying the
+//! `std_msgs/Float64MultiArray` set-points it receives through its joint impedance — driven by
+//! the workbench's ROS 2 backend (ros2-client, RustDDS). Each test has a DDS domain of its own,
+//! so that tests and anything else on the machine never hear one another.
+//!
+//! The peer runs in wall-clock real time, not in lock-step with the SPG: the numbers vary from
+//! run to run, and each bound below says what a run on the project's loaded 2-core machine
+//! showed. The tests take turns, so that one peer and one `spg` share the machine at a time.
+//!
+//! Needs `cyclonedds` 11.0.1, mujoco and numpy in the Python named by `SPG_ROS2_PYTHON`
+//! (default `python3`), which a machine with only the Rust toolchain lacks: the tests that start
+//! a peer are ignored by `cargo test --workspace --release` and run by `cargo test --release
+//! --test ros2 -- --ignored`, which `.ci/run` runs after installing them in a virtual
+//! environment. Run so without them, they fail and say so.
+
+mod common;
+
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+use std::process::{Child, Command, Output, Stdio};
+use std::time::{Duration, Instant};
+
+use common::*;
+use spg_ros2::msg::{
+    Float64MultiArray, Header, JointState, MultiArrayDimension, MultiArrayLayout, StringMsg, Time,
+    Vector3, Wrench, WrenchStamped,
+};
+
+static ONE_AT_A_TIME: std::sync::Mutex<()> = std::sync::Mutex::new(());
+
+fn one_at_a_time() -> std::sync::MutexGuard<'static, ()> {
+    ONE_AT_A_TIME.lock().unwrap_or_else(|e| e.into_inner())
+}
+
+const IGNORED: &str = "needs cyclonedds, mujoco (SPG_ROS2_PYTHON)";
+
+fn python() -> String {
+    std::env::var("SPG_ROS2_PYTHON").unwrap_or_else(|_| "python3".into())
+}
+
+/// The table of `scenes/fr3/press_circle.toml`: centre and size (m).
+const TABLE: [f64; 6] = [0.45, 0.0, 0.4243, 0.6, 0.8, 0.1];
+
+/// The FR3 scenes' q0 (the waypoints scene's; the press scene starts there too).
+fn q0() -> Vec<f64> {
+    spg_workbench::scene::Scene::load(root().join("scenes/fr3/waypoints.toml"))
+        .unwrap()
+        .file
+        .robot
+        .q0
+}
+
+fn q_string(q: &[f64]) -> String {
+    q.iter()
+        .map(|v| v.to_string())
+        .collect::<Vec<_>>()
+        .join(",")
+}
+
+/// A simulated ROS 2 robot, stopped (SIGTERM, then waited for) when dropped.
+struct Peer {
+    child: Child,
+    domain: u16,
+    contacts: PathBuf,
+    commands: PathBuf,
+    view: PathBuf,
+}
+
+impl Peer {
+    /// A peer whose arm starts 0.1 rad from the scenes' q0 on joints 2 and 4 (without the
+    /// table: with it, that start pushes the tool into it), or at q0 (with the table).
+    fn start(dir: &Path, domain: u16, table: bool, extra: &[&str]) -> Peer {
+        let contacts = dir.join(format!("contacts-{domain}.csv"));
+        let commands = dir.join(format!("commands-{domain}.csv"));
+        let view = dir.join(format!("view-{domain}.csv"));
+        let mut start = q0();
+        if !table {
+            start[1] += 0.1;
+            start[3] -= 0.1;
+        }
+        let mut cmd = Command::new(python());
+        cmd.arg(root().join("tests/ros2/robot.py"))
+            .args(["--domain", &domain.to_string(), "--q0", &q_string(&start)])
+            .arg("--contacts")
+            .arg(&contacts)
+            .arg("--commands")
+            .arg(&commands)
+            .arg("--view-log")
+            .arg(&view)
+            .args(extra)
+            .stdout(Stdio::null())
+            .stderr(Stdio::null());
+        if table {
+            cmd.arg("--table").args(TABLE.map(|v| v.to_string()));
+        }
+        let child = cmd
+            .spawn()
+            .unwrap_or_else(|e| panic!("{}: cannot start the ROS 2 peer: {e}", python()));
+        Peer {
+            child,
+            domain,
+            contacts,
+            commands,
+            view,
+        }
+    }
+
+    /// The address `spg drive` is given: the peer's domain, its gains topic, a generous wait for
+    /// its first state (the peer imports MuJoCo and writes its model first).
+    fn url(&self, extra: &str) -> String {
+        format!(
+            "ros2://{}?gains=spg_impedance/gains&wait=60{extra}",
+            self.domain
+        )
+    }
+
+    /// Stops the peer and returns the lines of one of its logs (without the header).
+    fn lines(path: &Path) -> Vec<String> {
+        std::fs::read_to_string(path)
+            .unwrap_or_default()
+            .lines()
+            .skip(1)
+            .map(str::to_string)
+            .collect()
+    }
+}
+
+impl Drop for Peer {
+    fn drop(&mut self) {
+        let _ = Command::new("kill")
+            .args(["-TERM", &self.child.id().to_string()])
+            .status();
+        let deadline = Instant::now() + Duration::from_secs(10);
+        while self.child.try_wait().ok().flatten().is_none() && Instant::now() < deadline {
+            std::thread::sleep(Duration::from_millis(50));
+        }
+        let _ = self.child.kill();
+        let _ = self.child.wait();
+    }
+}
+
+fn drive(args: &[&str]) -> Output {
+    spg(&[&["drive"], args].concat())
+}
+
+fn text(o: &Output) -> String {
+    format!(
+        "{}{}",
+        String::from_utf8_lossy(&o.stdout),
+        String::from_utf8_lossy(&o.stderr)
+    )
+}
+
+fn summary(path: &Path) -> serde_json::Value {
+    let text = std::fs::read_to_string(path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+    serde_json::from_str(&text).unwrap()
+}
+
+fn files_in(dir: &Path) -> Vec<String> {
+    match std::fs::read_dir(dir) {
+        Ok(entries) => entries
+            .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+            .collect(),
+        Err(_) => Vec::new(),
+    }
+}
+
+/// The position task's RMS and max error per axis, from a summary.
+fn position_errors(s: &serde_json::Value) -> Vec<(f64, f64)> {
+    let task = s["tasks"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .find(|t| t["name"] == "position")
+        .unwrap();
+    task["rms_error"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .zip(task["max_error"].as_array().unwrap())
+        .map(|(r, m)| (r.as_f64().unwrap(), m.as_f64().unwrap()))
+        .collect()
+}
+
+// ---------------------------------------------------------------------------------------------
+// The messages, field by field against Cyclone DDS's decoding.
+
+/// Whether two JSON values are equal, numbers to 1e-12 relative (a float's text may differ in
+/// its last digit).
+fn same(a: &serde_json::Value, b: &serde_json::Value) -> bool {
+    use serde_json::Value::*;
+    match (a, b) {
+        (Number(x), Number(y)) => {
+            let (x, y) = (x.as_f64().unwrap(), y.as_f64().unwrap());
+            (x - y).abs() <= 1e-12 * x.abs().max(1.0)
+        }
+        (Array(x), Array(y)) => x.len() == y.len() && x.iter().zip(y).all(|(x, y)| same(x, y)),
+        (Object(x), Object(y)) => {
+            x.len() == y.len() && x.iter().all(|(k, v)| y.get(k).is_some_and(|w| same(v, w)))
+        }
+        _ => a == b,
+    }
+}
+
+/// Sends `message` to the echo peer on `spg_echo/in/<T>` until its echo comes back on
+/// `spg_echo/out/<T>`; returns the echo.
+fn round_trip<M>(node: &mut spg_ros2::Ros2Node, name: &str, message: &M) -> M
+where
+    M: spg_ros2::msg::TypeName
+        + serde::Serialize
+        + serde::de::DeserializeOwned
+        + Clone
+        + std::fmt::Debug
+        + 'static,
+{
+    let reliable = spg_ros2::qos(
+        spg_ros2::Reliability::Reliable,
+        10,
+        spg_ros2::Durability::Volatile,
+    );
+    let publisher = node
+        .publisher::<M>(&format!("/spg_echo/in/{name}"), reliable.clone())
+        .unwrap();
+    let subscription = node
+        .subscription::<M>(&format!("/spg_echo/out/{name}"), reliable)
+        .unwrap();
+    let deadline = Instant::now() + Duration::from_secs(30);
+    loop {
+        assert!(Instant::now() < deadline, "{name}: no echo within 30 s");
+        publisher.publish(message.clone()).unwrap();
+        std::thread::sleep(Duration::from_millis(100));
+        if let Ok(Some((echo, _))) = subscription.take() {
+            return echo;
+        }
+    }
+}
+
+#[test]
+#[ignore = "needs cyclonedds, mujoco (SPG_ROS2_PYTHON): cargo test --release --test ros2 -- --ignored"]
+fn every_message_type_round_trips_through_cyclone_dds_field_by_field() {
+    let _turn = one_at_a_time();
+    let domain = 11;
+    let echo = Command::new(python())
+        .arg(root().join("tests/ros2/echo.py"))
+        .args(["--domain", &domain.to_string(), "--seconds", "120"])
+        .stdout(Stdio::piped())
+        .stderr(Stdio::inherit())
+        .spawn()
+        .unwrap_or_else(|e| panic!("{}: {e} ({IGNORED})", python()));
+    let options = spg_ros2::Ros2Options::parse(&format!("ros2://{domain}")).unwrap();
+    let mut node = spg_ros2::Ros2Node::join(&options).unwrap();
+    let header = Header {
+        stamp: Time {
+            sec: 12,
+            nanosec: 345_678_901,
+        },
+        frame_id: "fr3_link0".into(),
+    };
+    let joint_state = JointState {
+        header: header.clone(),
+        name: vec![
+            "joint1".into(),
+            "a_much_longer_joint_name_2".into(),
+            "j3".into(),
+        ],
+        position: vec![0.5, -1.25e-3, std::f64::consts::PI],
+        velocity: vec![],
+        effort: vec![87.0, -12.5],
+    };
+    let array = Float64MultiArray {
+        layout: MultiArrayLayout {
+            dim: vec![
+                MultiArrayDimension {
+                    label: "stiffness_damping".into(),
+                    size: 2,
+                    stride: 6,
+                },
+                MultiArrayDimension {
+                    label: "joint".into(),
+                    size: 3,
+                    stride: 3,
+                },
+            ],
+            data_offset: 1,
+        },
+        data: vec![200.0, 300.0, 400.0, 1.5, -2.25, 1e-300],
+    };
+    let wrench = WrenchStamped {
+        header,
+        wrench: Wrench {
+            force: Vector3 {
+                x: 1.0,
+                y: -2.0,
+                z: -10.125,
+            },
+            torque: Vector3 {
+                x: 0.001,
+                y: 0.0,
+                z: -7.5,
+            },
+        },
+    };
+    let string = StringMsg {
+        data: "press".into(),
+    };
+    assert_eq!(
+        round_trip(&mut node, "JointState", &joint_state),
+        joint_state
+    );
+    assert_eq!(round_trip(&mut node, "Float64MultiArray", &array), array);
+    assert_eq!(round_trip(&mut node, "WrenchStamped", &wrench), wrench);
+    assert_eq!(round_trip(&mut node, "String", &string), string);
+    let _ = Command::new("kill")
+        .args(["-TERM", &echo.id().to_string()])
+        .status();
+    let out = echo.wait_with_output().unwrap();
+    // What Cyclone DDS decoded, field by field: the first of each type it printed.
+    let mut decoded: BTreeMap<String, serde_json::Value> = BTreeMap::new();
+    for line in String::from_utf8_lossy(&out.stdout).lines().skip(1) {
+        let v: serde_json::Value = serde_json::from_str(line).unwrap();
+        decoded
+            .entry(v["type"].as_str().unwrap().to_string())
+            .or_insert(v["message"].clone());
+    }
+    for (name, sent) in [
+        ("JointState", serde_json::to_value(&joint_state).unwrap()),
+        ("Float64MultiArray", serde_json::to_value(&array).unwrap()),
+        ("WrenchStamped", serde_json::to_value(&wrench).unwrap()),
+        ("String", serde_json::to_value(&string).unwrap()),
+    ] {
+        let got = decoded
+            .get(name)
+            .unwrap_or_else(|| panic!("Cyclone DDS decoded no {name}"));
+        assert!(
+            same(&sent, got),
+            "{name}: sent {sent}, Cyclone DDS read {got}"
+        );
+    }
+}
+
+// ---------------------------------------------------------------------------------------------
+// Driving the simulated robot.
+
+#[test]
+#[ignore = "needs cyclonedds, mujoco (SPG_ROS2_PYTHON): cargo test --release --test ros2 -- --ignored"]
+fn a_free_space_scene_runs_over_ros2_and_the_view_is_published() {
+    let _turn = one_at_a_time();
+    let dir = temp_dir("ros2-free");
+    let peer = Peer::start(&dir, 12, false, &[]);
+    let out = dir.join("out");
+    let o = drive(&[
+        "scenes/fr3/waypoints.toml",
+        "--robot",
+        &peer.url(""),
+        "--out",
+        out.to_str().unwrap(),
+        "--quiet",
+    ]);
+    assert!(o.status.success(), "{}", text(&o));
+    let (commands, view) = (peer.commands.clone(), peer.view.clone());
+    drop(peer);
+    let s = summary(&out.join("waypoints.summary.json"));
+    assert_eq!(s["steps"], 5000, "{s}");
+    assert_eq!(s["fallbacks"], 0, "{s}");
+    assert_eq!(s["held"], 0, "{s}");
+    assert!(s["robot"].as_str().unwrap().starts_with("ros2://12"), "{s}");
+    assert!(s["cycle_p50"].as_f64().unwrap() > 0.0, "{s}");
+    // The peer publishes a state every 2 ms, the SPG's period; some come late when the peer
+    // (Python, real time) or the machine stalls. Measured 0.1-2 % here; bounded at 10 %.
+    let stale = s["stale_periods"].as_u64().unwrap();
+    assert!(stale <= 500, "{stale} periods without a fresh joint state");
+    // The tool's path, as over FCI (tests/franka_sim.rs: RMS 3 mm, max 10 mm).
+    for (rms, max) in position_errors(&s) {
+        assert!(rms < 0.003, "position RMS error {rms} m");
+        assert!(max < 0.01, "position max error {max} m");
+    }
+    // The robot received the move to q0 and then a set-point per period.
+    let received = Peer::lines(&commands).len();
+    assert!(received >= 4500, "the peer received {received} set-points");
+    // The recording reads back.
+    let series = spg_record::read_series(&out.join("waypoints.rrd")).unwrap();
+    assert_eq!(series["/plots/tau_s"].rows.len(), 5000);
+    // The SPG's view arrived at the peer: h_s in the base frame, the task errors labelled with
+    // the stack's tasks, the tank's levels, the set-point, and the phase (the scene's name).
+    let view = Peer::lines(&view);
+    let count = |topic: &str| view.iter().filter(|l| l.starts_with(topic)).count();
+    for topic in ["h_s,", "task_errors,", "tank_energy,", "set_point,"] {
+        // Best effort, read every 10 ms by the peer: measured 4900-5000 of 5000.
+        assert!(count(topic) >= 2500, "{topic} {} messages", count(topic));
+    }
+    assert!(view.iter().any(|l| l.starts_with("h_s,base,")), "h_s frame");
+    assert!(
+        view.iter()
+            .any(|l| l.starts_with("task_errors,tasks: torque; orientation; position; posture,")),
+        "task labels: {:?}",
+        view.iter().find(|l| l.starts_with("task_errors"))
+    );
+    assert!(view.iter().any(|l| l == "phase,waypoints"), "phase");
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
+/// Mean of `values` at `times` inside `[from, to)`.
+fn window_mean(times: &[f64], values: &[f64], from: f64, to: f64) -> f64 {
+    window_stats(times, values, from, to).0
+}
+
+/// The first time `|value|` exceeds `level`.
+fn onset(times: &[f64], values: &[f64], level: f64) -> f64 {
+    times
+        .iter()
+        .zip(values)
+        .find(|(_, v)| v.abs() > level)
+        .map(|(t, _)| *t)
+        .expect("the force reaches the level")
+}
+
+/// The largest normal force (base z) the scene robot's dry joint friction can put between the
+/// static estimate and the true contact force at its q0.
+fn friction_force_bound_at_q0(scene: &str) -> f64 {
+    let scene = spg_workbench::scene::Scene::load(root().join(scene)).unwrap();
+    let model = &scene.model;
+    let mut data = spg_robot::RobotData::new(model);
+    spg_robot::forward_kinematics(model, &mut data, &scene.file.robot.q0).unwrap();
+    let mut jacobian = spg_robot::Jacobian::zeros(model.dof());
+    spg_robot::frame_jacobian(model, &data, model.tip_frame(), &mut jacobian).unwrap();
+    let pinv = jacobian.transpose().pseudo_inverse(1e-9).unwrap();
+    friction_force_bound(&pinv, &scene.sim.ifc.coulomb, Some(2))
+}
+
+#[test]
+#[ignore = "needs cyclonedds, mujoco (SPG_ROS2_PYTHON): cargo test --release --test ros2 -- --ignored"]
+fn pressing_and_sliding_over_ros2_the_estimate_matches_the_peers_contact_force() {
+    let _turn = one_at_a_time();
+    let dir = temp_dir("ros2-press");
+    let peer = Peer::start(&dir, 13, true, &[]);
+    let out = dir.join("out");
+    let o = drive(&[
+        "scenes/fr3/press_circle.toml",
+        "--robot",
+        &peer.url(""),
+        "--out",
+        out.to_str().unwrap(),
+        "--duration",
+        "12",
+        "--quiet",
+    ]);
+    assert!(o.status.success(), "{}", text(&o));
+    let contacts = peer.contacts.clone();
+    drop(peer);
+    let s = summary(&out.join("press_circle.summary.json"));
+    assert_eq!(s["fallbacks"], 0, "{s}");
+    let series = spg_record::read_series(&out.join("press_circle.rrd")).unwrap();
+    let h = &series["/plots/h_s_base"];
+    let h_z: Vec<f64> = h.rows.iter().map(|r| r[2]).collect();
+    // MuJoCo's contact force of the robot on the table, on the peer's clock.
+    let csv = std::fs::read_to_string(&contacts).unwrap();
+    let (mut t_true, mut f_true) = (Vec::new(), Vec::new());
+    for line in csv.lines().skip(1) {
+        let v: Vec<f64> = line.split(',').map(|x| x.parse().unwrap()).collect();
+        t_true.push(v[0]);
+        f_true.push(v[3]);
+    }
+    // The two clocks differ (the peer started first): aligned at the touchdown.
+    let (touch_h, touch_true) = (onset(&h.times, &h_z, 5.0), onset(&t_true, &f_true, 5.0));
+    let end = h.times.last().unwrap() - 0.5;
+    let (mut worst_gap, mut worst_hold): (f64, f64) = (0.0, 0.0);
+    let mut t = touch_h + 1.0;
+    while t + 0.5 <= end {
+        let estimate = window_mean(&h.times, &h_z, t, t + 0.5);
+        let truth = window_mean(
+            &t_true,
+            &f_true,
+            t - touch_h + touch_true,
+            t + 0.5 - touch_h + touch_true,
+        );
+        // The wrench task holds h_s at 10 N while pressing and sliding, as over FCI (1 N).
+        assert!(
+            (estimate + 10.0).abs() <= 1.0,
+            "h_s_z = {estimate:.2} N over [{t:.1}, {:.1}) s",
+            t + 0.5
+        );
+        worst_gap = worst_gap.max((estimate - truth).abs());
+        worst_hold = worst_hold.max((estimate + 10.0).abs());
+        t += 0.5;
+    }
+    // The static estimate leaves out the damper's torque, the arm's dynamics and the joints'
+    // residual friction (the franka preset's, which the peer's model has too): the FCI test's
+    // bound, 2.5 N plus what that friction can hide at the pressing configuration.
+    let friction = friction_force_bound_at_q0("scenes/fr3/press_circle.toml");
+    assert!(
+        worst_gap <= 2.5 + friction,
+        "h_s and the true contact force {worst_gap:.2} N apart"
+    );
+    eprintln!(
+        "h_s at most {worst_hold:.2} N off 10 N and {worst_gap:.2} N from MuJoCo's contact \
+         force (0.5 s means; friction can hide {friction:.2} N)"
+    );
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
+#[test]
+#[ignore = "needs cyclonedds, mujoco (SPG_ROS2_PYTHON): cargo test --release --test ros2 -- --ignored"]
+fn joint_states_in_another_order_and_without_velocities_are_mapped_by_name() {
+    let _turn = one_at_a_time();
+    let dir = temp_dir("ros2-order");
+    // Reversed: read by index, joint 1's value would be joint 7's (0.785 rad where the scene
+    // starts at 0) and the move to q0 and the path would go elsewhere.
+    let peer = Peer::start(&dir, 14, false, &["--order", "reversed", "--no-velocity"]);
+    let out = dir.join("out");
+    let o = drive(&[
+        "scenes/fr3/waypoints.toml",
+        "--robot",
+        &peer.url(""),
+        "--out",
+        out.to_str().unwrap(),
+        "--duration",
+        "4",
+        "--quiet",
+    ]);
+    assert!(o.status.success(), "{}", text(&o));
+    let commands = peer.commands.clone();
+    drop(peer);
+    let s = summary(&out.join("waypoints.summary.json"));
+    assert_eq!(s["steps"], 2000, "{s}");
+    assert_eq!(s["fallbacks"], 0, "{s}");
+    for (rms, max) in position_errors(&s) {
+        assert!(rms < 0.003, "position RMS error {rms} m");
+        assert!(max < 0.01, "position max error {max} m");
+    }
+    // The set-points the peer received are in the scene's (the URDF's) order: the last one is
+    // near the scene's q0 joint by joint, not reversed.
+    let last = Peer::lines(&commands).pop().expect("set-points received");
+    let q_v: Vec<f64> = last
+        .split(',')
+        .skip(1)
+        .map(|v| v.parse().unwrap())
+        .collect();
+    for (j, (v, q0)) in q_v.iter().zip(q0()).enumerate() {
+        assert!((v - q0).abs() < 0.3, "joint {}: q_v {v}, q0 {q0}", j + 1);
+    }
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
+#[test]
+#[ignore = "needs cyclonedds, mujoco (SPG_ROS2_PYTHON): cargo test --release --test ros2 -- --ignored"]
+fn joint_names_that_differ_from_the_urdfs_are_refused_and_nothing_moves() {
+    let _turn = one_at_a_time();
+    let dir = temp_dir("ros2-names");
+    let peer = Peer::start(&dir, 15, false, &["--rename", "joint4=elbow"]);
+    let out = dir.join("out");
+    let o = drive(&[
+        "scenes/fr3/waypoints.toml",
+        "--robot",
+        &peer.url(""),
+        "--out",
+        out.to_str().unwrap(),
+        "--quiet",
+    ]);
+    let all = text(&o);
+    assert_eq!(o.status.code(), Some(1), "{all}");
+    assert!(all.contains("joint names"), "{all}");
+    assert!(all.contains("no joint4"), "{all}");
+    assert!(all.contains("elbow"), "{all}");
+    std::thread::sleep(Duration::from_millis(500));
+    let commands = peer.commands.clone();
+    drop(peer);
+    assert_eq!(
+        Peer::lines(&commands),
+        Vec::<String>::new(),
+        "a set-point was sent"
+    );
+    assert_eq!(
+        files_in(&out),
+        Vec::<String>::new(),
+        "something was written"
+    );
+    // With the address naming the robot's joint as the robot does, the scene runs.
+    let peer = Peer::start(&dir, 15, false, &["--rename", "joint4=elbow"]);
+    let o = drive(&[
+        "scenes/fr3/waypoints.toml",
+        "--robot",
+        &peer.url("&joint_names=joint4:elbow"),
+        "--out",
+        out.to_str().unwrap(),
+        "--duration",
+        "2",
+        "--quiet",
+    ]);
+    assert!(o.status.success(), "{}", text(&o));
+    let s = summary(&out.join("waypoints.summary.json"));
+    assert_eq!(s["steps"], 1000, "{s}");
+    drop(peer);
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
+#[test]
+fn no_robot_on_the_domain_is_a_clear_error_within_the_wait_and_nothing_is_written() {
+    let _turn = one_at_a_time();
+    let dir = temp_dir("ros2-none");
+    let out = dir.join("out");
+    let started = Instant::now();
+    let o = drive(&[
+        "scenes/fr3/waypoints.toml",
+        "--robot",
+        "ros2://16/nobody?wait=2",
+        "--out",
+        out.to_str().unwrap(),
+        "--quiet",
+    ]);
+    let took = started.elapsed().as_secs_f64();
+    let all = text(&o);
+    assert_eq!(o.status.code(), Some(1), "{all}");
+    assert!(
+        all.contains(
+            "no sensor_msgs/JointState on joint_states (DDS topic rt/nobody/joint_states) \
+             within 2.0 s on domain 16"
+        ),
+        "{all}"
+    );
+    // The wait, after the step bound's measurement (about a second here).
+    assert!((2.0..20.0).contains(&took), "took {took:.1} s");
+    assert_eq!(
+        files_in(&out),
+        Vec::<String>::new(),
+        "something was written"
+    );
+    // A malformed address is refused before anything.
+    let o = drive(&["scenes/fr3/waypoints.toml", "--robot", "ros2://0?depht=3"]);
+    let all = text(&o);
+    assert_eq!(o.status.code(), Some(1), "{all}");
+    assert!(all.contains("unknown key 'depht'"), "{all}");
+    // So is a Franka's option.
+    let o = drive(&[
+        "scenes/fr3/waypoints.toml",
+        "--robot",
+        "ros2://0",
+        "--mode",
+        "position",
+    ]);
+    let all = text(&o);
+    assert_eq!(o.status.code(), Some(1), "{all}");
+    assert!(all.contains("--mode: a franka:// option"), "{all}");
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
+#[test]
+#[ignore = "needs cyclonedds, mujoco (SPG_ROS2_PYTHON): cargo test --release --test ros2 -- --ignored"]
+fn a_robot_that_falls_silent_mid_run_is_reported_lost_within_the_bound_and_the_record_is_kept() {
+    let _turn = one_at_a_time();
+    let dir = temp_dir("ros2-lost");
+    let mark = dir.join("silent");
+    // Silent 6 s into the peer's time: after the move to q0 (under a second), in the run.
+    let peer = Peer::start(
+        &dir,
+        17,
+        false,
+        &[
+            "--silent-after",
+            "6",
+            "--silent-mark",
+            mark.to_str().unwrap(),
+        ],
+    );
+    let out = dir.join("out");
+    let mut run = spawn_spg(&[
+        "drive",
+        "scenes/fr3/waypoints.toml",
+        "--robot",
+        &peer.url("&timeout=0.25"),
+        "--out",
+        out.to_str().unwrap(),
+        "--quiet",
+    ]);
+    let deadline = Instant::now() + Duration::from_secs(120);
+    while !mark.exists() {
+        assert!(Instant::now() < deadline, "the peer never fell silent");
+        std::thread::sleep(Duration::from_millis(5));
+    }
+    let silent = Instant::now();
+    let code = loop {
+        if let Some(status) = run.try_wait().unwrap() {
+            break status.code();
+        }
+        std::thread::sleep(Duration::from_millis(5));
+    };
+    let stopped = silent.elapsed().as_secs_f64();
+    let o = run.wait_with_output().unwrap();
+    let all = text(&o);
+    assert_eq!(code, Some(1), "{all}");
+    // The bound (0.25 s) and the second the issue allows for the rest (writing the outputs).
+    assert!(
+        stopped <= 1.25,
+        "stopped {stopped:.2} s after the last joint state"
+    );
+    assert!(all.contains("robot lost at t = "), "{all}");
+    let s = summary(&out.join("waypoints.interrupted.summary.json"));
+    let steps = s["steps"].as_u64().unwrap() as usize;
+    assert!(steps > 100 && steps < 5000, "{steps} steps");
+    let series = spg_record::read_series(&out.join("waypoints.interrupted.rrd")).unwrap();
+    assert_eq!(series["/plots/tau_s"].rows.len(), steps, "{s}");
+    assert!(
+        !out.join("waypoints.rrd").exists(),
+        "a complete run's name was used"
+    );
+    assert!(
+        s["robot_error"]
+            .as_str()
+            .unwrap()
+            .contains("robot lost at t = "),
+        "{s}"
+    );
+    drop(peer);
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
+#[test]
+#[ignore = "needs cyclonedds, mujoco (SPG_ROS2_PYTHON): cargo test --release --test ros2 -- --ignored"]
+fn ctrl_c_ends_the_run_the_robot_holds_the_last_set_point_and_the_record_is_kept() {
+    let _turn = one_at_a_time();
+    let dir = temp_dir("ros2-interrupt");
+    let peer = Peer::start(&dir, 18, false, &[]);
+    let out = dir.join("out");
+    let mut run = spawn_spg(&[
+        "drive",
+        "scenes/fr3/waypoints.toml",
+        "--robot",
+        &peer.url(""),
+        "--out",
+        out.to_str().unwrap(),
+        "--quiet",
+    ]);
+    // Once the run is in its loop (its staged recording exists), and a second into it.
+    wait_for_start(&out, "waypoints");
+    std::thread::sleep(Duration::from_secs(1));
+    Command::new("kill")
+        .args(["-INT", &run.id().to_string()])
+        .status()
+        .unwrap();
+    let started = Instant::now();
+    let status = run.wait().unwrap();
+    assert!(
+        started.elapsed() < Duration::from_secs(5),
+        "{:?}",
+        started.elapsed()
+    );
+    assert_eq!(status.code(), Some(130));
+    let s = summary(&out.join("waypoints.interrupted.summary.json"));
+    assert_eq!(s["interrupted"], true, "{s}");
+    assert!(s["robot_error"].is_null(), "{s}");
+    let steps = s["steps"].as_u64().unwrap() as usize;
+    assert!(steps > 50 && steps < 5000, "{steps} steps");
+    assert!(
+        !out.join("waypoints.rrd").exists(),
+        "a complete run's name was used"
+    );
+    // Nothing is sent after the run: the robot's controller holds the last set-point.
+    std::thread::sleep(Duration::from_millis(500));
+    let before = Peer::lines(&peer.commands).len();
+    std::thread::sleep(Duration::from_secs(1));
+    assert_eq!(
+        Peer::lines(&peer.commands).len(),
+        before,
+        "set-points after the run"
+    );
+    drop(peer);
+    std::fs::remove_dir_all(&dir).unwrap();
+}
