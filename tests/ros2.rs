@@ -712,6 +712,21 @@ fn a_robot_that_falls_silent_mid_run_is_reported_lost_within_the_bound_and_the_r
         "{s}"
     );
     drop(peer);
+    // States that keep coming with a clock that stopped: lost too, naming the stamps.
+    let peer = Peer::start(&dir, 17, false, &["--frozen-after", "6"]);
+    let o = drive(&[
+        "scenes/fr3/waypoints.toml",
+        "--robot",
+        &peer.url("&timeout=0.25"),
+        "--out",
+        out.to_str().unwrap(),
+        "--quiet",
+    ]);
+    let all = text(&o);
+    assert_eq!(o.status.code(), Some(1), "{all}");
+    assert!(all.contains("robot lost at t = "), "{all}");
+    assert!(all.contains("their stamps have not advanced"), "{all}");
+    drop(peer);
     std::fs::remove_dir_all(&dir).unwrap();
 }
 

@@ -14,7 +14,8 @@ and every received set-point to `--commands` (`time,q_v…`).
 Faults for the tests: `--order reversed` publishes the joints in reverse order; `--rename
 joint4=elbow` publishes another name; `--no-velocity` publishes empty velocities; `--silent-after
 S` stops publishing joint states after S seconds of simulated time (the process lives on;
-`--silent-mark FILE` is created then). `--view-log FILE` logs what the SPG's view topics
+`--silent-mark FILE` is created then); `--frozen-after S` keeps publishing them from then on, with
+the stamp of S (a clock that stopped). `--view-log FILE` logs what the SPG's view topics
 (`spg/h_s`, `spg/task_errors`, `spg/tank_energy`, `spg/phase`, `spg/set_point`) bring:
 `topic,values…` per message.
 
@@ -89,6 +90,7 @@ def main():
     p.add_argument("--no-velocity", action="store_true")
     p.add_argument("--silent-after", type=float)
     p.add_argument("--silent-mark")
+    p.add_argument("--frozen-after", type=float)
     p.add_argument("--view-log")
     args = p.parse_args()
 
@@ -149,10 +151,11 @@ def main():
           f"at {args.rate:g} Hz", flush=True)
     while running[0]:
         silent = args.silent_after is not None and d.time >= args.silent_after
+        frozen = args.frozen_after is not None and d.time >= args.frozen_after
         if silent and args.silent_mark and not os.path.exists(args.silent_mark):
             open(args.silent_mark, "w").close()
         if step % per_state == 0 and not silent:
-            ns = round(d.time * 1e9)
+            ns = round((args.frozen_after if frozen else d.time) * 1e9)
             stamp = Time(sec=ns // 1_000_000_000, nanosec=ns % 1_000_000_000)
             state_writer.write(JointState(
                 header=Header(stamp=stamp, frame_id=""),

@@ -486,6 +486,7 @@ impl IfcRobot for Ros2Robot {
         let mut start: Option<f64> = None;
         let mut due = 0.0;
         let mut elapsed = 0.0;
+        let mut last_period = Instant::now();
         loop {
             // The state the last period's control read is in `q`; a new one is awaited, except
             // for the first period, which uses the state the move to q0 ended on.
@@ -508,8 +509,23 @@ impl IfcRobot for Ros2Robot {
             // A state starts a period when it is due, to a quarter of a period (a robot whose
             // states come faster than the SPG's period has its extra ones skipped).
             if time < due - 0.25 * period {
+                // States that keep coming without their stamps reaching the next period (a
+                // robot whose clock stopped or went back) are no robot to drive either.
+                if last_period.elapsed() > timeout {
+                    return Err(RobotError::Lost {
+                        robot: self.describe(),
+                        at: elapsed,
+                        message: format!(
+                            "joint states on {} arrive, but their stamps have not advanced to \
+                             the next period ({time:.3} s, due {due:.3} s) for {:.3} s",
+                            self.options().joint_states,
+                            timeout.as_secs_f64()
+                        ),
+                    });
+                }
                 continue;
             }
+            last_period = Instant::now();
             let late = ((time - due) / period).round();
             if late >= 1.0 {
                 timing.stale += late as u64;

@@ -152,6 +152,14 @@ fn address(robot: &str) -> Result<Address> {
     Ok(Address::Franka(franka_address(robot)?))
 }
 
+/// The largest joint change between two configurations (rad).
+fn largest_change(a: &[f64], b: &[f64]) -> f64 {
+    a.iter()
+        .zip(b)
+        .map(|(a, b)| (a - b).abs())
+        .fold(0.0, f64::max)
+}
+
 /// Runs `spg drive`.
 pub fn run(args: &DriveArgs) -> Result<()> {
     let scene = Scene::load(&args.scene)?;
@@ -275,11 +283,7 @@ fn drive_franka(
     }
     check_state(scene, &robot.describe(), &q)?;
     let q0 = &scene.file.robot.q0;
-    let distance = q0
-        .iter()
-        .zip(&q)
-        .map(|(a, b)| (a - b).abs())
-        .fold(0.0, f64::max);
+    let distance = largest_change(q0, &q);
     if args.dry_run {
         let ready = match robot.ensure_ready(false) {
             Ok(()) => "ready".to_string(),
@@ -328,11 +332,7 @@ fn drive_ros2(
     let q = robot.first_state()?;
     check_state(scene, &robot.describe(), &q)?;
     let q0 = &scene.file.robot.q0;
-    let distance = q0
-        .iter()
-        .zip(&q)
-        .map(|(a, b)| (a - b).abs())
-        .fold(0.0, f64::max);
+    let distance = largest_change(q0, &q);
     if args.dry_run {
         println!(
             "dry run: {}: joint states on {}{}; the arm is at q = {q:.4?}\n  would move to q0 = \
@@ -367,13 +367,22 @@ fn drive_ros2(
     } else {
         None
     };
-    drive(
+    let ran = drive(
         args,
         scene,
         &mut robot,
         template,
         view.as_mut().map(|v| v as &mut (dyn Observer + Send)),
-    )
+    );
+    if let Some(failures) = view.as_ref().map(Ros2View::failures)
+        && failures > 0
+    {
+        eprintln!(
+            "warning: the SPG's view: the middleware refused some topic's sample on {failures} \
+             steps"
+        );
+    }
+    ran
 }
 
 /// The shared run: stage the outputs, observers on their own thread, the loop on the robot,
