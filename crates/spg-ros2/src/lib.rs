@@ -16,8 +16,8 @@
 //! [`view::ViewPublisher`] publishes what the SPG computed (h_s, the task errors, the tank's
 //! energy, the phase) for the ROS 2 tools a user already has; [`msg`] has the messages.
 //!
-//! Depends on the robot interface, ros2-client and hdrhistogram only; it must not depend on the
-//! SPG, the simulator or the recorder (the workbench couples them).
+//! Depends on the robot interface, ros2-client, hdrhistogram, serde and thiserror only; it must
+//! not depend on the SPG, the simulator or the recorder (the workbench couples them).
 
 pub mod address;
 pub mod msg;

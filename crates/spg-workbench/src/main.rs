@@ -26,7 +26,8 @@ enum Command {
     Step(commands::step::StepArgs),
     /// Parameter studies: run a sweep's points (or one shard), merge, plot, write a Slurm array.
     Sweep(commands::sweep::SweepArgs),
-    /// Drive a real robot (a Franka arm over FCI) through a scene, recorded like a run.
+    /// Drive a real robot (a Franka arm over FCI, or any ROS 2 robot over DDS) through a scene,
+    /// recorded like a run.
     Drive(commands::drive::DriveArgs),
     /// Receive a live recording: a headless rerun gRPC server saving what arrives to a file.
     Serve(commands::serve::ServeArgs),

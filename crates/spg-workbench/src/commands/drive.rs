@@ -26,7 +26,7 @@ use crate::summary::SummaryObserver;
 /// Arguments of `spg drive`.
 #[derive(Debug, clap::Args)]
 pub struct DriveArgs {
-    /// The scene (its robot must be the arm's: 7 joints, limits that hold the arm's state).
+    /// The scene (its robot must be the robot driven: its joints, limits that hold its state).
     pub scene: PathBuf,
     /// The robot: `franka://HOST[:PORT]` (FCI, port 1337 by default) or
     /// `ros2://DOMAIN/NAMESPACE?key=value&…` (ROS 2 over DDS; keys in
@@ -59,7 +59,7 @@ pub struct DriveArgs {
     pub cpu: Option<usize>,
     /// Refuse to run when the stack's worst-case step, measured on this machine before
     /// connecting, exceeds this budget (`500us`, `0.5ms` or seconds); without it, a bound above
-    /// the robot's 1 kHz cycle is a warning.
+    /// the robot's cycle (FCI's 1 kHz; on ROS 2 the SPG's period) is a warning.
     #[arg(long, value_name = "TIME", value_parser = parse_budget)]
     pub step_budget: Option<f64>,
     /// If the robot is stopped by a reflex, clear it with its automatic error recovery before
