@@ -314,9 +314,12 @@ impl Ros2Robot {
             // time-out is capped so that a sample that arrived between the drain and the poll
             // is taken within a millisecond.
             let left = (deadline - now).min(Duration::from_millis(1));
-            self.poll
-                .poll(&mut self.events, Some(left))
-                .map_err(|e| self.node.error(format!("cannot poll: {e}")))?;
+            match self.poll.poll(&mut self.events, Some(left)) {
+                // A signal (Ctrl-C: the runner's stop flag ends the run at the next period).
+                Err(e) if e.kind() == std::io::ErrorKind::Interrupted => {}
+                Err(e) => return Err(self.node.error(format!("cannot poll: {e}"))),
+                Ok(()) => {}
+            }
         }
     }
 
