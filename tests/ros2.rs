@@ -689,7 +689,9 @@ fn a_robot_that_falls_silent_mid_run_is_reported_lost_within_the_bound_and_the_r
     let o = run.wait_with_output().unwrap();
     let all = text(&o);
     assert_eq!(code, Some(1), "{all}");
-    // The bound (0.25 s) and the second the issue allows for the rest (writing the outputs).
+    // The bound (0.25 s) and the second the issue allows for the rest (writing the outputs);
+    // measured 0.3 s here.
+    eprintln!("stopped {stopped:.3} s after the last joint state");
     assert!(
         stopped <= 1.25,
         "stopped {stopped:.2} s after the last joint state"

@@ -123,7 +123,7 @@ def main():
                                    ("tank_energy", Float64MultiArray, False), ("phase", String, True),
                                    ("set_point", Float64MultiArray, False)]:
             topic = Topic(dp, dds_topic(args.namespace, f"spg/{name}"), cls)
-            view.append((name, DataReader(dp, topic, qos=qos(reliable=latched, depth=10, transient_local=latched))))
+            view.append((name, DataReader(dp, topic, qos=qos(reliable=latched, depth=100, transient_local=latched))))
     view_log = open(args.view_log, "w", buffering=1 << 16) if args.view_log else None
 
     contacts = open(args.contacts, "w", buffering=1 << 16) if args.contacts else None
