@@ -216,34 +216,6 @@ fn a_free_space_scene_runs_over_fci() {
     std::fs::remove_dir_all(&dir).unwrap();
 }
 
-/// Mean of `values` at `times` inside `[from, to)`.
-fn window_mean(times: &[f64], values: &[f64], from: f64, to: f64) -> f64 {
-    window_stats(times, values, from, to).0
-}
-
-/// The first time `|value|` exceeds `level`.
-fn onset(times: &[f64], values: &[f64], level: f64) -> f64 {
-    times
-        .iter()
-        .zip(values)
-        .find(|(_, v)| v.abs() > level)
-        .map(|(t, _)| *t)
-        .expect("the force reaches the level")
-}
-
-/// The largest normal force (base z) the scene robot's dry joint friction can put between the
-/// static estimate and the true contact force at its q0: `Σ_j |(J⁺ᵀ)_zj| c_j`.
-fn friction_force_bound_at_q0(scene: &str) -> f64 {
-    let scene = spg_workbench::scene::Scene::load(root().join(scene)).unwrap();
-    let model = &scene.model;
-    let mut data = spg_robot::RobotData::new(model);
-    spg_robot::forward_kinematics(model, &mut data, &scene.file.robot.q0).unwrap();
-    let mut jacobian = spg_robot::Jacobian::zeros(model.dof());
-    spg_robot::frame_jacobian(model, &data, model.tip_frame(), &mut jacobian).unwrap();
-    let pinv = jacobian.transpose().pseudo_inverse(1e-9).unwrap();
-    friction_force_bound(&pinv, &scene.sim.ifc.coulomb, Some(2))
-}
-
 #[test]
 #[ignore = "needs franka-sim 1.1.7 (SPG_FRANKA_SIM_PYTHON): cargo test --release --test franka_sim -- --ignored"]
 fn pressing_on_the_table_over_fci_the_estimate_matches_mujocos_contact_force() {
@@ -270,27 +242,12 @@ fn pressing_on_the_table_over_fci_the_estimate_matches_mujocos_contact_force() {
     let series = spg_record::read_series(&out.join("press_circle.rrd")).unwrap();
     let h = &series["/plots/h_s_base"];
     let h_z: Vec<f64> = h.rows.iter().map(|r| r[2]).collect();
-    // MuJoCo's contact force of the robot on the table, on the server's clock.
-    let csv = std::fs::read_to_string(&contacts).unwrap();
-    let (mut t_true, mut f_true) = (Vec::new(), Vec::new());
-    for line in csv.lines().skip(1) {
-        let v: Vec<f64> = line.split(',').map(|x| x.parse().unwrap()).collect();
-        t_true.push(v[0]);
-        f_true.push(v[3]);
-    }
-    // The two clocks differ (the server's started first): align them at the touchdown.
-    let (touch_h, touch_true) = (onset(&h.times, &h_z, 5.0), onset(&t_true, &f_true, 5.0));
-    let end = h.times.last().unwrap() - 0.5;
+    // MuJoCo's contact force of the robot on the table, on the server's clock (the two clocks
+    // differ: the server started first), aligned with h_s at the touchdown.
+    let (t_true, f_true) = contact_log_z(&contacts);
+    let press = press_windows(&h.times, &h_z, &t_true, &f_true);
     let (mut worst_gap, mut worst_hold): (f64, f64) = (0.0, 0.0);
-    let mut t = touch_h + 1.0;
-    while t + 0.5 <= end {
-        let estimate = window_mean(&h.times, &h_z, t, t + 0.5);
-        let truth = window_mean(
-            &t_true,
-            &f_true,
-            t - touch_h + touch_true,
-            t + 0.5 - touch_h + touch_true,
-        );
+    for &(t, estimate, truth) in &press.windows {
         // The wrench task holds h_s at 10 N while pressing and sliding (measured within 0.3 N).
         assert!(
             (estimate + 10.0).abs() <= 1.0,
@@ -299,7 +256,6 @@ fn pressing_on_the_table_over_fci_the_estimate_matches_mujocos_contact_force() {
         );
         worst_gap = worst_gap.max((estimate - truth).abs());
         worst_hold = worst_hold.max((estimate + 10.0).abs());
-        t += 0.5;
     }
     // The true normal force while sliding, inside every half second. In franka-sim's FR3 it is
     // not within the 1 N the workbench's rapier FR3 holds (tests/contact_chatter.rs): while the
@@ -308,8 +264,7 @@ fn pressing_on_the_table_over_fci_the_estimate_matches_mujocos_contact_force() {
     // was 3.8–5.4 N over five runs (the static phase before the slide: 0.07 N); see
     // benches/README.md, "Fidelity matrix". The bound is about twice that; it fails on a tool
     // that bounces off the table.
-    let offset = touch_true - touch_h;
-    let slide = (touch_h + 1.0 + offset, end + offset);
+    let slide = (press.touch + 1.0 + press.offset, press.end + press.offset);
     let (worst_std, at) = worst_window_std(&t_true, &f_true, slide.0, slide.1, 0.5);
     let out_of_contact = t_true
         .iter()

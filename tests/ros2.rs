@@ -145,6 +145,12 @@ fn drive(args: &[&str]) -> Output {
     spg(&[&["drive"], args].concat())
 }
 
+/// `spg drive SCENE --robot URL --out OUT EXTRA…`.
+fn drive_peer(scene: &str, url: &str, out: &Path, extra: &[&str]) -> Output {
+    let out = out.to_str().unwrap();
+    drive(&[&[scene, "--robot", url, "--out", out], extra].concat())
+}
+
 fn text(o: &Output) -> String {
     format!(
         "{}{}",
@@ -350,14 +356,12 @@ fn a_free_space_scene_runs_over_ros2_and_the_view_is_published() {
     let dir = temp_dir("ros2-free");
     let peer = Peer::start(&dir, 12, false, &[]);
     let out = dir.join("out");
-    let o = drive(&[
+    let o = drive_peer(
         "scenes/fr3/waypoints.toml",
-        "--robot",
         &peer.url(""),
-        "--out",
-        out.to_str().unwrap(),
-        "--quiet",
-    ]);
+        &out,
+        &["--quiet"],
+    );
     assert!(o.status.success(), "{}", text(&o));
     let (commands, view) = (peer.commands.clone(), peer.view.clone());
     drop(peer);
@@ -401,34 +405,6 @@ fn a_free_space_scene_runs_over_ros2_and_the_view_is_published() {
     std::fs::remove_dir_all(&dir).unwrap();
 }
 
-/// Mean of `values` at `times` inside `[from, to)`.
-fn window_mean(times: &[f64], values: &[f64], from: f64, to: f64) -> f64 {
-    window_stats(times, values, from, to).0
-}
-
-/// The first time `|value|` exceeds `level`.
-fn onset(times: &[f64], values: &[f64], level: f64) -> f64 {
-    times
-        .iter()
-        .zip(values)
-        .find(|(_, v)| v.abs() > level)
-        .map(|(t, _)| *t)
-        .expect("the force reaches the level")
-}
-
-/// The largest normal force (base z) the scene robot's dry joint friction can put between the
-/// static estimate and the true contact force at its q0.
-fn friction_force_bound_at_q0(scene: &str) -> f64 {
-    let scene = spg_workbench::scene::Scene::load(root().join(scene)).unwrap();
-    let model = &scene.model;
-    let mut data = spg_robot::RobotData::new(model);
-    spg_robot::forward_kinematics(model, &mut data, &scene.file.robot.q0).unwrap();
-    let mut jacobian = spg_robot::Jacobian::zeros(model.dof());
-    spg_robot::frame_jacobian(model, &data, model.tip_frame(), &mut jacobian).unwrap();
-    let pinv = jacobian.transpose().pseudo_inverse(1e-9).unwrap();
-    friction_force_bound(&pinv, &scene.sim.ifc.coulomb, Some(2))
-}
-
 #[test]
 #[ignore = "needs cyclonedds, mujoco (SPG_ROS2_PYTHON): cargo test --release --test ros2 -- --ignored"]
 fn pressing_and_sliding_over_ros2_the_estimate_matches_the_peers_contact_force() {
@@ -436,16 +412,12 @@ fn pressing_and_sliding_over_ros2_the_estimate_matches_the_peers_contact_force()
     let dir = temp_dir("ros2-press");
     let peer = Peer::start(&dir, 13, true, &[]);
     let out = dir.join("out");
-    let o = drive(&[
+    let o = drive_peer(
         "scenes/fr3/press_circle.toml",
-        "--robot",
         &peer.url(""),
-        "--out",
-        out.to_str().unwrap(),
-        "--duration",
-        "12",
-        "--quiet",
-    ]);
+        &out,
+        &["--duration", "12", "--quiet"],
+    );
     assert!(o.status.success(), "{}", text(&o));
     let contacts = peer.contacts.clone();
     drop(peer);
@@ -454,27 +426,11 @@ fn pressing_and_sliding_over_ros2_the_estimate_matches_the_peers_contact_force()
     let series = spg_record::read_series(&out.join("press_circle.rrd")).unwrap();
     let h = &series["/plots/h_s_base"];
     let h_z: Vec<f64> = h.rows.iter().map(|r| r[2]).collect();
-    // MuJoCo's contact force of the robot on the table, on the peer's clock.
-    let csv = std::fs::read_to_string(&contacts).unwrap();
-    let (mut t_true, mut f_true) = (Vec::new(), Vec::new());
-    for line in csv.lines().skip(1) {
-        let v: Vec<f64> = line.split(',').map(|x| x.parse().unwrap()).collect();
-        t_true.push(v[0]);
-        f_true.push(v[3]);
-    }
-    // The two clocks differ (the peer started first): aligned at the touchdown.
-    let (touch_h, touch_true) = (onset(&h.times, &h_z, 5.0), onset(&t_true, &f_true, 5.0));
-    let end = h.times.last().unwrap() - 0.5;
+    // MuJoCo's contact force of the robot on the table, on the peer's clock (the peer started
+    // first), aligned with h_s at the touchdown.
+    let (t_true, f_true) = contact_log_z(&contacts);
     let (mut worst_gap, mut worst_hold): (f64, f64) = (0.0, 0.0);
-    let mut t = touch_h + 1.0;
-    while t + 0.5 <= end {
-        let estimate = window_mean(&h.times, &h_z, t, t + 0.5);
-        let truth = window_mean(
-            &t_true,
-            &f_true,
-            t - touch_h + touch_true,
-            t + 0.5 - touch_h + touch_true,
-        );
+    for (t, estimate, truth) in press_windows(&h.times, &h_z, &t_true, &f_true).windows {
         // The wrench task holds h_s at 10 N while pressing and sliding, as over FCI (1 N).
         assert!(
             (estimate + 10.0).abs() <= 1.0,
@@ -483,7 +439,6 @@ fn pressing_and_sliding_over_ros2_the_estimate_matches_the_peers_contact_force()
         );
         worst_gap = worst_gap.max((estimate - truth).abs());
         worst_hold = worst_hold.max((estimate + 10.0).abs());
-        t += 0.5;
     }
     // The static estimate leaves out the damper's torque, the arm's dynamics and the joints'
     // residual friction (the franka preset's, which the peer's model has too): the FCI test's
@@ -509,16 +464,12 @@ fn joint_states_in_another_order_and_without_velocities_are_mapped_by_name() {
     // starts at 0) and the move to q0 and the path would go elsewhere.
     let peer = Peer::start(&dir, 14, false, &["--order", "reversed", "--no-velocity"]);
     let out = dir.join("out");
-    let o = drive(&[
+    let o = drive_peer(
         "scenes/fr3/waypoints.toml",
-        "--robot",
         &peer.url(""),
-        "--out",
-        out.to_str().unwrap(),
-        "--duration",
-        "4",
-        "--quiet",
-    ]);
+        &out,
+        &["--duration", "4", "--quiet"],
+    );
     assert!(o.status.success(), "{}", text(&o));
     let commands = peer.commands.clone();
     drop(peer);
@@ -550,14 +501,12 @@ fn joint_names_that_differ_from_the_urdfs_are_refused_and_nothing_moves() {
     let dir = temp_dir("ros2-names");
     let peer = Peer::start(&dir, 15, false, &["--rename", "joint4=elbow"]);
     let out = dir.join("out");
-    let o = drive(&[
+    let o = drive_peer(
         "scenes/fr3/waypoints.toml",
-        "--robot",
         &peer.url(""),
-        "--out",
-        out.to_str().unwrap(),
-        "--quiet",
-    ]);
+        &out,
+        &["--quiet"],
+    );
     let all = text(&o);
     assert_eq!(o.status.code(), Some(1), "{all}");
     assert!(all.contains("joint names"), "{all}");
@@ -578,16 +527,12 @@ fn joint_names_that_differ_from_the_urdfs_are_refused_and_nothing_moves() {
     );
     // With the address naming the robot's joint as the robot does, the scene runs.
     let peer = Peer::start(&dir, 15, false, &["--rename", "joint4=elbow"]);
-    let o = drive(&[
+    let o = drive_peer(
         "scenes/fr3/waypoints.toml",
-        "--robot",
         &peer.url("&joint_names=joint4:elbow"),
-        "--out",
-        out.to_str().unwrap(),
-        "--duration",
-        "2",
-        "--quiet",
-    ]);
+        &out,
+        &["--duration", "2", "--quiet"],
+    );
     assert!(o.status.success(), "{}", text(&o));
     let s = summary(&out.join("waypoints.summary.json"));
     assert_eq!(s["steps"], 1000, "{s}");
@@ -716,14 +661,12 @@ fn a_robot_that_falls_silent_mid_run_is_reported_lost_within_the_bound_and_the_r
     drop(peer);
     // States that keep coming with a clock that stopped: lost too, naming the stamps.
     let peer = Peer::start(&dir, 17, false, &["--frozen-after", "6"]);
-    let o = drive(&[
+    let o = drive_peer(
         "scenes/fr3/waypoints.toml",
-        "--robot",
         &peer.url("&timeout=0.25"),
-        "--out",
-        out.to_str().unwrap(),
-        "--quiet",
-    ]);
+        &out,
+        &["--quiet"],
+    );
     let all = text(&o);
     assert_eq!(o.status.code(), Some(1), "{all}");
     assert!(all.contains("robot lost at t = "), "{all}");

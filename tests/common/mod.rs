@@ -186,3 +186,87 @@ pub fn friction_force_bound(
         })
         .sum()
 }
+
+/// A simulated robot server's contact log (`time,fx,fy,fz`, a header line first): its times
+/// and the force's base-z component.
+pub fn contact_log_z(path: &Path) -> (Vec<f64>, Vec<f64>) {
+    let csv = std::fs::read_to_string(path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+    let (mut times, mut fz) = (Vec::new(), Vec::new());
+    for line in csv.lines().skip(1) {
+        let v: Vec<f64> = line.split(',').map(|x| x.parse().unwrap()).collect();
+        times.push(v[0]);
+        fz.push(v[3]);
+    }
+    (times, fz)
+}
+
+/// The first time `|value|` exceeds `level`.
+pub fn onset(times: &[f64], values: &[f64], level: f64) -> f64 {
+    times
+        .iter()
+        .zip(values)
+        .find(|(_, v)| v.abs() > level)
+        .map(|(t, _)| *t)
+        .expect("the force reaches the level")
+}
+
+/// Mean of `values` at `times` inside `[from, to)`.
+pub fn window_mean(times: &[f64], values: &[f64], from: f64, to: f64) -> f64 {
+    window_stats(times, values, from, to).0
+}
+
+/// A force the SPG estimated against the true one a server logged on its own clock, in
+/// half-second windows while pressing.
+pub struct PressWindows {
+    /// Per window: its start (the estimate's clock), the estimate's mean, the truth's mean.
+    pub windows: Vec<(f64, f64, f64)>,
+    /// The estimate's touchdown (its first |value| above 5 N) and the last window's end.
+    pub touch: f64,
+    pub end: f64,
+    /// The true clock minus the estimate's (both aligned at their touchdowns).
+    pub offset: f64,
+}
+
+/// The estimate `(times, values)` and the truth `(true_times, true_values)` in consecutive 0.5 s
+/// windows from 1 s after the touchdown to 0.5 s before the estimate's end, the two clocks
+/// aligned at their first value above 5 N (a server starts before the run it serves).
+pub fn press_windows(
+    times: &[f64],
+    values: &[f64],
+    true_times: &[f64],
+    true_values: &[f64],
+) -> PressWindows {
+    let (touch, touch_true) = (
+        onset(times, values, 5.0),
+        onset(true_times, true_values, 5.0),
+    );
+    let offset = touch_true - touch;
+    let end = times.last().unwrap() - 0.5;
+    let mut windows = Vec::new();
+    let mut t = touch + 1.0;
+    while t + 0.5 <= end {
+        let estimate = window_mean(times, values, t, t + 0.5);
+        let truth = window_mean(true_times, true_values, t + offset, t + 0.5 + offset);
+        windows.push((t, estimate, truth));
+        t += 0.5;
+    }
+    PressWindows {
+        windows,
+        touch,
+        end,
+        offset,
+    }
+}
+
+/// The largest normal force (base z) the scene robot's dry joint friction can put between the
+/// static estimate and the true contact force at its q0: `Σ_j |(J⁺ᵀ)_zj| c_j`.
+pub fn friction_force_bound_at_q0(scene: &str) -> f64 {
+    let scene = spg_workbench::scene::Scene::load(root().join(scene)).unwrap();
+    let model = &scene.model;
+    let mut data = spg_robot::RobotData::new(model);
+    spg_robot::forward_kinematics(model, &mut data, &scene.file.robot.q0).unwrap();
+    let mut jacobian = spg_robot::Jacobian::zeros(model.dof());
+    spg_robot::frame_jacobian(model, &data, model.tip_frame(), &mut jacobian).unwrap();
+    let pinv = jacobian.transpose().pseudo_inverse(1e-9).unwrap();
+    friction_force_bound(&pinv, &scene.sim.ifc.coulomb, Some(2))
+}

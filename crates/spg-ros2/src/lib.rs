@@ -28,6 +28,7 @@ use std::time::{Duration, Instant};
 pub use address::{AddressError, Reliability, Ros2Options};
 use msg::{Float64MultiArray, JointState, MultiArrayDimension, MultiArrayLayout, TypeName};
 pub use ros2_client::QosProfile;
+use ros2_client::dds::rustdds::Topic;
 use ros2_client::dds::rustdds::mio1::{Events, Interest, Poll, Token};
 pub use ros2_client::qos::Durability;
 use ros2_client::qos::{History, WhenFull};
@@ -103,17 +104,21 @@ impl Ros2Node {
         }
     }
 
+    /// The DDS topic of `M` named `topic` (resolved against the namespace).
+    fn topic<M: TypeName>(&self, topic: &str, qos: &QosProfile) -> Result<Topic, RobotError> {
+        let name = topic_name(&self.options.namespace, topic).map_err(|e| self.error(e))?;
+        self.node
+            .create_topic(&name, M::type_name(), qos)
+            .map_err(|e| self.error(format!("topic {topic}: {e:?}")))
+    }
+
     /// A publisher of `M` on `topic`.
     pub fn publisher<M: TypeName + serde::Serialize>(
         &mut self,
         topic: &str,
         qos: QosProfile,
     ) -> Result<Publisher<M>, RobotError> {
-        let name = topic_name(&self.options.namespace, topic).map_err(|e| self.error(e))?;
-        let t = self
-            .node
-            .create_topic(&name, M::type_name(), &qos)
-            .map_err(|e| self.error(format!("topic {topic}: {e:?}")))?;
+        let t = self.topic::<M>(topic, &qos)?;
         self.node
             .create_publisher(&t, Some(qos))
             .map_err(|e| self.error(format!("publisher on {topic}: {e:?}")))
@@ -125,11 +130,7 @@ impl Ros2Node {
         topic: &str,
         qos: QosProfile,
     ) -> Result<Subscription<M>, RobotError> {
-        let name = topic_name(&self.options.namespace, topic).map_err(|e| self.error(e))?;
-        let t = self
-            .node
-            .create_topic(&name, M::type_name(), &qos)
-            .map_err(|e| self.error(format!("topic {topic}: {e:?}")))?;
+        let t = self.topic::<M>(topic, &qos)?;
         self.node
             .create_subscription(&t, Some(qos))
             .map_err(|e| self.error(format!("subscription to {topic}: {e:?}")))

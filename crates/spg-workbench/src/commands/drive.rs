@@ -152,6 +152,18 @@ fn address(robot: &str) -> Result<Address> {
     Ok(Address::Franka(franka_address(robot)?))
 }
 
+/// Before the move to q0: Ctrl-C caught from here on (it ends the run, keeping its record), and
+/// the move said.
+fn about_to_move(args: &DriveArgs, robot: &str, distance: f64) {
+    super::run::install_interrupt_handler();
+    if !args.quiet {
+        println!(
+            "{robot}: moving to q0 ({distance:.3} rad at most, {} rad/s peak)",
+            args.move_velocity
+        );
+    }
+}
+
 /// The largest joint change between two configurations (rad).
 fn largest_change(a: &[f64], b: &[f64]) -> f64 {
     a.iter()
@@ -303,14 +315,7 @@ fn drive_franka(
         );
         return Ok(());
     }
-    super::run::install_interrupt_handler();
-    if !args.quiet {
-        println!(
-            "{}: moving to q0 ({distance:.3} rad at most, {} rad/s peak)",
-            robot.describe(),
-            args.move_velocity
-        );
-    }
+    about_to_move(args, &robot.describe(), distance);
     robot.move_to(q0, args.move_velocity)?;
     drive(args, scene, &mut robot, template, None)
 }
@@ -352,14 +357,7 @@ fn drive_ros2(
         );
         return Ok(());
     }
-    super::run::install_interrupt_handler();
-    if !args.quiet {
-        println!(
-            "{}: moving to q0 ({distance:.3} rad at most, {} rad/s peak)",
-            robot.describe(),
-            args.move_velocity
-        );
-    }
+    about_to_move(args, &robot.describe(), distance);
     robot.move_to(q0, args.move_velocity)?;
     let tasks: Vec<String> = template.tasks.iter().map(|t| t.name.clone()).collect();
     let mut view = if options.view {
