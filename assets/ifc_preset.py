@@ -6,15 +6,41 @@ simulate the same robot.
 `frictionloss` (dry friction, N m) and `damping` (the joint's own viscous friction, N m s/rad —
 not the IFC's D, which the law applies); `CONTACT_OPTION` the solver settings MuJoCo recommends
 against slip (XML reference, `option/cone` and `impratio`; "Preventing slip" in the modelling
-chapter): the elliptic friction cone with a large impratio.
+chapter): the elliptic friction cone with a large impratio; `obstacle_contact(timestep)` an
+obstacle's contact as the workbench's rapier table is: the time constant over which it pulls a
+penetration out.
 """
 
+import math
 import pathlib
 import tomllib
 
 PRESETS = pathlib.Path(__file__).resolve().parent / "ifc"
 
 CONTACT_OPTION = {"cone": "elliptic", "impratio": "10"}
+
+# The table as the workbench simulates it: rapier softens a contact against a fixed body as a
+# spring of this natural frequency and damping ratio (rapier 0.36's `static_contact_softness`,
+# which `tests/ifc_robot.rs` checks these two numbers against), pulling a penetration out over the
+# time constant `obstacle_time_constant` gives (spg-sim's `SimConfig::obstacle_contact_time_constant`).
+RAPIER_STATIC_CONTACT_HZ = 60.0
+RAPIER_STATIC_CONTACT_DAMPING_RATIO = 10.0
+
+
+def obstacle_time_constant(timestep):
+    """The time constant (s) over which rapier's contact with a fixed obstacle pulls a penetration
+    out at a `timestep`-long substep: its penetration's rate is driven to `w / (h w + 2 zeta)`
+    times its depth (w = 2 pi f), 54 ms at 1 ms."""
+    w = 2.0 * math.pi * RAPIER_STATIC_CONTACT_HZ
+    return (timestep * w + 2.0 * RAPIER_STATIC_CONTACT_DAMPING_RATIO) / w
+
+
+def obstacle_contact(timestep):
+    """An obstacle geom's MuJoCo contact attributes for the workbench's table: `solref` at the time
+    constant rapier's contact has (critically damped; MuJoCo's default is 20 ms, a stiffer table
+    than rapier's), and a priority over the robot's geoms so that the obstacle's `solref` and
+    friction are the contact's (MJCF reference, `geom/priority`)."""
+    return {"solref": f"{obstacle_time_constant(timestep):.6g} 1", "priority": "1"}
 
 
 def preset(name):

@@ -22,7 +22,8 @@ Columns:
   preset's drives and friction (`assets/ifc_preset.py`, MuJoCo's `armature` and `frictionloss`)
   and the preset's law applied here: at its rate, from the state `delay_cycles` cycles old, the
   set-point `setpoint_latency` late, rate-limited and saturated at the URDF's effort limits;
-  elliptic friction cone;
+  elliptic friction cone; the obstacles yield as the workbench's do (`obstacle_contact`: MuJoCo's
+  contact time constant set to the one over which rapier's pulls a penetration out);
 - **franka-sim over FCI** (the FR3 only, needs franka-sim 1.1.7 in `--franka-sim-python`): `spg
   drive` against `tests/franka/sim_server.py`, the MJCF of `assets/fr3/fr3_mjcf.py` (the same
   preset's drives and friction) with libfranka's 1 kHz loop.
@@ -59,7 +60,8 @@ import spg
 
 ROOT = pathlib.Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT / "assets"))
-from ifc_preset import CONTACT_OPTION, joint_parameters, preset as preset_keys  # noqa: E402
+from ifc_preset import (  # noqa: E402
+    CONTACT_OPTION, joint_parameters, obstacle_contact, preset as preset_keys)
 from urdf_primitives import chain_mjcf  # noqa: E402
 
 CASES = [
@@ -179,8 +181,9 @@ def rapier(case, preset, out, duration=None):
 # MuJoCo in-process
 
 
-def obstacle_geom(o):
-    """An MJCF geom of one of the scene's obstacles (base coordinates = MuJoCo's world)."""
+def obstacle_geom(o, timestep):
+    """An MJCF geom of one of the scene's obstacles (base coordinates = MuJoCo's world), yielding
+    as the workbench's obstacles do at the physics step `timestep` (`obstacle_contact`)."""
     x, y, z = o["position"]
     qx, qy, qz, qw = o["quaternion"]
     if o["shape"] == "box":
@@ -192,9 +195,10 @@ def obstacle_geom(o):
         size, kind = f"{o['radius']} {o['length'] / 2}", o["shape"]
     else:
         raise SystemExit(f"obstacle {o['name']}: shape {o['shape']} not modelled")
+    contact = " ".join(f'{k}="{v}"' for k, v in obstacle_contact(timestep).items())
     return (f'<geom name="{o["name"]}" type="{kind}" size="{size}" pos="{x} {y} {z}" '
             f'quat="{qw} {qx} {qy} {qz}" contype="0" conaffinity="1" condim="3" '
-            f'friction="{o["friction"]} 0.005 0.0001"/>')
+            f'friction="{o["friction"]} 0.005 0.0001" {contact}/>')
 
 
 def joint_limits(urdf, names, key):
@@ -221,7 +225,8 @@ def mujoco_model(case, scene, gen, preset, rate_hz):
     bodies, names = chain_mjcf(urdf, base=robot.get("base", "base_link"),
                                friction=f"{friction} 0.005 0.0001")
     assert names == gen.joint_names, (names, gen.joint_names)
-    geoms = "\n".join(obstacle_geom(o) for o in scene.obstacles)
+    # The MuJoCo step is the preset's cycle, as the workbench's physics step is.
+    geoms = "\n".join(obstacle_geom(o, 1.0 / rate_hz) for o in scene.obstacles)
     body_lines = "\n".join(bodies)
     xml = f"""
 <mujoco model="{scene.name}">
@@ -239,6 +244,11 @@ def mujoco_model(case, scene, gen, preset, rate_hz):
         m.dof_armature[i] = p["armature"]
         m.dof_frictionloss[i] = p["frictionloss"]
         m.dof_damping[i] = p["damping"]
+    # The constants MuJoCo derives at compile time from the joints' inertia (the inverse weights
+    # its contacts' softness is scaled by) again, now with the rotor inertia: without this the
+    # contacts are those of an arm without its drives (softer: the FR3's wrist at 8153 against
+    # 4.86, joint 7's inverse weight).
+    mujoco.mj_setConst(m, mujoco.MjData(m))
     return m, joint_limits(urdf, names, "effort"), joint_limits(urdf, names, "velocity")
 
 

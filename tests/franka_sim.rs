@@ -259,11 +259,12 @@ fn pressing_on_the_table_over_fci_the_estimate_matches_mujocos_contact_force() {
     }
     // The true normal force while sliding, inside every half second. In franka-sim's FR3 it is
     // not within the 1 N the workbench's rapier FR3 holds (tests/contact_chatter.rs): while the
-    // tool slides, franka-sim's contact breaks on about 12 % of its physics steps (the force
-    // reads 0 N one or two steps, then 9 N and decaying), and the largest std inside a window
-    // was 3.8–5.4 N over five runs (the static phase before the slide: 0.07 N); see
-    // benches/README.md, "Fidelity matrix". The bound is about twice that; it fails on a tool
-    // that bounces off the table.
+    // tool slides, MuJoCo's contact lets the FR3's light wrist rock against the tip and breaks on
+    // about 2 % of the physics steps, as in the MuJoCo model the fidelity script steps itself
+    // (benches/README.md, "Fidelity matrix"); the largest std inside a window read 1.8–2.1 N over
+    // three runs with the workbench's table (before it, MuJoCo's stiffer default: 3.8–5.4 N, 12 %
+    // of the steps out of contact). The bound is about twice that; it fails on a tool that
+    // chatters as it did on the stiffer table, or bounces off it.
     let slide = (press.touch + 1.0 + press.offset, press.end + press.offset);
     let (worst_std, at) = worst_window_std(&t_true, &f_true, slide.0, slide.1, 0.5);
     let out_of_contact = t_true
@@ -281,7 +282,7 @@ fn pressing_on_the_table_over_fci_the_estimate_matches_mujocos_contact_force() {
         100.0 * out_of_contact
     );
     assert!(
-        worst_std <= 10.0,
+        worst_std <= 4.0,
         "the true normal force's std {worst_std:.2} N inside [{at:.1}, {:.1}) s",
         at + 0.5
     );

@@ -66,6 +66,42 @@ fn the_shipped_scenes_run_their_robots_preset() {
     std::fs::remove_dir_all(dir).unwrap();
 }
 
+/// The number `NAME = value` of a Python file (a module constant).
+fn python_constant(text: &str, name: &str) -> f64 {
+    let line = text
+        .lines()
+        .find(|l| l.starts_with(&format!("{name} = ")))
+        .unwrap_or_else(|| panic!("no `{name} = …` line"));
+    line[name.len() + 3..].trim().parse().unwrap()
+}
+
+#[test]
+fn the_mujoco_models_tables_yield_as_the_simulated_ones() {
+    // The MuJoCo models' obstacles (`assets/ifc_preset.py`, `obstacle_contact`) take the time
+    // constant over which the workbench's rapier contact pulls a penetration out, from rapier's
+    // softness numbers written there: the same numbers as the simulation's, so the time constant
+    // the models compute is the simulation's, at both robots' physics steps.
+    let text = std::fs::read_to_string(root().join("assets/ifc_preset.py")).unwrap();
+    let hz = python_constant(&text, "RAPIER_STATIC_CONTACT_HZ");
+    let zeta = python_constant(&text, "RAPIER_STATIC_CONTACT_DAMPING_RATIO");
+    for (scene, expected_ms) in [("fr3/press_circle.toml", 54.05), ("table1_c.toml", 53.4)] {
+        let (scene, dir) = load("ifc-contact", &scene_text(scene));
+        let h = scene.sim.dt / scene.sim.substeps as f64;
+        let w = 2.0 * std::f64::consts::PI * hz;
+        let python = (h * w + 2.0 * zeta) / w;
+        let simulated = scene.sim.obstacle_contact_time_constant();
+        assert!(
+            (python - simulated).abs() < 1e-6 * simulated,
+            "assets/ifc_preset.py: {python} s, the simulation: {simulated} s"
+        );
+        assert!(
+            (simulated * 1e3 - expected_ms).abs() < 0.05,
+            "{simulated} s"
+        );
+        std::fs::remove_dir_all(dir).unwrap();
+    }
+}
+
 #[test]
 fn a_preset_on_an_arm_of_another_joint_count_is_refused_naming_it() {
     // A six-joint arm: the FR3 with its last joint fixed.

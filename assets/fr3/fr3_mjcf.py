@@ -8,8 +8,10 @@ What franka-sim needs of it: joints `fr3_joint1` … `fr3_joint7`, bodies `fr3_l
 the flange (0.107 m along joint 7's axis, its hinge 0.107 m behind), because franka-sim reports
 that body's pose as `O_T_EE`. The fixed links below link7 (the flange, the tool) are merged
 into it. The arm's links do not collide with one another (the workbench does not simulate
-self-contact either); they collide with the table (geom `table`, whose friction is the
-contact's: its priority is higher than the robot's) and the server's ground. The joints'
+self-contact either); they collide with the table (geom `table`, whose friction and contact
+time constant are the contact's: its priority is higher than the robot's) and the server's
+ground. The table yields as the workbench's rapier table does: MuJoCo's `solref` at the time
+constant over which rapier's contact pulls a penetration out (`obstacle_contact`, 54 ms). The joints'
 armature, dry friction and viscous damping are the `franka` IFC preset's, and contacts use the
 elliptic friction cone (`assets/ifc_preset.py`): the robot the rapier scenes simulate.
 
@@ -23,7 +25,7 @@ import sys
 import xml.etree.ElementTree as ET
 
 sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
-from ifc_preset import CONTACT_OPTION, joint_parameters  # noqa: E402
+from ifc_preset import CONTACT_OPTION, joint_parameters, obstacle_contact  # noqa: E402
 from urdf_primitives import floats, mjcf_shape, origin  # noqa: E402
 
 URDF = os.path.join(os.path.dirname(os.path.abspath(__file__)), "fr3.urdf")
@@ -31,6 +33,8 @@ FLANGE = 0.107
 # The FR3's drives and residual joint friction: the `franka` preset the rapier scenes use
 # (assets/ifc/franka.toml), so that both engines simulate the same robot.
 JOINTS = joint_parameters("franka", 7)
+# franka-sim steps its model at 1 kHz, the FCI's rate.
+TIMESTEP = 0.001
 
 
 def rpy_matrix(rpy):
@@ -128,13 +132,13 @@ def main():
 
     mujoco = ET.Element("mujoco", {"model": "fr3 (spg-workbench)"})
     ET.SubElement(mujoco, "compiler", {"angle": "radian", "eulerseq": "XYZ", "autolimits": "true"})
-    ET.SubElement(mujoco, "option", {"timestep": "0.001", "integrator": "implicitfast", **CONTACT_OPTION})
+    ET.SubElement(mujoco, "option", {"timestep": f"{TIMESTEP:g}", "integrator": "implicitfast", **CONTACT_OPTION})
     world = ET.SubElement(mujoco, "worldbody")
     if args.table:
         x, y, z, sx, sy, sz = args.table
         table = ET.SubElement(world, "body", {"name": "table", "pos": fmt([x, y, z])})
         ET.SubElement(table, "geom", {"name": "table", "type": "box", "size": fmt([sx / 2, sy / 2, sz / 2]),
-                                      "contype": "0", "conaffinity": "1", "priority": "1",
+                                      "contype": "0", "conaffinity": "1", **obstacle_contact(TIMESTEP),
                                       "friction": f"{args.friction:.6g} 0.005 0.0001", "rgba": "0.6 0.6 0.6 1"})
 
     parent, name = world, "link0"

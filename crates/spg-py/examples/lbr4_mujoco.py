@@ -6,7 +6,8 @@ generator's spring-dampers — MuJoCo's passive stiffness K and damping D around
 reference `qpos_spring`, i.e. the joint-impedance law `τ = K (q_v − q) − D q̇` applied by MuJoCo
 itself — with an optional table box. With an IFC preset (`preset="lbr"`), the joints get the
 preset's rotor inertia, dry friction and viscous friction (`assets/ifc/<preset>.toml`, the files
-the workbench's scenes read) and contacts the elliptic friction cone (`assets/ifc_preset.py`).
+the workbench's scenes read), contacts the elliptic friction cone and the table the contact time
+constant of the workbench's (`assets/ifc_preset.py`).
 """
 
 import pathlib
@@ -18,7 +19,7 @@ import numpy as np
 
 ROOT = pathlib.Path(__file__).resolve().parents[3]
 sys.path.insert(0, str(ROOT / "assets"))
-from ifc_preset import CONTACT_OPTION, joint_parameters  # noqa: E402
+from ifc_preset import CONTACT_OPTION, joint_parameters, obstacle_contact  # noqa: E402
 from urdf_primitives import chain_mjcf  # noqa: E402
 
 URDF = ROOT / "assets" / "lbr4" / "lbr4.urdf"
@@ -64,6 +65,14 @@ def model(gen, table=None, preset=None):
         assert CONTACT_OPTION["cone"] == "elliptic"
         m.opt.cone = mujoco.mjtCone.mjCONE_ELLIPTIC
         m.opt.impratio = float(CONTACT_OPTION["impratio"])
+        # MuJoCo's compile-time constants (the inverse weights its contacts' softness is scaled
+        # by) again, with the rotor inertia.
+        mujoco.mj_setConst(m, mujoco.MjData(m))
+        if table is not None:
+            contact = obstacle_contact(m.opt.timestep)
+            g = m.geom("table").id
+            m.geom_solref[g] = [float(v) for v in contact["solref"].split()]
+            m.geom_priority[g] = int(contact["priority"])
     return m
 
 

@@ -122,6 +122,20 @@ impl SimConfig {
         (self.setpoint_period / self.dt).round() as usize
     }
 
+    /// The time constant (s) over which the simulated contact with an obstacle pulls a
+    /// penetration out. rapier softens a contact against a fixed body as a spring of natural
+    /// frequency f at damping ratio ζ (`IntegrationParameters::static_contact_softness`: 60 Hz,
+    /// ζ = 10 in rapier 0.36, which the simulation keeps) and drives the penetration's rate of
+    /// change to `ω / (h ω + 2ζ)` times its depth on every substep of length h (ω = 2π f): a
+    /// first-order recovery whose time constant is the inverse of that factor, 54 ms at a 1 ms
+    /// substep. The MuJoCo models give their obstacles this time constant
+    /// (`assets/ifc_preset.py`), so that both engines simulate the same table.
+    pub fn obstacle_contact_time_constant(&self) -> f64 {
+        let softness = rapier3d::dynamics::IntegrationParameters::default().static_contact_softness;
+        let substep = self.dt / self.substeps as f64;
+        1.0 / f64::from(softness.erp_inv_dt(substep as f32))
+    }
+
     /// Checks the numbers against a chain of `n` joints.
     pub fn validate(&self, n: usize) -> Result<(), SimError> {
         let positive = |field: &str, v: f64| {
