@@ -430,7 +430,8 @@ fn pressing_and_sliding_over_ros2_the_estimate_matches_the_peers_contact_force()
     // first), aligned with h_s at the touchdown.
     let (t_true, f_true) = contact_log_z(&contacts);
     let (mut worst_gap, mut worst_hold): (f64, f64) = (0.0, 0.0);
-    for (t, estimate, truth) in press_windows(&h.times, &h_z, &t_true, &f_true).windows {
+    let press = press_windows(&h.times, &h_z, &t_true, &f_true);
+    for &(t, estimate, truth) in &press.windows {
         // The wrench task holds h_s at 10 N while pressing and sliding, as over FCI (1 N).
         assert!(
             (estimate + 10.0).abs() <= 1.0,
@@ -451,6 +452,20 @@ fn pressing_and_sliding_over_ros2_the_estimate_matches_the_peers_contact_force()
     eprintln!(
         "h_s at most {worst_hold:.2} N off 10 N and {worst_gap:.2} N from MuJoCo's contact \
          force (0.5 s means; friction can hide {friction:.2} N)"
+    );
+    // The true normal force while sliding, inside every half second: the peer's FR3 is
+    // franka-sim's (the same MJCF, the workbench's table), whose contact lets the wrist rock
+    // (tests/franka_sim.rs): the FCI test's bound. Read here 2.61–2.63 N over three runs
+    // (franka-sim 1.8–2.1 N); on MuJoCo's default table franka-sim read 3.8–5.4 N.
+    let slide = (press.touch + 1.0 + press.offset, press.end + press.offset);
+    let (worst_std, at) = worst_window_std(&t_true, &f_true, slide.0, slide.1, 0.5);
+    eprintln!(
+        "MuJoCo's normal force: std at most {worst_std:.3} N inside 0.5 s windows (at {at:.1} s)"
+    );
+    assert!(
+        worst_std <= 4.0,
+        "the true normal force's std {worst_std:.2} N inside [{at:.1}, {:.1}) s",
+        at + 0.5
     );
     std::fs::remove_dir_all(&dir).unwrap();
 }
