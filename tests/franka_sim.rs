@@ -246,17 +246,7 @@ fn pressing_on_the_table_over_fci_the_estimate_matches_mujocos_contact_force() {
     // differ: the server started first), aligned with h_s at the touchdown.
     let (t_true, f_true) = contact_log_z(&contacts);
     let press = press_windows(&h.times, &h_z, &t_true, &f_true);
-    let (mut worst_gap, mut worst_hold): (f64, f64) = (0.0, 0.0);
-    for &(t, estimate, truth) in &press.windows {
-        // The wrench task holds h_s at 10 N while pressing and sliding (measured within 0.3 N).
-        assert!(
-            (estimate + 10.0).abs() <= 1.0,
-            "h_s_z = {estimate:.2} N over [{t:.1}, {:.1}) s",
-            t + 0.5
-        );
-        worst_gap = worst_gap.max((estimate - truth).abs());
-        worst_hold = worst_hold.max((estimate + 10.0).abs());
-    }
+    assert_press_estimate(&press, "scenes/fr3/press_circle.toml");
     // The true normal force while sliding, inside every half second. In franka-sim's FR3 it is
     // not within the 1 N the workbench's rapier FR3 holds (tests/contact_chatter.rs): while the
     // tool slides, MuJoCo's contact lets the FR3's light wrist rock against the tip and breaks on
@@ -264,9 +254,8 @@ fn pressing_on_the_table_over_fci_the_estimate_matches_mujocos_contact_force() {
     // (benches/README.md, "Fidelity matrix"); the largest std inside a window read 1.8–2.1 N over
     // three runs with the workbench's table (before it, MuJoCo's stiffer default: 3.8–5.4 N, 12 %
     // of the steps out of contact). The bound is about twice that; it fails on a tool that
-    // chatters as it did on the stiffer table, or bounces off it.
-    let slide = (press.touch + 1.0 + press.offset, press.end + press.offset);
-    let (worst_std, at) = worst_window_std(&t_true, &f_true, slide.0, slide.1, 0.5);
+    // chatters as it did on the stiffer table, or bounces off it (`MUJOCO_SLIDE_STD_BOUND_N`).
+    let slide = assert_slide_std(&press, &t_true, &f_true);
     let out_of_contact = t_true
         .iter()
         .zip(&f_true)
@@ -277,28 +266,8 @@ fn pressing_on_the_table_over_fci_the_estimate_matches_mujocos_contact_force() {
             .filter(|t| **t >= slide.0 && **t < slide.1)
             .count() as f64;
     eprintln!(
-        "MuJoCo's normal force: std at most {worst_std:.3} N inside 0.5 s windows (at {at:.1} s); \
-         out of contact on {:.1} % of the physics steps while sliding",
+        "out of contact on {:.1} % of the physics steps while sliding",
         100.0 * out_of_contact
-    );
-    assert!(
-        worst_std <= 4.0,
-        "the true normal force's std {worst_std:.2} N inside [{at:.1}, {:.1}) s",
-        at + 0.5
-    );
-    // The static estimate leaves out the damper's torque and the arm's dynamics (measured within
-    // 1.0 N of MuJoCo's force in every half second of the slide on the ideal FR3), and the
-    // joints' residual friction the franka preset gives franka-sim's FR3 too: at most the force
-    // that friction can hide in the estimate at the pressing configuration.
-    let friction = friction_force_bound_at_q0("scenes/fr3/press_circle.toml");
-    eprintln!("the FR3's joint friction can put up to {friction:.2} N into the normal estimate");
-    assert!(
-        worst_gap <= 2.5 + friction,
-        "h_s and the true contact force {worst_gap:.2} N apart"
-    );
-    eprintln!(
-        "h_s at most {worst_hold:.2} N off 10 N and {worst_gap:.2} N from MuJoCo's contact \
-         force (0.5 s means)"
     );
     std::fs::remove_dir_all(&dir).unwrap();
 }

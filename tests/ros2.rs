@@ -429,44 +429,15 @@ fn pressing_and_sliding_over_ros2_the_estimate_matches_the_peers_contact_force()
     // MuJoCo's contact force of the robot on the table, on the peer's clock (the peer started
     // first), aligned with h_s at the touchdown.
     let (t_true, f_true) = contact_log_z(&contacts);
-    let (mut worst_gap, mut worst_hold): (f64, f64) = (0.0, 0.0);
     let press = press_windows(&h.times, &h_z, &t_true, &f_true);
-    for &(t, estimate, truth) in &press.windows {
-        // The wrench task holds h_s at 10 N while pressing and sliding, as over FCI (1 N).
-        assert!(
-            (estimate + 10.0).abs() <= 1.0,
-            "h_s_z = {estimate:.2} N over [{t:.1}, {:.1}) s",
-            t + 0.5
-        );
-        worst_gap = worst_gap.max((estimate - truth).abs());
-        worst_hold = worst_hold.max((estimate + 10.0).abs());
-    }
-    // The static estimate leaves out the damper's torque, the arm's dynamics and the joints'
-    // residual friction (the franka preset's, which the peer's model has too): the FCI test's
-    // bound, 2.5 N plus what that friction can hide at the pressing configuration.
-    let friction = friction_force_bound_at_q0("scenes/fr3/press_circle.toml");
-    assert!(
-        worst_gap <= 2.5 + friction,
-        "h_s and the true contact force {worst_gap:.2} N apart"
-    );
-    eprintln!(
-        "h_s at most {worst_hold:.2} N off 10 N and {worst_gap:.2} N from MuJoCo's contact \
-         force (0.5 s means; friction can hide {friction:.2} N)"
-    );
+    // As over FCI: h_s held at 10 N, and as close to the true force (the peer's model has the
+    // franka preset's joint friction too).
+    assert_press_estimate(&press, "scenes/fr3/press_circle.toml");
     // The true normal force while sliding, inside every half second: the peer's FR3 is
     // franka-sim's (the same MJCF, the workbench's table), whose contact lets the wrist rock
     // (tests/franka_sim.rs): the FCI test's bound. Read here 2.61–2.63 N over three runs
     // (franka-sim 1.8–2.1 N); on MuJoCo's default table franka-sim read 3.8–5.4 N.
-    let slide = (press.touch + 1.0 + press.offset, press.end + press.offset);
-    let (worst_std, at) = worst_window_std(&t_true, &f_true, slide.0, slide.1, 0.5);
-    eprintln!(
-        "MuJoCo's normal force: std at most {worst_std:.3} N inside 0.5 s windows (at {at:.1} s)"
-    );
-    assert!(
-        worst_std <= 4.0,
-        "the true normal force's std {worst_std:.2} N inside [{at:.1}, {:.1}) s",
-        at + 0.5
-    );
+    assert_slide_std(&press, &t_true, &f_true);
     std::fs::remove_dir_all(&dir).unwrap();
 }
 

@@ -258,6 +258,67 @@ pub fn press_windows(
     }
 }
 
+impl PressWindows {
+    /// The slide on the true clock: from 1 s after the touchdown to the last window's end.
+    pub fn true_slide(&self) -> (f64, f64) {
+        (self.touch + 1.0 + self.offset, self.end + self.offset)
+    }
+}
+
+/// Asserts the FR3 press's estimate against a simulated robot's true force, window by window:
+/// the wrench task holds h_s's z component at −10 N within 1 N (measured within 0.3 N over FCI),
+/// and h_s stays within 2.5 N plus what the joints' dry friction can hide at the pressing pose
+/// of the true force — the static estimate leaves out the damper's torque and the arm's dynamics
+/// (within 1.0 N of MuJoCo's force on the ideal FR3) and the residual friction of the scene's
+/// preset, which the simulated robots' models have too.
+pub fn assert_press_estimate(press: &PressWindows, scene: &str) {
+    let (mut worst_gap, mut worst_hold): (f64, f64) = (0.0, 0.0);
+    for &(t, estimate, truth) in &press.windows {
+        assert!(
+            (estimate + 10.0).abs() <= 1.0,
+            "h_s_z = {estimate:.2} N over [{t:.1}, {:.1}) s",
+            t + 0.5
+        );
+        worst_gap = worst_gap.max((estimate - truth).abs());
+        worst_hold = worst_hold.max((estimate + 10.0).abs());
+    }
+    let friction = friction_force_bound_at_q0(scene);
+    assert!(
+        worst_gap <= 2.5 + friction,
+        "h_s and the true contact force {worst_gap:.2} N apart"
+    );
+    eprintln!(
+        "h_s at most {worst_hold:.2} N off 10 N and {worst_gap:.2} N from MuJoCo's contact \
+         force (0.5 s means; the joints' friction can hide {friction:.2} N)"
+    );
+}
+
+/// The bound on the true normal force's std inside every 0.5 s of the FR3 press's slide in
+/// MuJoCo's FR3 (`assets/fr3/fr3_mjcf.py`, which franka-sim and the ROS 2 peer step, with the
+/// workbench's table): about twice what they read (tests/franka_sim.rs says why it is not the
+/// 1 N rapier's FR3 holds).
+pub const MUJOCO_SLIDE_STD_BOUND_N: f64 = 4.0;
+
+/// Asserts the true normal force `(true_times, true_values)`'s std inside every 0.5 s of the
+/// press's slide within [`MUJOCO_SLIDE_STD_BOUND_N`], prints it and returns the slide (true clock).
+pub fn assert_slide_std(
+    press: &PressWindows,
+    true_times: &[f64],
+    true_values: &[f64],
+) -> (f64, f64) {
+    let slide = press.true_slide();
+    let (worst_std, at) = worst_window_std(true_times, true_values, slide.0, slide.1, 0.5);
+    eprintln!(
+        "MuJoCo's normal force: std at most {worst_std:.3} N inside 0.5 s windows (at {at:.1} s)"
+    );
+    assert!(
+        worst_std <= MUJOCO_SLIDE_STD_BOUND_N,
+        "the true normal force's std {worst_std:.2} N inside [{at:.1}, {:.1}) s",
+        at + 0.5
+    );
+    slide
+}
+
 /// The largest normal force (base z) the scene robot's dry joint friction can put between the
 /// static estimate and the true contact force at its q0: `Σ_j |(J⁺ᵀ)_zj| c_j`.
 pub fn friction_force_bound_at_q0(scene: &str) -> f64 {
