@@ -39,17 +39,26 @@ fn main() {
 }
 
 /// The `web_viewer/` folder of the `re_web_viewer_server` package this build resolved.
+///
+/// Asked of cargo offline — the build has brought every package it needs — about a probe
+/// package that depends on the viewer alone, resolved with the workspace's lock file: the
+/// workspace's own metadata would need its dev-dependencies' packages too, which `cargo build`
+/// never downloads (on a fresh machine it failed for want of criterion's `alloca`).
 fn viewer_dir() -> Result<PathBuf, String> {
     let cargo = std::env::var("CARGO").unwrap_or_else(|_| "cargo".into());
     let manifest = std::env::var("CARGO_MANIFEST_DIR").map_err(|e| e.to_string())?;
-    // This build's target only (the packages of other platforms were never downloaded), and
-    // offline: the build has brought every package it needs.
+    let out = std::env::var("OUT_DIR").map_err(|e| e.to_string())?;
+    let probe = write_probe(Path::new(&manifest), &Path::new(&out).join("viewer-probe"))?;
+    // This build's target only (the packages of other platforms were never downloaded).
     let target = std::env::var("TARGET").map_err(|e| e.to_string())?;
+    // Run from this package's folder, so that cargo reads the project's configuration (a
+    // source replacement, a vendored registry) as the build did.
     let output = Command::new(cargo)
+        .current_dir(&manifest)
         .args(["metadata", "--format-version", "1", "--offline"])
         .args(["--filter-platform", &target])
         .arg("--manifest-path")
-        .arg(Path::new(&manifest).join("Cargo.toml"))
+        .arg(&probe)
         .output()
         .map_err(|e| format!("`cargo metadata` did not start: {e}"))?;
     if !output.status.success() {
@@ -87,4 +96,34 @@ fn viewer_dir() -> Result<PathBuf, String> {
          dependencies"
             .into(),
     )
+}
+
+/// Writes the probe package into `dir` (its manifest, an empty library, the workspace's lock
+/// file where there is one, so that it resolves to the versions this build uses) and returns
+/// its manifest's path.
+fn write_probe(manifest_dir: &Path, dir: &Path) -> Result<PathBuf, String> {
+    let write = |name: &str, text: &[u8]| {
+        std::fs::write(dir.join(name), text)
+            .map_err(|e| format!("cannot write {}: {e}", dir.join(name).display()))
+    };
+    std::fs::create_dir_all(dir).map_err(|e| format!("cannot create {}: {e}", dir.display()))?;
+    write(
+        "Cargo.toml",
+        b"[package]\nname = \"spg-web-viewer-probe\"\nversion = \"0.0.0\"\nedition = \"2024\"\n\
+          [lib]\npath = \"lib.rs\"\n\
+          [dependencies]\nre_web_viewer_server = { version = \"*\", default-features = false, \
+          features = [\"__external_web_viewer\"] }\n\
+          [workspace]\n",
+    )?;
+    write("lib.rs", b"")?;
+    if let Some(lock) = manifest_dir
+        .ancestors()
+        .map(|d| d.join("Cargo.lock"))
+        .find(|l| l.is_file())
+    {
+        let text =
+            std::fs::read(&lock).map_err(|e| format!("cannot read {}: {e}", lock.display()))?;
+        write("Cargo.lock", &text)?;
+    }
+    Ok(dir.join("Cargo.toml"))
 }
