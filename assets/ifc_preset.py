@@ -8,7 +8,7 @@ not the IFC's D, which the law applies); `CONTACT_OPTION` the solver settings Mu
 against slip (XML reference, `option/cone` and `impratio`; "Preventing slip" in the modelling
 chapter): the elliptic friction cone with a large impratio; `obstacle_contact(timestep)` an
 obstacle's contact as the workbench's rapier table is: the time constant over which it pulls a
-penetration out.
+penetration out, and a force that sets in continuously as the tool reaches the surface.
 """
 
 import math
@@ -35,12 +35,30 @@ def obstacle_time_constant(timestep):
     return (timestep * w + 2.0 * RAPIER_STATIC_CONTACT_DAMPING_RATIO) / w
 
 
+# The depth (m) over which an obstacle's contact force sets in. MuJoCo's contact is a constraint
+# on acceleration, present only while the two surfaces overlap: at the surface its force jumps
+# from zero to all the constraint takes to stop the tool (rapier's is continuous there: its
+# contacts exist before the surfaces touch, and their force grows with the penetration). A tool
+# sliding under friction hops by a few micrometres on MuJoCo's elliptic cone (the contact trades
+# its normal residual against the tangential one), and every hop that clears the surface was a
+# physics step without any contact force: the FR3 press lost its 10 N on 2-4 % of the steps.
+# With the contact detected this much before the surfaces touch (`margin`) and its impedance
+# rising from 0 there to MuJoCo's default 0.95 at the surface (`solimp`, dmin 0), the force is
+# continuous in the distance, hops or not; the surface the tool rests on is at most this much
+# higher than the geometry (benches/README.md, "Fidelity matrix").
+CONTACT_ONSET_DEPTH_M = 1e-4
+
+
 def obstacle_contact(timestep):
     """An obstacle geom's MuJoCo contact attributes for the workbench's table: `solref` at the time
     constant rapier's contact has (critically damped; MuJoCo's default is 20 ms, a stiffer table
-    than rapier's), and a priority over the robot's geoms so that the obstacle's `solref` and
-    friction are the contact's (MJCF reference, `geom/priority`)."""
-    return {"solref": f"{obstacle_time_constant(timestep):.6g} 1", "priority": "1"}
+    than rapier's); the force's onset over `CONTACT_ONSET_DEPTH_M` (`margin`, and `solimp` from 0
+    to MuJoCo's default 0.95, its default midpoint and power); and a priority over the robot's
+    geoms so that the obstacle's `solref`, `solimp` and friction are the contact's (MJCF
+    reference, `geom/priority`; a contact's margin is the larger of its two geoms')."""
+    depth = f"{CONTACT_ONSET_DEPTH_M:g}"
+    return {"solref": f"{obstacle_time_constant(timestep):.6g} 1", "priority": "1",
+            "margin": depth, "solimp": f"0 0.95 {depth} 0.5 2"}
 
 
 def preset(name):

@@ -23,7 +23,8 @@ Columns:
   and the preset's law applied here: at its rate, from the state `delay_cycles` cycles old, the
   set-point `setpoint_latency` late, rate-limited and saturated at the URDF's effort limits;
   elliptic friction cone; the obstacles yield as the workbench's do (`obstacle_contact`: MuJoCo's
-  contact time constant set to the one over which rapier's pulls a penetration out);
+  contact time constant set to the one over which rapier's pulls a penetration out, and a force
+  that sets in continuously over the last 0.1 mm before the surfaces touch);
 - **franka-sim over FCI** (the FR3 only, needs franka-sim 1.1.7 in `--franka-sim-python`): `spg
   drive` against `tests/franka/sim_server.py`, the MJCF of `assets/fr3/fr3_mjcf.py` (the same
   preset's drives and friction) with libfranka's 1 kHz loop.

@@ -362,7 +362,7 @@ fn on_the_franka_preset_joint_friction_enters_the_estimate_within_its_bound() {
             "{what}: normal force std at most {std:.3} N inside 0.5 s windows (at {at:.1} s)"
         );
         assert!(
-            std <= 1.0,
+            std <= SLIDE_STD_BOUND_N,
             "{what}: normal force std {std:.2} N inside [{at:.1}, {:.1}) s",
             at + 0.5
         );

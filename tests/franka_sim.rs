@@ -247,14 +247,12 @@ fn pressing_on_the_table_over_fci_the_estimate_matches_mujocos_contact_force() {
     let (t_true, f_true) = contact_log_z(&contacts);
     let press = press_windows(&h.times, &h_z, &t_true, &f_true);
     assert_press_estimate(&press, "scenes/fr3/press_circle.toml");
-    // The true normal force while sliding, inside every half second. In franka-sim's FR3 it is
-    // not within the 1 N the workbench's rapier FR3 holds (tests/contact_chatter.rs): while the
-    // tool slides, MuJoCo's contact lets the FR3's light wrist rock against the tip and breaks on
-    // about 2 % of the physics steps, as in the MuJoCo model the fidelity script steps itself
-    // (benches/README.md, "Fidelity matrix"); the largest std inside a window read 1.8–2.1 N over
-    // three runs with the workbench's table (before it, MuJoCo's stiffer default: 3.8–5.4 N, 12 %
-    // of the steps out of contact). The bound is about twice that; it fails on a tool that
-    // chatters as it did on the stiffer table, or bounces off it (`MUJOCO_SLIDE_STD_BOUND_N`).
+    // The true normal force while sliding, inside every half second, within the 1 N the
+    // workbench's rapier FR3 holds (tests/contact_chatter.rs). Read 0.62-0.83 N over five runs
+    // (one beside two busy loops), in contact on every physics step. Before MuJoCo's table
+    // force set in continuously (`assets/ifc_preset.py`, `CONTACT_ONSET_DEPTH_M`) the sliding
+    // tool's micrometre hops cleared the surface on about 2 % of the steps, each a step without
+    // contact force: 1.8-2.1 N; on MuJoCo's default table 3.8-5.4 N.
     let slide = assert_slide_std(&press, &t_true, &f_true);
     let out_of_contact = t_true
         .iter()

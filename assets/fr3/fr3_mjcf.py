@@ -9,9 +9,10 @@ the flange (0.107 m along joint 7's axis, its hinge 0.107 m behind), because fra
 that body's pose as `O_T_EE`. The fixed links below link7 (the flange, the tool) are merged
 into it. The arm's links do not collide with one another (the workbench does not simulate
 self-contact either); they collide with the table (geom `table`, whose friction and contact
-time constant are the contact's: its priority is higher than the robot's) and the server's
-ground. The table yields as the workbench's rapier table does: MuJoCo's `solref` at the time
-constant over which rapier's contact pulls a penetration out (`obstacle_contact`, 54 ms). The joints'
+parameters are the contact's: its priority is higher than the robot's) and the server's
+ground. The table yields as the workbench's rapier table does (`obstacle_contact`): MuJoCo's
+`solref` at the time constant over which rapier's contact pulls a penetration out (54 ms), and a
+force that sets in continuously over the last 0.1 mm before the surfaces touch. The joints'
 armature, dry friction and viscous damping are the `franka` IFC preset's, and contacts use the
 elliptic friction cone (`assets/ifc_preset.py`): the robot the rapier scenes simulate.
 

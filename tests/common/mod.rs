@@ -293,14 +293,14 @@ pub fn assert_press_estimate(press: &PressWindows, scene: &str) {
     );
 }
 
-/// The bound on the true normal force's std inside every 0.5 s of the FR3 press's slide in
-/// MuJoCo's FR3 (`assets/fr3/fr3_mjcf.py`, which franka-sim and the ROS 2 peer step, with the
-/// workbench's table): about twice what they read (tests/franka_sim.rs says why it is not the
-/// 1 N rapier's FR3 holds).
-pub const MUJOCO_SLIDE_STD_BOUND_N: f64 = 4.0;
+/// The bound on the true normal force's std inside every 0.5 s of the FR3 press's slide, on the
+/// `franka` preset's robot in every engine: rapier's (tests/contact_chatter.rs) and MuJoCo's
+/// (`assets/fr3/fr3_mjcf.py`, which franka-sim and the ROS 2 peer step, with the workbench's
+/// table).
+pub const SLIDE_STD_BOUND_N: f64 = 1.0;
 
 /// Asserts the true normal force `(true_times, true_values)`'s std inside every 0.5 s of the
-/// press's slide within [`MUJOCO_SLIDE_STD_BOUND_N`], prints it and returns the slide (true clock).
+/// press's slide within [`SLIDE_STD_BOUND_N`], prints it and returns the slide (true clock).
 pub fn assert_slide_std(
     press: &PressWindows,
     true_times: &[f64],
@@ -312,7 +312,7 @@ pub fn assert_slide_std(
         "MuJoCo's normal force: std at most {worst_std:.3} N inside 0.5 s windows (at {at:.1} s)"
     );
     assert!(
-        worst_std <= MUJOCO_SLIDE_STD_BOUND_N,
+        worst_std <= SLIDE_STD_BOUND_N,
         "the true normal force's std {worst_std:.2} N inside [{at:.1}, {:.1}) s",
         at + 0.5
     );

@@ -72,6 +72,8 @@ def model(gen, table=None, preset=None):
             contact = obstacle_contact(m.opt.timestep)
             g = m.geom("table").id
             m.geom_solref[g] = [float(v) for v in contact["solref"].split()]
+            m.geom_solimp[g] = [float(v) for v in contact["solimp"].split()]
+            m.geom_margin[g] = float(contact["margin"])
             m.geom_priority[g] = int(contact["priority"])
     return m
 

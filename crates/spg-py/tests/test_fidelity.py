@@ -34,6 +34,10 @@ def test_the_fr3_presses_in_mujoco_under_the_franka_law(fidelity):
     assert abs(m["normal_mean_n"] - 10.0) < 2.6 + 1.0, m
     assert m["h_s_gap_max_n"] < 2.6 + 1.0, m
     assert m["tank_min_j"] > 1.5, m
+    # The table's force sets in continuously (`obstacle_contact`): the sliding tool has contact
+    # force on every physics step (with the force jumping from zero at the surface, its hops
+    # cleared the table on 2-4 % of the steps).
+    assert m["out_of_contact_pct"] == 0.0, m
 
 
 def test_the_bare_lbr4_runs_away_under_a_late_1_khz_law_and_its_drives_hold_it(fidelity,
@@ -81,3 +85,6 @@ def test_the_scripts_fr3_is_franka_sims_fr3_with_the_workbenchs_table(fidelity, 
         assert abs(m.geom_solref[g][0] - 0.0540516) < 1e-6 and m.geom_solref[g][1] == 1.0
         assert m.geom_priority[g] > max(m.geom_priority[i] for i in range(m.ngeom) if i != g)
         assert m.geom_friction[g][0] == table["friction"]
+        # The force sets in over the last 0.1 mm before the surfaces touch, from zero.
+        assert m.geom_margin[g] == 1e-4 and m.geom_solimp[g][0] == 0.0, m.geom_solimp[g]
+        np.testing.assert_allclose(m.geom_solimp[g][1:], [0.95, 1e-4, 0.5, 2.0])
