@@ -248,7 +248,7 @@ fn pressing_on_the_table_over_fci_the_estimate_matches_mujocos_contact_force() {
     let press = press_windows(&h.times, &h_z, &t_true, &f_true);
     assert_press_estimate(&press, "scenes/fr3/press_circle.toml");
     // The true normal force while sliding, inside every half second, within the 1 N the
-    // workbench's rapier FR3 holds (tests/contact_chatter.rs). Read 0.62-0.83 N over five runs
+    // workbench's rapier FR3 holds (tests/contact_chatter.rs). Read 0.62-0.83 N over six runs
     // (one beside two busy loops), in contact on every physics step. Before MuJoCo's table
     // force set in continuously (`assets/ifc_preset.py`, `CONTACT_ONSET_DEPTH_M`) the sliding
     // tool's micrometre hops cleared the surface on about 2 % of the steps, each a step without

@@ -435,7 +435,7 @@ fn pressing_and_sliding_over_ros2_the_estimate_matches_the_peers_contact_force()
     assert_press_estimate(&press, "scenes/fr3/press_circle.toml");
     // The true normal force while sliding, inside every half second: the peer's FR3 is
     // franka-sim's (the same MJCF, the workbench's table), so the FCI test's bound
-    // (tests/franka_sim.rs). Read 0.81-0.88 N over five runs (one beside two busy loops;
+    // (tests/franka_sim.rs). Read 0.81-0.88 N over six runs (one beside two busy loops;
     // before the table's force set in continuously, 2.56-2.63 N).
     assert_slide_std(&press, &t_true, &f_true);
     std::fs::remove_dir_all(&dir).unwrap();

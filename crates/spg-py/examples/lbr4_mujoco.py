@@ -27,6 +27,8 @@ URDF = ROOT / "assets" / "lbr4" / "lbr4.urdf"
 Q0 = [0.0, 0.45, 0.0, -1.85, 0.0, 0.8416, 0.0]
 # The scenes' table (scenes/press_release.toml): centre, side lengths (m), friction.
 TABLE = {"position": [0.5, -0.1, 0.1668], "size": [0.6, 0.8, 0.1], "friction": 0.3}
+# MuJoCo's step (s).
+TIMESTEP = 0.001
 
 
 def model(gen, table=None, preset=None):
@@ -39,15 +41,19 @@ def model(gen, table=None, preset=None):
     if table is not None:
         x, y, z = table["position"]
         hx, hy, hz = (s / 2 for s in table["size"])
+        # The preset's robot gets the workbench's table (`obstacle_contact`); the ideal one
+        # MuJoCo's default.
+        contact = "" if preset is None else " ".join(
+            f'{k}="{v}"' for k, v in obstacle_contact(TIMESTEP).items())
         table_geom = (
             f'<geom name="table" type="box" size="{hx} {hy} {hz}" pos="{x} {y} {z}" '
-            f'contype="0" conaffinity="1" condim="3" friction="{friction}"/>'
+            f'contype="0" conaffinity="1" condim="3" friction="{friction}" {contact}/>'
         )
     body_lines = "\n".join(bodies)
     xml = f"""
 <mujoco model="lbr4">
   <compiler angle="radian" eulerseq="XYZ" autolimits="true"/>
-  <option timestep="0.001" integrator="implicitfast" gravity="0 0 -9.81"/>
+  <option timestep="{TIMESTEP}" integrator="implicitfast" gravity="0 0 -9.81"/>
   <worldbody>
     {table_geom}
 {body_lines}
@@ -68,13 +74,6 @@ def model(gen, table=None, preset=None):
         # MuJoCo's compile-time constants (the inverse weights its contacts' softness is scaled
         # by) again, with the rotor inertia.
         mujoco.mj_setConst(m, mujoco.MjData(m))
-        if table is not None:
-            contact = obstacle_contact(m.opt.timestep)
-            g = m.geom("table").id
-            m.geom_solref[g] = [float(v) for v in contact["solref"].split()]
-            m.geom_solimp[g] = [float(v) for v in contact["solimp"].split()]
-            m.geom_margin[g] = float(contact["margin"])
-            m.geom_priority[g] = int(contact["priority"])
     return m
 
 
