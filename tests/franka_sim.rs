@@ -234,6 +234,13 @@ fn pressing_on_the_table_over_fci_the_estimate_matches_mujocos_contact_force() {
         "--quiet",
     ]);
     assert!(o.status.success(), "{}", text(&o));
+    // The stack's worst case is information, never a warning (one comes only from steps that
+    // miss the cycle, `tests/step_bound.rs`).
+    assert!(
+        !String::from_utf8_lossy(&o.stderr).contains("worst case"),
+        "{}",
+        text(&o)
+    );
     let contacts = server.contacts.clone();
     drop(server);
     let s = summary(&out.join("press_circle.summary.json"));

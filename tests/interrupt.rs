@@ -6,7 +6,7 @@ mod common;
 
 use std::path::Path;
 use std::process::{Child, Command};
-use std::time::{Duration, Instant};
+use std::time::Duration;
 
 use common::*;
 
@@ -22,15 +22,6 @@ fn signal(child: &Child) -> bool {
         .status()
         .unwrap()
         .success()
-}
-
-fn wait(mut child: Child, within: Duration) -> std::process::Output {
-    let deadline = Instant::now() + within;
-    while child.try_wait().unwrap().is_none() {
-        assert!(Instant::now() < deadline, "spg did not exit in time");
-        std::thread::sleep(Duration::from_millis(20));
-    }
-    child.wait_with_output().unwrap()
 }
 
 #[test]
@@ -63,7 +54,7 @@ fn an_interrupted_run_keeps_the_previous_outputs_and_writes_what_it_reached() {
     wait_for_start(&out, name);
     std::thread::sleep(Duration::from_millis(1000));
     assert!(signal(&child), "the run was still going");
-    let o = wait(child, Duration::from_secs(120));
+    let o = wait_within(child, Duration::from_secs(120), "the interrupted run");
     assert_eq!(
         o.status.code(),
         Some(130),
@@ -105,7 +96,7 @@ fn an_interrupted_run_keeps_the_previous_outputs_and_writes_what_it_reached() {
     assert!(signal(&child));
     std::thread::sleep(Duration::from_millis(20));
     signal(&child);
-    let o = wait(child, Duration::from_secs(30));
+    let o = wait_within(child, Duration::from_secs(30), "the interrupted run");
     assert_eq!(o.status.code(), Some(130));
     for (path, bytes) in &previous {
         assert!(std::fs::read(path).unwrap() == *bytes, "{path} changed");

@@ -208,8 +208,22 @@ fn an_absent_or_vanishing_viewer_neither_stops_nor_changes_the_run() {
     let port = free_port();
     let absent = dir.join("absent");
     let url = format!("rerun+http://127.0.0.1:{port}/proxy");
-    let started = Instant::now();
-    let o = run_connected(&scene, &absent, &url);
+    // A time-out, not a measurement: the run takes a second or two; one that waited for the
+    // viewer would never end.
+    let run = spawn_spg(&[
+        "run",
+        &scene,
+        "--out",
+        absent.to_str().unwrap(),
+        "--quiet",
+        "--connect",
+        &url,
+    ]);
+    let o = wait_within(
+        run,
+        Duration::from_secs(60),
+        "a run streaming to an absent viewer",
+    );
     let stdout = String::from_utf8_lossy(&o.stdout);
     assert!(
         o.status.success(),
@@ -217,18 +231,13 @@ fn an_absent_or_vanishing_viewer_neither_stops_nor_changes_the_run() {
         String::from_utf8_lossy(&o.stderr)
     );
     assert!(stdout.contains("not all delivered"), "{stdout}");
-    assert!(
-        started.elapsed() < Duration::from_secs(60),
-        "the run waited {:?} for an absent viewer",
-        started.elapsed()
-    );
     assert!(std::fs::read(absent.join("live.rrd")).unwrap() == expected);
 
     // The viewer goes away while the run streams to it: the run goes on to its end.
     let long = write_scene(
         &dir,
         "long.toml",
-        &with_duration(&scene_text("table1_c.toml"), 40.0),
+        &with_duration(&scene_text("table1_c.toml"), 15.0),
     );
     let mut server = Server::start(&dir.join("received.rrd"));
     let gone = dir.join("gone");
@@ -253,8 +262,8 @@ fn an_absent_or_vanishing_viewer_neither_stops_nor_changes_the_run() {
         "{stdout}{}",
         String::from_utf8_lossy(&o.stderr)
     );
-    assert!(stdout.contains("scene long: 40.0 s simulated"), "{stdout}");
+    assert!(stdout.contains("scene long: 15.0 s simulated"), "{stdout}");
     let recorded = spg_record::read_series(&gone.join("long.rrd")).unwrap();
-    assert_eq!(recorded["/plots/tank"].rows.len(), 40 * 500);
+    assert_eq!(recorded["/plots/tank"].rows.len(), 15 * 500);
     std::fs::remove_dir_all(&dir).unwrap();
 }

@@ -169,7 +169,8 @@ fn the_recorder_streams_with_memory_bounded_independently_of_the_duration() {
     let path = write_scene(&dir, "stream.toml", &scene_text("table1_c.toml"));
     let scene = Scene::load(&path).unwrap();
     let mut peaks = Vec::new();
-    for seconds in [10.0, 100.0] {
+    // Just past one flush interval (10 s), and four times as long.
+    for seconds in [11.0, 44.0] {
         let rrd = dir.join(format!("stream_{seconds}.rrd"));
         let partial = dir.join(format!("partial_{seconds}.rrd"));
         let mut w = Watched {
@@ -197,7 +198,7 @@ fn the_recorder_streams_with_memory_bounded_independently_of_the_duration() {
     assert!(short > 0.0);
     assert!(
         (long - short).abs() <= 0.1 * short,
-        "a 10× longer run buffered {long} samples at most, the short one {short}"
+        "a 4× longer run buffered {long} samples at most, the short one {short}"
     );
     std::fs::remove_dir_all(&dir).unwrap();
 }

@@ -173,6 +173,20 @@ fn files_in(dir: &Path) -> Vec<String> {
     }
 }
 
+/// After a refused run: the peer (stopped here, half a second on) received no set-point, and
+/// nothing was written into `out`.
+fn assert_nothing_sent_or_written(peer: Peer, out: &Path) {
+    std::thread::sleep(Duration::from_millis(500));
+    let commands = peer.commands.clone();
+    drop(peer);
+    assert_eq!(
+        Peer::lines(&commands),
+        Vec::<String>::new(),
+        "a set-point was sent"
+    );
+    assert_eq!(files_in(out), Vec::<String>::new(), "something was written");
+}
+
 /// The position task's RMS and max error per axis, from a summary.
 fn position_errors(s: &serde_json::Value) -> Vec<(f64, f64)> {
     let task = s["tasks"]
@@ -498,19 +512,7 @@ fn joint_names_that_differ_from_the_urdfs_are_refused_and_nothing_moves() {
     assert!(all.contains("joint names"), "{all}");
     assert!(all.contains("no joint4"), "{all}");
     assert!(all.contains("elbow"), "{all}");
-    std::thread::sleep(Duration::from_millis(500));
-    let commands = peer.commands.clone();
-    drop(peer);
-    assert_eq!(
-        Peer::lines(&commands),
-        Vec::<String>::new(),
-        "a set-point was sent"
-    );
-    assert_eq!(
-        files_in(&out),
-        Vec::<String>::new(),
-        "something was written"
-    );
+    assert_nothing_sent_or_written(peer, &out);
     // With the address naming the robot's joint as the robot does, the scene runs.
     let peer = Peer::start(&dir, 15, false, &["--rename", "joint4=elbow"]);
     let o = drive_peer(
@@ -711,5 +713,128 @@ fn ctrl_c_ends_the_run_the_robot_holds_the_last_set_point_and_the_record_is_kept
         "set-points after the run"
     );
     drop(peer);
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
+// ---------------------------------------------------------------------------------------------
+// The robot's clock against the SPG's.
+
+#[test]
+#[ignore = "needs cyclonedds, mujoco (SPG_ROS2_PYTHON): cargo test --release --test ros2 -- --ignored"]
+fn a_robot_slower_than_the_spg_is_refused_before_it_moves_or_runs_at_its_own_rate_when_asked() {
+    let _turn = one_at_a_time();
+    let dir = temp_dir("ros2-rate");
+    // Joint states at 100 Hz against the scene's SPG at 500 Hz (spg.dt = 2 ms).
+    let peer = Peer::start(&dir, 19, false, &["--rate", "100"]);
+    let out = dir.join("out");
+    let o = drive_peer(
+        "scenes/fr3/waypoints.toml",
+        &peer.url(""),
+        &out,
+        &["--quiet"],
+    );
+    let all = text(&o);
+    assert_eq!(o.status.code(), Some(1), "{all}");
+    for said in [
+        "refused",
+        "(100 Hz)",
+        "(500 Hz)",
+        "spg.dt",
+        "--at-robot-rate",
+    ] {
+        assert!(all.contains(said), "{said}: {all}");
+    }
+    assert_nothing_sent_or_written(peer, &out);
+
+    // Asked to, the SPG steps on the robot's period: the scene's 4 s take 4 s of the robot's
+    // clock (the peer's simulated time, which runs in real time), not the five times as long
+    // one SPG period per state would take.
+    let peer = Peer::start(&dir, 19, false, &["--rate", "100"]);
+    let o = drive_peer(
+        "scenes/fr3/waypoints.toml",
+        &peer.url(""),
+        &out,
+        &["--duration", "4", "--at-robot-rate"],
+    );
+    let all = text(&o);
+    assert!(o.status.success(), "{all}");
+    assert!(
+        all.contains("--at-robot-rate: the SPG steps every"),
+        "{all}"
+    );
+    let s = summary(&out.join("waypoints.summary.json"));
+    assert_eq!(s["at_robot_rate"], true, "{s}");
+    let period = s["robot_state_period"].as_f64().unwrap();
+    assert!((period - 0.01).abs() < 0.001, "{s}");
+    assert_eq!(s["fallbacks"], 0, "{s}");
+    let steps = s["steps"].as_u64().unwrap() as f64;
+    assert!(
+        (steps * period - 4.0).abs() <= period,
+        "{steps} steps of {period} s"
+    );
+    std::thread::sleep(Duration::from_millis(300));
+    let commands = peer.commands.clone();
+    drop(peer);
+    // The set-points on the peer's clock: the move to q0 (half a second here), then the run.
+    let times: Vec<f64> = Peer::lines(&commands)
+        .iter()
+        .map(|l| l.split(',').next().unwrap().parse().unwrap())
+        .collect();
+    let span = times.last().unwrap() - times.first().unwrap();
+    assert!(
+        (4.0..6.0).contains(&span),
+        "the set-points span {span:.3} s of the robot's clock for the scene's 4 s"
+    );
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
+#[test]
+#[ignore = "needs cyclonedds, mujoco (SPG_ROS2_PYTHON): cargo test --release --test ros2 -- --ignored"]
+fn late_joint_states_are_counted_and_too_many_in_a_row_stop_the_run_keeping_the_record() {
+    let _turn = one_at_a_time();
+    let dir = temp_dir("ros2-late");
+    // At the SPG's rate, every tenth state 30 ms late: one late state in ten periods, each
+    // letting 15 periods pass. (Each such period is still one SPG period of the scene's time: the
+    // scene's 4 s take about 10 s of the robot's — the SPG's time does not follow the stamps yet.)
+    let peer = Peer::start(&dir, 20, false, &["--late-every", "10"]);
+    let out = dir.join("out");
+    let o = drive_peer(
+        "scenes/fr3/waypoints.toml",
+        &peer.url(""),
+        &out,
+        &["--duration", "4", "--quiet"],
+    );
+    assert!(o.status.success(), "{}", text(&o));
+    drop(peer);
+    let s = summary(&out.join("waypoints.summary.json"));
+    let late = s["late_states"].as_u64().unwrap();
+    let stale = s["stale_periods"].as_u64().unwrap();
+    let periods = s["steps"].as_u64().unwrap();
+    assert!(
+        late.abs_diff(periods / 10) <= periods / 50,
+        "{late} late states in {periods} periods: {s}"
+    );
+    assert!(
+        stale >= 10 * late,
+        "{stale} stale periods for {late} late states"
+    );
+    // From 2 s of the robot's clock on, every state late: the run stops after 50 in a row,
+    // saying so, and keeps what it recorded.
+    let peer = Peer::start(&dir, 20, false, &["--late-every", "1", "--late-after", "2"]);
+    let o = drive_peer(
+        "scenes/fr3/waypoints.toml",
+        &peer.url(""),
+        &out,
+        &["--quiet"],
+    );
+    let all = text(&o);
+    assert_eq!(o.status.code(), Some(1), "{all}");
+    assert!(all.contains("came late for 50 periods in a row"), "{all}");
+    drop(peer);
+    assert!(
+        out.join("waypoints.interrupted.summary.json").exists(),
+        "{:?}",
+        files_in(&out)
+    );
     std::fs::remove_dir_all(&dir).unwrap();
 }

@@ -102,17 +102,28 @@ fn run(name: &str) -> (Scene, Trace) {
 }
 
 #[test]
-fn every_scene_loads() {
-    let dir = format!("{}/../../scenes", env!("CARGO_MANIFEST_DIR"));
-    let mut n = 0;
-    for entry in std::fs::read_dir(dir).unwrap() {
-        let path = entry.unwrap().path();
-        if path.extension().is_some_and(|e| e == "toml") {
-            Scene::load(&path).unwrap_or_else(|e| panic!("{e}"));
-            n += 1;
+fn every_shipped_scene_and_sweep_loads() {
+    // Every TOML file in every folder of `scenes/`: a sweep (it names a base scene) expands and
+    // checks every point as a scene, a scene loads as one.
+    let files = common::shipped_toml_files();
+    let (mut scenes, mut sweeps) = (0, 0);
+    for path in &files {
+        if common::is_sweep(path) {
+            spg_workbench::sweep::Sweep::load(path).unwrap_or_else(|e| panic!("{e}"));
+            sweeps += 1;
+        } else {
+            Scene::load(path).unwrap_or_else(|e| panic!("{e}"));
+            scenes += 1;
         }
     }
-    assert_eq!(n, 10);
+    // The folders hold both kinds: a walk that missed a folder would find fewer.
+    for dir in ["fr3", "skills", "sweeps"] {
+        assert!(
+            files.iter().any(|p| p.parent().unwrap().ends_with(dir)),
+            "nothing found in scenes/{dir}: {files:?}"
+        );
+    }
+    assert!(scenes > 0 && sweeps > 0, "{files:?}");
 }
 
 #[test]

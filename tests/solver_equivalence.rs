@@ -1,24 +1,31 @@
-//! Whole closed-loop runs with the active-set solver (the default) and with Clarabel on every
-//! level give the same summaries: per-task RMS bound errors within 1 % or 1e-5 absolute, the
-//! same held steps, no more fallbacks, and no level handed from the active set to Clarabel.
+//! Closed-loop runs with the active-set solver (the default) and with Clarabel on every level
+//! give the same summaries: per-task RMS bound errors within 1 % or 1e-5 absolute, the same held
+//! steps, no more fallbacks, and no level handed from the active set to Clarabel.
 //!
+//! Each scene runs over the part that exercises it (the whole 55 s of Table I before, two circles
+//! of which the second repeats the first): Table I a and c over 12 s — the touchdown, pressing,
+//! sliding with the tank paying for it, and the obstacle stopping the tool from 10.6 s against
+//! the tangential-force bounds (c); Table I b over its first 10 s (below); the shorter scenes
+//! whole (the posture change, the force step and release, the collision, the joint-limit
+//! approach). What the obstacle does over the rest of the circle is `tests/table1.rs`'s.
+
 //! Clarabel runs here as a reference, at a gap/feasibility tolerance of 1e-10 with iterative
 //! refinement instead of the default 1e-7 without: a run integrates thousands of solutions, and
 //! the lowest level (a posture task that can never be met) drifts in the null space of everything
 //! above it, so a 1e-7 solver error moves its RMS error by 2 % over 30 s.
 //!
-//! Table I b's RMS errors are compared over its first 10 s, until the tool reaches the obstacle:
-//! from there its stick-slip at the obstacle amplifies any difference, and the whole run's RMS
-//! errors are a property of that chaos rather than of the solver. Clarabel alone, at tolerances
-//! 1e-8, 1e-9 and 1e-10, gives 1.618e-2 … 1.710e-2 m (5.5 %) for the position task's second row
-//! and 1.412e-3 … 1.445e-3 Nm for the torque task's first; the active set gives 1.621e-2 m and
-//! 1.402e-3 Nm, as far from Clarabel as Clarabel is from itself. The rest of that run is still
-//! compared (steps, held steps, fallbacks, hand-offs to Clarabel).
+//! Table I b is compared over its first 10 s, until the tool reaches the obstacle:
+//! from there its stick-slip at the obstacle amplifies any difference, and the RMS errors are a
+//! property of that chaos rather than of the solver. Clarabel alone, at tolerances 1e-8, 1e-9 and
+//! 1e-10, gives 1.618e-2 … 1.710e-2 m (5.5 %) for the position task's second row over the whole
+//! run and 1.412e-3 … 1.445e-3 Nm for the torque task's first; the active set gives 1.621e-2 m
+//! and 1.402e-3 Nm, as far from Clarabel as Clarabel is from itself. (Before, the rest of its
+//! run was compared for steps, held steps, fallbacks and hand-offs.)
 //!
 //! The absolute floor of 1e-5 covers RMS errors that are themselves transients of a few steps.
 
 use spg_core::SolverKind;
-use spg_workbench::commands::run::run_scene;
+use spg_workbench::output::run_scene;
 use spg_workbench::scene::Scene;
 use spg_workbench::summary::Summary;
 
@@ -42,11 +49,18 @@ fn run(name: &str, kind: SolverKind, duration: Option<f64>) -> Summary {
     .0
 }
 
-/// Compares whole runs of `name`, their RMS errors over the first `rms_over` seconds (all of
-/// the run if `None`).
-fn compare(name: &str, rms_over: Option<f64>) {
-    let fast = run(name, SolverKind::ActiveSet, None);
-    let reference = run(name, SolverKind::Clarabel, None);
+/// Table I a and c into the obstacle (s).
+const INTO_OBSTACLE: f64 = 12.0;
+
+/// Compares runs of `name` over `duration` (the scene's if `None`).
+fn compare(name: &str, duration: Option<f64>) {
+    // Clarabel's run is the long one: both at once, so that the last test to start does not
+    // run both alone.
+    let (fast, reference) = std::thread::scope(|s| {
+        let reference = s.spawn(|| run(name, SolverKind::Clarabel, duration));
+        let fast = run(name, SolverKind::ActiveSet, duration);
+        (fast, reference.join().unwrap())
+    });
     assert_eq!(fast.steps, reference.steps);
     assert!(
         fast.fallbacks <= reference.fallbacks,
@@ -55,17 +69,7 @@ fn compare(name: &str, rms_over: Option<f64>) {
         reference.fallbacks
     );
     assert_eq!(fast.held, reference.held, "{name}: held steps");
-    let short = rms_over.map(|t| {
-        (
-            run(name, SolverKind::ActiveSet, Some(t)),
-            run(name, SolverKind::Clarabel, Some(t)),
-        )
-    });
-    let (rms_fast, rms_reference) = match &short {
-        None => (&fast, &reference),
-        Some((a, b)) => (a, b),
-    };
-    for (a, b) in rms_fast.tasks.iter().zip(&rms_reference.tasks) {
+    for (a, b) in fast.tasks.iter().zip(&reference.tasks) {
         assert_eq!(a.name, b.name);
         for (row, (x, y)) in a.rms_error.iter().zip(&b.rms_error).enumerate() {
             let diff = (x - y).abs();
@@ -90,7 +94,7 @@ fn compare(name: &str, rms_over: Option<f64>) {
 
 #[test]
 fn table1_a() {
-    compare("table1_a", None);
+    compare("table1_a", Some(INTO_OBSTACLE));
 }
 
 #[test]
@@ -100,7 +104,7 @@ fn table1_b() {
 
 #[test]
 fn table1_c() {
-    compare("table1_c", None);
+    compare("table1_c", Some(INTO_OBSTACLE));
 }
 
 #[test]

@@ -187,12 +187,18 @@ fn the_stepping_keeps_the_results_of_the_one_before() {
             0.02,
         );
     }
-    // Table I's criteria over whole runs: the wrench task's errors, the position task's errors,
-    // the largest τ_s, the largest true tangential contact force along each axis, and the
-    // largest 10 ms mean contact force (the normal one's largest per-step value is the touchdown,
-    // one step's impulse over dt: at 1 substep it lands on an SPG sample, at 4 it did not).
-    for name in ["table1_a", "table1_c"] {
-        let text = ideal_scene(&format!("{name}.toml"));
+}
+
+/// Table I's criteria over its first circle (25 s; the whole 55 s before, whose second circle
+/// repeats the first): the wrench task's errors, the position task's errors, the largest τ_s,
+/// the largest true tangential contact force along each axis, and the largest 10 ms mean contact
+/// force (the normal one's largest per-step value is the touchdown, one step's impulse over dt:
+/// at 1 substep it lands on an SPG sample, at 4 it did not) — the touchdown, the slide, the
+/// obstacle (10.6–23 s) and the release from it.
+fn keeps_table1s_criteria(name: &str) {
+    let pair = ("new stepping", "old stepping");
+    {
+        let text = with_duration(&ideal_scene(&format!("{name}.toml")), 25.0);
         let (new, _, _) = run_text(&format!("stepping-{name}-new"), &text);
         let (old, _, _) = run_text(
             &format!("stepping-{name}-old"),
@@ -242,4 +248,14 @@ fn the_stepping_keeps_the_results_of_the_one_before() {
         }
         assert_eq!(new.fallbacks + old.fallbacks, 0, "{name}: fallbacks");
     }
+}
+
+#[test]
+fn the_stepping_keeps_table1_a_over_its_first_circle() {
+    keeps_table1s_criteria("table1_a");
+}
+
+#[test]
+fn the_stepping_keeps_table1_c_over_its_first_circle() {
+    keeps_table1s_criteria("table1_c");
 }

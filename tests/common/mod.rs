@@ -43,6 +43,24 @@ pub fn wait_for_start(out: &Path, name: &str) {
     }
 }
 
+/// Waits for `child` to exit, killing it past `within` (a time-out: the test then fails saying
+/// `what` did not end in time).
+pub fn wait_within(
+    mut child: std::process::Child,
+    within: std::time::Duration,
+    what: &str,
+) -> Output {
+    let deadline = std::time::Instant::now() + within;
+    while child.try_wait().unwrap().is_none() {
+        if std::time::Instant::now() > deadline {
+            let _ = child.kill();
+            panic!("{what} did not end within {within:?}");
+        }
+        std::thread::sleep(std::time::Duration::from_millis(20));
+    }
+    child.wait_with_output().unwrap()
+}
+
 /// A loopback port nobody listens on now.
 pub fn free_port() -> u16 {
     std::net::TcpListener::bind("127.0.0.1:0")
@@ -330,4 +348,40 @@ pub fn friction_force_bound_at_q0(scene: &str) -> f64 {
     spg_robot::frame_jacobian(model, &data, model.tip_frame(), &mut jacobian).unwrap();
     let pinv = jacobian.transpose().pseudo_inverse(1e-9).unwrap();
     friction_force_bound(&pinv, &scene.sim.ifc.coulomb, Some(2))
+}
+
+/// Every TOML file under `scenes/`, in every folder, sorted: each shipped scene and sweep.
+pub fn shipped_toml_files() -> Vec<PathBuf> {
+    fn walk(dir: &Path, found: &mut Vec<PathBuf>) {
+        for entry in std::fs::read_dir(dir).unwrap() {
+            let path = entry.unwrap().path();
+            if path.is_dir() {
+                walk(&path, found);
+            } else if path.extension().is_some_and(|e| e == "toml") {
+                found.push(path);
+            }
+        }
+    }
+    let mut found = Vec::new();
+    walk(&root().join("scenes"), &mut found);
+    found.sort();
+    found
+}
+
+/// Whether a shipped TOML file is a sweep (it names the scene it varies: `base = …`) rather
+/// than a scene.
+pub fn is_sweep(path: &Path) -> bool {
+    let text = std::fs::read_to_string(path).unwrap();
+    let table: toml::Table = text
+        .parse()
+        .unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+    table.contains_key("base")
+}
+
+/// Every shipped scene (every folder of `scenes/`, the sweeps left out), sorted.
+pub fn shipped_scenes() -> Vec<PathBuf> {
+    shipped_toml_files()
+        .into_iter()
+        .filter(|p| !is_sweep(p))
+        .collect()
 }

@@ -14,7 +14,10 @@ and every received set-point to `--commands` (`time,q_v…`).
 Faults for the tests: `--order reversed` publishes the joints in reverse order; `--rename
 joint4=elbow` publishes another name; `--no-velocity` publishes empty velocities; `--silent-after
 S` stops publishing joint states after S seconds of simulated time (the process lives on;
-`--silent-mark FILE` is created then); `--frozen-after S` keeps publishing them from then on, with
+`--silent-mark FILE` is created then); `--late-every N [--late-ms MS] [--late-after S]` withholds every
+N-th joint state (from S seconds on) and those due within MS ms (30) after it, so that the next
+comes late; `--frozen-after S`
+keeps publishing them from then on, with
 the stamp of S (a clock that stopped). `--view-log FILE` logs what the SPG's view topics
 (`spg/h_s`, `spg/task_errors`, `spg/tank_energy`, `spg/phase`, `spg/set_point`) bring:
 `topic,values…` per message.
@@ -91,6 +94,11 @@ def main():
     p.add_argument("--silent-after", type=float)
     p.add_argument("--silent-mark")
     p.add_argument("--frozen-after", type=float)
+    # Every N-th joint state is withheld for MS ms of the robot's time (the states due in that
+    # window too): the first one after it comes late, its stamp that much further on.
+    p.add_argument("--late-every", type=int)
+    p.add_argument("--late-ms", type=float, default=30.0)
+    p.add_argument("--late-after", type=float, default=0.0)
     p.add_argument("--view-log")
     args = p.parse_args()
 
@@ -146,6 +154,8 @@ def main():
     force6 = np.zeros(6)
     per_state = max(1, round(1.0 / (args.rate * m.opt.timestep)))
     step = 0
+    published_states = 0
+    withheld_until = -1.0
     started = time.perf_counter()
     print(f"robot: {n} joints on domain {args.domain}, {dds_topic(args.namespace, args.joint_states)} "
           f"at {args.rate:g} Hz", flush=True)
@@ -154,7 +164,18 @@ def main():
         frozen = args.frozen_after is not None and d.time >= args.frozen_after
         if silent and args.silent_mark and not os.path.exists(args.silent_mark):
             open(args.silent_mark, "w").close()
-        if step % per_state == 0 and not silent:
+        due = step % per_state == 0 and not silent
+        if due and args.late_every and d.time >= args.late_after:
+            if withheld_until < 0 and published_states % args.late_every == args.late_every - 1:
+                withheld_until = d.time + args.late_ms * 1e-3
+            if withheld_until >= 0:
+                if d.time < withheld_until:
+                    due = False
+                else:
+                    # The first state after the window: late.
+                    withheld_until = -1.0
+        if due:
+            published_states += 1
             ns = round((args.frozen_after if frozen else d.time) * 1e9)
             stamp = Time(sec=ns // 1_000_000_000, nanosec=ns % 1_000_000_000)
             state_writer.write(JointState(

@@ -109,6 +109,14 @@ pub struct SolverConfig {
     /// Working-set factorisations the active-set method may spend on one level before the level
     /// goes to Clarabel (default 40).
     pub active_set_max_iterations: u32,
+    /// Working-set factorisations the active-set method may spend on all the levels of one step
+    /// together, per level of the stack (default 16: a five-level stack's step may spend 80,
+    /// two levels at their cap). A level that would pass what the levels above it left of the
+    /// step's budget goes to Clarabel as a level at its cap does
+    /// ([`crate::qp::SolveFailure::IterationBudget`]); the budget is what makes the stated
+    /// worst-case step ([`crate::bound`]) depend on the step's work rather than on every level
+    /// at its cap at once.
+    pub step_iterations_per_level: u32,
     /// Relative tolerance of the active-set method's KKT certificate (default 1e-9).
     pub certificate_tolerance: f64,
     /// Interior-point iterations Clarabel may spend on one level (default 100).
@@ -126,6 +134,7 @@ impl Default for SolverConfig {
             kind: SolverKind::ActiveSet,
             hold_tolerance: 1e-6,
             active_set_max_iterations: 40,
+            step_iterations_per_level: 16,
             certificate_tolerance: 1e-9,
             clarabel_max_iterations: 100,
             clarabel_tolerance: 1e-7,
@@ -135,6 +144,13 @@ impl Default for SolverConfig {
 }
 
 impl SolverConfig {
+    /// The working-set solves the active set may spend on all `levels` of one step together.
+    pub fn step_iteration_budget(&self, levels: usize) -> u32 {
+        u32::try_from(levels)
+            .unwrap_or(u32::MAX)
+            .saturating_mul(self.step_iterations_per_level)
+    }
+
     /// The defaults with another method.
     pub fn with_kind(kind: SolverKind) -> SolverConfig {
         SolverConfig {
@@ -155,6 +171,10 @@ impl SolverConfig {
             (
                 "solver.clarabel_max_iterations",
                 self.clarabel_max_iterations,
+            ),
+            (
+                "solver.step_iterations_per_level",
+                self.step_iterations_per_level,
             ),
         ] {
             if v == 0 {

@@ -301,17 +301,29 @@ impl SetPointGenerator {
     /// set-point `q_v` at rest, which the kinematics and the report then describe until the next
     /// step: call it before the first step.
     pub fn step_bound(&mut self) -> StepBound {
-        let mut worst: Option<StepBound> = None;
-        for k in 0..self.stacks.len() {
-            self.exchange(k);
-            let mut bound = self.active_step_bound();
-            self.exchange(k);
-            bound.stack = k;
-            if worst.as_ref().is_none_or(|w| bound.seconds() > w.seconds()) {
-                worst = Some(bound);
-            }
-        }
-        worst.expect("one stack at least")
+        self.stack_bounds()
+            .into_iter()
+            .reduce(|worst, b| {
+                if b.seconds() > worst.seconds() {
+                    b
+                } else {
+                    worst
+                }
+            })
+            .expect("one stack at least")
+    }
+
+    /// [`SetPointGenerator::step_bound`] of every stack, in the stacks' order.
+    pub fn stack_bounds(&mut self) -> Vec<StepBound> {
+        (0..self.stacks.len())
+            .map(|k| {
+                self.exchange(k);
+                let mut bound = self.active_step_bound();
+                self.exchange(k);
+                bound.stack = k;
+                bound
+            })
+            .collect()
     }
 
     /// [`SetPointGenerator::step_bound`] of the stack in place.
@@ -347,6 +359,7 @@ impl SetPointGenerator {
             outside_qp_seconds: outside_qp,
             levels,
             stack: self.active,
+            iteration_budget: self.config.solver.step_iteration_budget(self.levels.len()),
         }
     }
 
@@ -552,19 +565,27 @@ impl SetPointGenerator {
 
     /// Stage 4: the levels, highest first, each holding the ones above; the first that fails
     /// ends the cascade (the step uses the level above's `q̇_v`).
+    /// The active set's working-set solves of all levels together share the step's budget
+    /// ([`crate::SolverConfig::step_iterations_per_level`] per level): each level may spend what
+    /// the levels above it left.
     fn solve_levels(&mut self) -> StepOutcome {
         let mut outcome = StepOutcome::Solved;
         self.qdot_v.fill(0.0);
+        let mut budget = self.config.solver.step_iteration_budget(self.levels.len());
         for (k, level) in self.levels.iter_mut().enumerate() {
             let report = &mut self.report.levels[k];
             if outcome != StepOutcome::Solved {
                 report.skip();
                 continue;
             }
-            let result =
-                level
-                    .qp
-                    .solve(&mut self.rows, self.config.rho, &self.bounds, &self.qdot_v);
+            let result = level.qp.solve(
+                &mut self.rows,
+                self.config.rho,
+                &self.bounds,
+                &self.qdot_v,
+                budget,
+            );
+            budget = budget.saturating_sub(result.active_set_iterations);
             report.record(&result);
             if !result.status.is_solved() {
                 outcome = StepOutcome::Fallback { failed_level: k };

@@ -510,6 +510,21 @@ struct Tally {
     hot_started: usize,
 }
 
+impl Tally {
+    /// Both tallies together.
+    fn add(mut self, o: Tally) -> Tally {
+        self.problems += o.problems;
+        self.certified += o.certified;
+        self.far += o.far;
+        self.hot_cold_differ += o.hot_cold_differ;
+        self.well_posed += o.well_posed;
+        self.well_posed_uncertified += o.well_posed_uncertified;
+        self.unresolved += o.unresolved;
+        self.hot_started += o.hot_started;
+        self
+    }
+}
+
 fn far(x: &[f64], reference: &[f64]) -> f64 {
     let scale = 1.0 + reference.iter().fold(0.0_f64, |a, v| a.max(v.abs()));
     x.iter()
@@ -584,8 +599,8 @@ fn run(seed: u64, structures: usize) -> Tally {
     t
 }
 
-fn check(t: &Tally) {
-    assert!(t.problems >= 5000);
+fn check(t: &Tally, structures: usize) {
+    assert!(t.problems >= 5 * structures);
     assert_eq!(t.unresolved, 0, "problems without an exact optimum: {t:?}");
     assert_eq!(
         t.far, 0,
@@ -602,23 +617,39 @@ fn check(t: &Tally) {
     assert!(t.hot_started > 0);
 }
 
-// Four seeds of 1000 structures × 5 steps: 20 000 problems, run in parallel by the harness.
+/// The four seeds, each a sequence of structures run on a thread of its own.
+const SEEDS: [u64; 4] = [0xE4AC_7001, 0xE4AC_7002, 0xE4AC_7003, 0xE4AC_7004];
+
+/// The four seeds' `structures` each, in parallel, tallied together: the share of well-posed
+/// solves left uncertified is a rate over all of them (one seed's few hundred structures hold
+/// too few such problems for a rate of their own).
+fn run_seeds(structures: usize) -> Tally {
+    std::thread::scope(|s| {
+        let runs: Vec<_> = SEEDS
+            .iter()
+            .map(|&seed| s.spawn(move || run(seed, structures)))
+            .collect();
+        runs.into_iter()
+            .map(|r| r.join().unwrap())
+            .fold(Tally::default(), Tally::add)
+    })
+}
+
+/// Structures per seed in the test command: 4 × 250 structures × 5 steps, 5 000 problems
+/// (10 000 solves, hot and cold), every kind of row, bound and scaling the generator draws many
+/// times over.
+const STRUCTURES: usize = 250;
+
+/// Structures per seed of the full run: 20 000 problems, the figures of `tests/README.md`.
+const FULL_STRUCTURES: usize = 1000;
+
 #[test]
-fn certified_answers_are_the_exact_optimum_seed_1() {
-    check(&run(0xE4AC_7001, 1000));
+fn certified_answers_are_the_exact_optimum_on_5000_problems() {
+    check(&run_seeds(STRUCTURES), SEEDS.len() * STRUCTURES);
 }
 
 #[test]
-fn certified_answers_are_the_exact_optimum_seed_2() {
-    check(&run(0xE4AC_7002, 1000));
-}
-
-#[test]
-fn certified_answers_are_the_exact_optimum_seed_3() {
-    check(&run(0xE4AC_7003, 1000));
-}
-
-#[test]
-fn certified_answers_are_the_exact_optimum_seed_4() {
-    check(&run(0xE4AC_7004, 1000));
+#[ignore = "20 000 problems, about a minute on two cores: run by .ci/run"]
+fn certified_answers_are_the_exact_optimum_on_20000_problems() {
+    check(&run_seeds(FULL_STRUCTURES), SEEDS.len() * FULL_STRUCTURES);
 }

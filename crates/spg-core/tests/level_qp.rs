@@ -260,7 +260,7 @@ fn a_first_level_that_fails_is_not_retried_with_a_relaxed_band() {
     let mut rows = rows(&[RowKind::Equality], &[&[f64::NAN, 1.0]], &[(1.0, 1.0)]);
     let bounds = vec![interval(-1.0, 1.0); 2];
     let mut level = LevelQp::new(&rows, 0..1, &SolverConfig::default());
-    let outcome = level.solve(&mut rows, 0.01, &bounds, &[0.0; 2]);
+    let outcome = level.solve(&mut rows, 0.01, &bounds, &[0.0; 2], u32::MAX);
     assert_eq!(outcome.status, SolveStatus::Failed(SolveFailure::NonFinite));
     assert_eq!(outcome.active_set_failure, Some(SolveFailure::NonFinite));
     assert_eq!(outcome.solver, SolverKind::Clarabel);
@@ -284,7 +284,7 @@ fn a_relaxed_retry_holds_the_levels_above_within_the_wider_band() {
     );
     let bounds = [interval(2.0 * band, 10.0)];
     let mut level = LevelQp::new(&rows, 1..2, &config);
-    let outcome = level.solve(&mut rows, 0.01, &bounds, &[0.0]);
+    let outcome = level.solve(&mut rows, 0.01, &bounds, &[0.0], u32::MAX);
     assert!(outcome.status.is_solved(), "{outcome:?}");
     assert!(
         outcome.relaxed && outcome.active_set_failure.is_some(),
@@ -328,10 +328,10 @@ fn a_relaxed_level_passes_its_band_to_the_levels_below() {
     for step in 0..3 {
         // The first level's own solve (q̇ = 0, not repeated here) resets its row's band.
         rows.hold[0] = 0.0;
-        let outcome = second.solve(&mut rows, 0.01, &bounds, &[0.0]);
+        let outcome = second.solve(&mut rows, 0.01, &bounds, &[0.0], u32::MAX);
         assert!(outcome.relaxed, "step {step}: {outcome:?}");
         let start = second.solution.clone();
-        let outcome = third.solve(&mut rows, 0.01, &bounds, &start);
+        let outcome = third.solve(&mut rows, 0.01, &bounds, &start, u32::MAX);
         assert_eq!(
             outcome.status,
             SolveStatus::Solved,
@@ -398,5 +398,43 @@ fn clarabel_follows_a_change_of_rho() {
                 "ρ = {rho}: q̇ = {x:?}, expected {expected} at {j}"
             );
         }
+    }
+}
+
+#[test]
+fn a_level_past_what_the_steps_budget_leaves_goes_to_clarabel_and_spends_only_its_own_share() {
+    // Two joints pulled to (3, 5) by their own rows, both bounded at ±1: the cold start at 0
+    // meets one bound, then the other — several working-set solves.
+    let solve = |budget: u32| {
+        let mut r = rows(
+            &[RowKind::Equality, RowKind::Equality],
+            &[&[1.0, 0.0], &[0.0, 1.0]],
+            &[(3.0, 3.0), (5.0, 5.0)],
+        );
+        let bounds = vec![interval(-1.0, 1.0); 2];
+        let mut level = LevelQp::new(&r, 0..2, &SolverConfig::default());
+        let outcome = level.solve(&mut r, 0.01, &bounds, &[0.0; 2], budget);
+        (outcome, level.solution.clone())
+    };
+    let (free, x) = solve(u32::MAX);
+    assert_eq!(free.solver, SolverKind::ActiveSet, "{free:?}");
+    assert!(free.iterations >= 2, "{free:?}");
+    assert_eq!(free.active_set_iterations, free.iterations);
+    for v in &x {
+        assert!((v - 1.0).abs() < 1e-12, "{x:?}");
+    }
+    let (cut, y) = solve(1);
+    assert_eq!(
+        cut.active_set_failure,
+        Some(SolveFailure::IterationBudget),
+        "{cut:?}"
+    );
+    assert_eq!(cut.solver, SolverKind::Clarabel, "{cut:?}");
+    assert!(cut.status.is_solved(), "{cut:?}");
+    // What the level spent of the budget is the active set's one solve, not Clarabel's.
+    assert_eq!(cut.active_set_iterations, 1, "{cut:?}");
+    assert!(cut.iterations > cut.active_set_iterations, "{cut:?}");
+    for (a, b) in x.iter().zip(&y) {
+        assert!((a - b).abs() < 1e-6, "{x:?} vs {y:?}");
     }
 }

@@ -328,6 +328,7 @@ impl Cycle {
             }),
             command_success_rate: Some(self.success_rate),
             stale_periods: None,
+            late_states: None,
         }
     }
 }

@@ -11,12 +11,14 @@
 //! which robot they drive.
 //!
 //! [`stability`] says whether a robot's own sampled, delayed joint impedance law is stable on a
-//! joint (before a run, for `spg check`).
+//! joint (before a run, for `spg check`); [`rate`] how often a robot's states come, from their
+//! times.
 //!
 //! Plain data and one trait: this crate depends on no other crate of the workbench (nor on a
 //! simulator, a recorder or a robot's client library), and the SPG (`spg-core`) does not depend
 //! on it.
 
+pub mod rate;
 pub mod stability;
 
 use std::any::Any;
@@ -137,6 +139,9 @@ pub struct LoopReport {
     /// Control periods no fresh state started in time (the robot's states came late or were
     /// lost), where the robot's states arrive on their own clock.
     pub stale_periods: Option<u64>,
+    /// States that started their period late (more than half a period after it was due),
+    /// where the robot's states arrive on their own clock.
+    pub late_states: Option<u64>,
 }
 
 /// The work of a real-time cycle (the controller and the IFC law), measured on the robot's

@@ -8,7 +8,7 @@ use pyo3::exceptions::{PyKeyboardInterrupt, PyTypeError};
 use pyo3::prelude::*;
 use pyo3::types::{PyDict, PyList};
 use spg_robot::Geometry;
-use spg_workbench::commands::run::{RunOptions, write_run};
+use spg_workbench::output::{RunOptions, write_run};
 
 use crate::convert::to_python;
 use crate::errors::{SpgError, interrupted, run_error, scene_error};

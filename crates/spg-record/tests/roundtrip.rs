@@ -132,8 +132,10 @@ fn every_kind_of_row_is_written_with_its_time_and_an_id_of_its_own() {
     std::fs::remove_file(&path).unwrap();
 }
 
+/// What a viewer receives is checked against a running one in `tests/live_viewer.rs`; here no
+/// viewer listens, and every message meant for one is accounted for.
 #[test]
-fn an_attached_viewer_gets_the_identity_the_name_and_every_chunk() {
+fn without_a_viewer_every_message_meant_for_it_is_queued_or_counted_as_dropped() {
     // No viewer listens on this port: messages are queued and counted, never delivered.
     let live = spg_record::LiveStream::connect("rerun+http://127.0.0.1:9/proxy").unwrap();
     let path = std::env::temp_dir().join(format!("spg-record-live-{}.rrd", std::process::id()));

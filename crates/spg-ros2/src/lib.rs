@@ -20,6 +20,7 @@
 //! not depend on the SPG, the simulator or the recorder (the workbench couples them).
 
 pub mod address;
+pub mod clock;
 pub mod msg;
 pub mod view;
 
@@ -35,6 +36,9 @@ use ros2_client::qos::{History, WhenFull};
 use ros2_client::{
     Context, ContextOptions, Name, Node, NodeName, NodeOptions, Publisher, Subscription,
 };
+use spg_ifc::rate::{StatePeriod, state_period};
+
+use clock::{Arrival, PeriodClock};
 use spg_ifc::{Controller, CycleTiming, Flow, IfcRobot, LoopReport, RobotError, RobotState};
 
 /// The absolute name of `topic`, relative to `namespace` or absolute (`/…`).
@@ -275,6 +279,35 @@ impl Ros2Robot {
         Ok(self.q.clone())
     }
 
+    /// How often the robot's joint states come: the times (header stamps, or arrivals where
+    /// the stamps are unset) of the next `states` states, each awaited as the loop awaits one.
+    /// Fresh states only: the one [`Ros2Robot::first_state`] took may have waited, and a robot's
+    /// first stamp may be its clock's zero, which reads as unset.
+    pub fn state_period(&mut self, states: usize) -> Result<StatePeriod, RobotError> {
+        let mut times = Vec::with_capacity(states);
+        let timeout = self.options().timeout;
+        for _ in 0..states {
+            if !self.next_state(timeout)? {
+                return Err(RobotError::Lost {
+                    robot: self.describe(),
+                    at: 0.0,
+                    message: format!(
+                        "no joint state on {} for {:.3} s while measuring their rate",
+                        self.options().joint_states,
+                        timeout.as_secs_f64()
+                    ),
+                });
+            }
+            times.push(self.time);
+        }
+        state_period(&times).map_err(|e| {
+            self.node.error(format!(
+                "the joint states on {} give no rate: {e}",
+                self.options().joint_states
+            ))
+        })
+    }
+
     fn states_dds_name(&self) -> String {
         dds_topic(&self.options().namespace, &self.options().joint_states)
     }
@@ -444,12 +477,13 @@ impl Ros2Robot {
     }
 }
 
-/// Latency from a state's arrival to its set-point published, and the periods the robot's
-/// states did not start in time.
+/// Late joint states in a row that stop the run: the robot's clock no longer keeps the SPG's.
+pub const LATE_IN_A_ROW: u64 = 50;
+
+/// Latency from a state's arrival to its set-point published, and the cycles over the period.
 struct Timing {
     latency: hdrhistogram::Histogram<u64>,
     overruns: u64,
-    stale: u64,
 }
 
 impl IfcRobot for Ros2Robot {
@@ -483,12 +517,11 @@ impl IfcRobot for Ros2Robot {
             latency: hdrhistogram::Histogram::new_with_bounds(1, 10_000_000_000, 3)
                 .expect("valid histogram bounds"),
             overruns: 0,
-            stale: 0,
         };
         let timeout = self.options().timeout;
         let (mut periods, mut cycles) = (0u64, 0u64);
         let mut start: Option<f64> = None;
-        let mut due = 0.0;
+        let mut clock = PeriodClock::new(period);
         let mut elapsed = 0.0;
         let mut last_period = Instant::now();
         loop {
@@ -510,9 +543,7 @@ impl IfcRobot for Ros2Robot {
             cycles += 1;
             let t0 = *start.get_or_insert(self.time);
             let time = self.time - t0;
-            // A state starts a period when it is due, to a quarter of a period (a robot whose
-            // states come faster than the SPG's period has its extra ones skipped).
-            if time < due - 0.25 * period {
+            if clock.arrive(time) == Arrival::Early {
                 // States that keep coming without their stamps reaching the next period (a
                 // robot whose clock stopped or went back) are no robot to drive either.
                 if last_period.elapsed() > timeout {
@@ -521,8 +552,9 @@ impl IfcRobot for Ros2Robot {
                         at: elapsed,
                         message: format!(
                             "joint states on {} arrive, but their stamps have not advanced to \
-                             the next period ({time:.3} s, due {due:.3} s) for {:.3} s",
+                             the next period ({time:.3} s, due {:.3} s) for {:.3} s",
                             self.options().joint_states,
+                            clock.due(),
                             timeout.as_secs_f64()
                         ),
                     });
@@ -530,12 +562,20 @@ impl IfcRobot for Ros2Robot {
                 continue;
             }
             last_period = Instant::now();
-            let late = ((time - due) / period).round();
-            if late >= 1.0 {
-                timing.stale += late as u64;
-                due += late * period;
+            if clock.late_in_a_row() >= LATE_IN_A_ROW {
+                return Err(RobotError::Lost {
+                    robot: self.describe(),
+                    at: time,
+                    message: format!(
+                        "joint states on {} came late for {} periods in a row (each more than \
+                         half a period after it was due, {:.3} ms): the robot's clock no longer \
+                         keeps the SPG's; the robot's controller holds the last set-point",
+                        self.options().joint_states,
+                        clock.late_in_a_row(),
+                        period * 1e3
+                    ),
+                });
             }
-            due += period;
             elapsed = time;
             let state = RobotState {
                 time,
@@ -570,7 +610,8 @@ impl IfcRobot for Ros2Robot {
                 overruns: timing.overruns,
             }),
             command_success_rate: None,
-            stale_periods: Some(timing.stale),
+            stale_periods: Some(clock.stale_periods()),
+            late_states: Some(clock.late_states()),
         })
     }
 }

@@ -238,6 +238,7 @@ impl IfcRobot for SimRobot {
             timing: None,
             command_success_rate: None,
             stale_periods: None,
+            late_states: None,
         })
     }
 }

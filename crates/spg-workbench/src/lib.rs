@@ -2,10 +2,15 @@
 //!
 //! This is the one crate that may depend on everything else (robot model, SPG core, simulator,
 //! recorder); only the Python package (`crates/spg-py`), which exposes the same scenes and runs,
-//! depends on it.
+//! depends on it. The library modules never call into `commands/` (the program's arguments and
+//! printing): running a scene and writing its outputs is [`output`], the interrupt flag
+//! [`interrupt`].
 
 pub mod commands;
 pub mod deferred;
+pub mod error;
+pub mod interrupt;
+pub mod output;
 pub mod plot;
 pub mod realtime;
 pub mod record;

@@ -106,7 +106,8 @@ fn prefault_stack() -> Step {
 }
 
 #[cfg(target_os = "linux")]
-fn pin_current_thread(cpu: usize) -> Step {
+/// Pins the calling thread to `cpu`.
+pub fn pin_current_thread(cpu: usize) -> Step {
     let cpus = std::thread::available_parallelism().map_or(0, usize::from);
     if cpu >= libc::CPU_SETSIZE as usize {
         return Step::Refused(format!(
@@ -193,7 +194,8 @@ fn lock_memory() -> Step {
 }
 
 #[cfg(not(target_os = "linux"))]
-fn pin_current_thread(cpu: usize) -> Step {
+/// See the Linux version.
+pub fn pin_current_thread(cpu: usize) -> Step {
     Step::Refused(format!("not pinned to CPU {cpu}: only on Linux"))
 }
 

@@ -7,7 +7,9 @@ use std::fmt::Write as _;
 use serde::Serialize;
 use spg_core::{SetPointGenerator, StepBound};
 
+use crate::runner::{self, Observer, Sample};
 use crate::scene::{Scene, SceneError};
+use crate::summary::Timing;
 
 /// One level's worst case, as reported.
 #[derive(Debug, Clone, Serialize)]
@@ -24,13 +26,16 @@ pub struct LevelBoundReport {
     pub solver: &'static str,
     /// The active set's iteration cap.
     pub iteration_cap: u32,
-    /// Its most expensive iteration measured for the level's sizes (s).
+    /// Its fixed part of a solve for the level's sizes (s): loading the data, the start, the
+    /// certificate.
+    pub fixed_seconds: f64,
+    /// One of its iterations for the level's sizes (s).
     pub iteration_seconds: f64,
     /// Clarabel's iteration cap.
     pub clarabel_iteration_cap: u32,
     /// Clarabel's most expensive iteration (s).
     pub clarabel_iteration_seconds: f64,
-    /// The level's bound when its first solver answers (s).
+    /// The level's bound alone when its first solver answers, at its cap (s).
     pub seconds: f64,
     /// The level's bound through every attempt (Clarabel, the relaxed retry) (s).
     pub fallback_seconds: f64,
@@ -51,8 +56,12 @@ pub struct BoundReport {
     /// callback cycle (`spg drive`), inside which a robot's client steps the SPG; null for an
     /// ideal simulated robot.
     pub robot_cycle: Option<f64>,
+    /// The active set's iterations of all levels of a step together.
+    pub iteration_budget: u32,
     /// Per level, highest priority first.
     pub levels: Vec<LevelBoundReport>,
+    /// The stack the bound is of (of several, the costliest: an application's phase).
+    pub stack: usize,
     #[serde(skip)]
     bound: StepBound,
 }
@@ -66,6 +75,7 @@ impl BoundReport {
             outside_qp_seconds: bound.outside_qp_seconds,
             spg_period,
             robot_cycle,
+            iteration_budget: bound.iteration_budget,
             levels: bound
                 .levels
                 .iter()
@@ -76,6 +86,7 @@ impl BoundReport {
                     held_rows: l.shape.held_rows,
                     solver: l.solver.name(),
                     iteration_cap: l.iteration_cap,
+                    fixed_seconds: l.fixed_seconds,
                     iteration_seconds: l.iteration_seconds,
                     clarabel_iteration_cap: l.clarabel_iteration_cap,
                     clarabel_iteration_seconds: l.clarabel_iteration_seconds,
@@ -83,6 +94,7 @@ impl BoundReport {
                     fallback_seconds: l.fallback_seconds,
                 })
                 .collect(),
+            stack: bound.stack,
             bound,
         }
     }
@@ -102,10 +114,15 @@ impl BoundReport {
             Some(c) => format!(", robot cycle {}", us(c)),
             None => String::new(),
         };
+        let budget = if self.levels.iter().any(|l| l.solver == "active_set") {
+            format!(", the levels' {} iterations at most", self.iteration_budget)
+        } else {
+            String::new()
+        };
         let _ = writeln!(
             s,
             "  step bound: {} worst case on this machine (SPG period {}{cycle}); {} outside the \
-             QPs, {} if every level is handed to Clarabel and retried",
+             QPs{budget}, {} if every level is handed to Clarabel and retried",
             us(self.seconds),
             us(self.spg_period),
             us(self.outside_qp_seconds),
@@ -114,8 +131,9 @@ impl BoundReport {
         for (k, l) in self.levels.iter().enumerate() {
             let how = if l.solver == "active_set" {
                 format!(
-                    "active set ≤ {} iterations × {:.1} µs",
-                    l.iteration_cap + 3,
+                    "active set {:.1} µs + ≤ {} iterations × {:.1} µs",
+                    2.0 * l.fixed_seconds * 1e6,
+                    l.iteration_cap,
                     l.iteration_seconds * 1e6
                 )
             } else {
@@ -175,8 +193,86 @@ pub fn measure_on(scene: &Scene, spg: &mut SetPointGenerator) -> BoundReport {
     BoundReport::new(spg.step_bound(), scene.spg.dt, robot_cycle)
 }
 
+/// The steps of a short closed-loop run of a scene on its simulated robot on this machine, wall
+/// time each: what a real robot's loop can expect of the SPG here, beside the bound.
+#[derive(Debug, Clone, Serialize)]
+pub struct DryRun {
+    /// Steps measured.
+    pub steps: usize,
+    /// Median step (s).
+    pub p50: f64,
+    /// 99th percentile (s).
+    pub p99: f64,
+    /// 99.9th percentile (s).
+    pub p999: f64,
+    /// Costliest step (s).
+    pub max: f64,
+}
+
+impl DryRun {
+    /// Steps [`dry_run`] takes (fewer where the scene is shorter): enough for a 99.9th
+    /// percentile that is not the maximum.
+    pub const STEPS: usize = 2000;
+
+    /// The line that states it, against the robot's cycle.
+    pub fn describe(&self, cycle: f64) -> String {
+        format!(
+            "  dry run: {} SPG steps of the scene on its simulated robot on this machine: median \
+             {}, p99 {}, p99.9 {}, max {} (robot cycle {})\n",
+            self.steps,
+            us(self.p50),
+            us(self.p99),
+            us(self.p999),
+            us(self.max),
+            us(cycle)
+        )
+    }
+
+    /// The warning for steps that will miss `cycle` (named `what`): where the 99.9th percentile
+    /// passes it.
+    pub fn misses(&self, cycle: f64, what: &str) -> Option<String> {
+        (self.p999 > cycle).then(|| {
+            format!(
+                "1 in 1000 of the dry run's SPG steps took {} or more on this machine, past \
+                 {what}: expect missed cycles (--realtime prepares the loop's thread; or a \
+                 lighter stack, a longer spg.dt)",
+                us(self.p999)
+            )
+        })
+    }
+}
+
+/// Wall times of every step.
+struct StepTimes(Timing);
+
+impl Observer for StepTimes {
+    fn observe(&mut self, sample: &Sample<'_>) {
+        self.0.record(sample.report.seconds);
+    }
+}
+
+/// Runs `scene` closed loop on its simulated robot for [`DryRun::STEPS`] steps (at most its
+/// duration) and returns its steps' wall times' distribution.
+pub fn dry_run(scene: &Scene) -> Result<DryRun, SceneError> {
+    let mut times = StepTimes(Timing::new());
+    let duration = scene
+        .file
+        .run
+        .duration
+        .min(DryRun::STEPS as f64 * scene.spg.dt);
+    runner::run(scene, Some(duration), &mut [&mut times], |_, _| {})?;
+    let t = &times.0;
+    Ok(DryRun {
+        steps: t.count() as usize,
+        p50: t.quantile(0.5),
+        p99: t.quantile(0.99),
+        p999: t.quantile(0.999),
+        max: t.quantile(1.0),
+    })
+}
+
 /// Seconds in microseconds, or milliseconds past 10 ms.
-fn us(seconds: f64) -> String {
+pub fn us(seconds: f64) -> String {
     if seconds >= 0.01 {
         format!("{:.1} ms", seconds * 1e3)
     } else {

@@ -166,12 +166,21 @@ pub struct Summary {
     /// Control periods no fresh joint state started in time, where the robot's states arrive on
     /// their own clock (ROS 2).
     pub stale_periods: Option<u64>,
+    /// Joint states that started their period late (more than half a period after it was due),
+    /// where the robot's states arrive on their own clock (ROS 2).
+    pub late_states: Option<u64>,
     /// The robot's command success rate at the end (the fraction of commands it received in
     /// time), where it reports one.
     pub command_success_rate: Option<f64>,
     /// Samples the observers missed on a real robot (they fell behind its loop; 0 in
     /// simulation).
     pub dropped_samples: u64,
+    /// The period of the robot's joint states measured before the run, where they come on the
+    /// robot's own clock (ROS 2) (s).
+    pub robot_state_period: Option<f64>,
+    /// Whether the SPG ran at that period instead of the scene's `spg.dt` (`spg drive
+    /// --at-robot-rate`).
+    pub at_robot_rate: bool,
     /// The outcome that ended the application, for a scene with phases (`None`: the run's
     /// duration, or an interrupt, ended it first; and for a scene without phases). Not
     /// `outcome`: a sweep's results table has that column for its points.
@@ -523,6 +532,20 @@ impl Timing {
         self.0.saturating_record(ns);
     }
 
+    /// The duration below which the fraction `q` of the counted ones lie (s; 0 for none),
+    /// within 0.1 %.
+    pub fn quantile(&self, q: f64) -> f64 {
+        if self.0.is_empty() {
+            return 0.0;
+        }
+        self.0.value_at_quantile(q) as f64 * 1e-9
+    }
+
+    /// How many durations were counted.
+    pub fn count(&self) -> u64 {
+        self.0.len()
+    }
+
     /// Median, 99th percentile and maximum (s; 0 for none), each within 0.1 %.
     pub fn tail(&self) -> (f64, f64, f64) {
         if self.0.is_empty() {
@@ -616,8 +639,11 @@ impl SummaryObserver {
             cycle_overruns: stats.robot.timing.as_ref().map(|t| t.overruns),
             cycle_timed: stats.robot.timing.as_ref().map(|t| t.what.to_string()),
             stale_periods: stats.robot.stale_periods,
+            late_states: stats.robot.late_states,
             command_success_rate: stats.robot.command_success_rate,
             dropped_samples: 0,
+            robot_state_period: None,
+            at_robot_rate: false,
             application_outcome: self.outcome.clone(),
             phases: self
                 .phases

@@ -50,7 +50,8 @@
 //! beyond the tolerance (each on its own scale, see below) the one that pushes hardest on the
 //! cost's gradient leaves `W` (Dantzig's rule on normalised constraints); when none is wrong,
 //! `z_W` is optimal. One iteration is one working-set solve. After
-//! [`crate::SolverConfig::active_set_max_iterations`] the method gives up.
+//! [`crate::SolverConfig::active_set_max_iterations`] the method gives up, or earlier where the
+//! step's iteration budget leaves the level less ([`LevelSolver::limit_next_solve`]).
 //!
 //! **The certificate** ([`KktResiduals`], every measure against
 //! [`crate::SolverConfig::certificate_tolerance`]). An answer is returned only if
@@ -152,6 +153,9 @@ pub struct ActiveSetSolver {
     /// Held rows h; constraints `m..m + h` are held rows, `m + h..m + h + n` the joints.
     h: usize,
     max_iterations: u32,
+    /// The next solve's limit: the cap, or less where the step's budget leaves less
+    /// ([`LevelSolver::limit_next_solve`]).
+    limit: u32,
     tolerance: f64,
     rho: f64,
     /// `c_c` restricted to `x` (row-major, constraints × n).
@@ -243,6 +247,7 @@ impl ActiveSetSolver {
             m,
             h,
             max_iterations: config.active_set_max_iterations,
+            limit: config.active_set_max_iterations,
             tolerance: config.certificate_tolerance,
             rho: 1.0,
             normal: vec![0.0; count * n],
@@ -866,8 +871,12 @@ impl ActiveSetSolver {
     fn iterate(&mut self, iterations: &mut u32, mut fresh: bool) -> Result<(), SolveFailure> {
         loop {
             if !fresh {
-                if *iterations >= self.max_iterations {
-                    return Err(SolveFailure::IterationLimit);
+                if *iterations >= self.limit {
+                    return Err(if self.limit < self.max_iterations {
+                        SolveFailure::IterationBudget
+                    } else {
+                        SolveFailure::IterationLimit
+                    });
                 }
                 self.solve_working_set()?;
                 *iterations += 1;
@@ -1242,6 +1251,7 @@ impl LevelSolver for ActiveSetSolver {
     ) -> SolveResult {
         let mut iterations = 0;
         if start.len() != self.n || qdot_v.len() != self.n {
+            self.limit = self.max_iterations;
             return SolveResult::failed(SolveFailure::ProblemSize);
         }
         let loaded = self.load(problem);
@@ -1259,6 +1269,7 @@ impl LevelSolver for ActiveSetSolver {
                 .run(start, &mut iterations)
                 .and_then(|hot| self.certify(hot));
         }
+        self.limit = self.max_iterations;
         match outcome {
             Ok(hot_started) => {
                 self.previous.copy_from_slice(&self.side);
@@ -1282,6 +1293,10 @@ impl LevelSolver for ActiveSetSolver {
                 }
             }
         }
+    }
+
+    fn limit_next_solve(&mut self, iterations: u32) {
+        self.limit = iterations.clamp(1, self.max_iterations);
     }
 }
 

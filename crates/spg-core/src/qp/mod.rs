@@ -193,6 +193,9 @@ pub enum SolveFailure {
     CrossedBounds,
     /// The active-set method reached its iteration cap.
     IterationLimit,
+    /// The active-set method reached what the levels above it left of the step's iteration
+    /// budget ([`crate::SolverConfig::step_iterations_per_level`]).
+    IterationBudget,
     /// The active-set method's working set became numerically singular.
     SingularWorkingSet,
     /// The active-set method's answer failed the KKT check.
@@ -260,6 +263,12 @@ pub trait LevelSolver {
         start: &[f64],
         qdot_v: &mut [f64],
     ) -> SolveResult;
+
+    /// Limits the next solve to `iterations` (at least one; an iterative solver without such a
+    /// limit ignores it): what the step's iteration budget leaves the level.
+    fn limit_next_solve(&mut self, iterations: u32) {
+        let _ = iterations;
+    }
 }
 
 /// A retried level holds the levels above this many times more loosely: a lower level's feasible
@@ -280,6 +289,9 @@ pub struct LevelOutcome {
     pub relaxed: bool,
     /// Iterations of every attempt.
     pub iterations: u32,
+    /// The active set's share of [`LevelOutcome::iterations`]: what the level spent of the
+    /// step's iteration budget.
+    pub active_set_iterations: u32,
     /// See [`SolveResult::hot_started`].
     pub hot_started: bool,
     /// See [`SolveResult::working_set`].
@@ -376,7 +388,8 @@ impl LevelQp {
     /// the answer needed more (see [`Rows::hold`]).
     ///
     /// The attempts, until one solves the level: the active set (unless Clarabel is configured
-    /// for every level), Clarabel; then, for a level with held rows, both again with the hold
+    /// for every level) within `iteration_budget` working-set solves (or its own cap, if that is
+    /// less), Clarabel; then, for a level with held rows, both again with the hold
     /// band [`RELAXED_HOLD_FACTOR`] times wider.
     pub fn solve(
         &mut self,
@@ -384,6 +397,7 @@ impl LevelQp {
         rho: f64,
         joint_bounds: &[Interval],
         start: &[f64],
+        iteration_budget: u32,
     ) -> LevelOutcome {
         let clock = Instant::now();
         let mut outcome = LevelOutcome {
@@ -392,6 +406,7 @@ impl LevelQp {
             active_set_failure: None,
             relaxed: false,
             iterations: 0,
+            active_set_iterations: 0,
             hot_started: false,
             working_set: 0,
             seconds: 0.0,
@@ -409,6 +424,7 @@ impl LevelQp {
         // Clarabel is built with the SPG ([`LevelQp::prepare`]), or here should that have found
         // the data unusable (or ρ changed), so that a hand-off later analyses nothing.
         self.clarabel.prepare(&normal);
+        self.active_set.limit_next_solve(iteration_budget);
         self.attempt(&normal, start, &mut outcome);
         // Only a level with held rows above it can be relaxed.
         if !outcome.status.is_solved() && self.own.start > 0 {
@@ -492,6 +508,9 @@ impl LevelOutcome {
         self.status = r.status;
         self.solver = solver;
         self.iterations += r.iterations;
+        if solver == SolverKind::ActiveSet {
+            self.active_set_iterations += r.iterations;
+        }
         self.hot_started = r.hot_started;
         self.working_set = r.working_set;
     }

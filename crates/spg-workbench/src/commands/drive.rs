@@ -15,8 +15,10 @@ use spg_franka::{CYCLE, Franka, FrankaOptions, JOINTS, Mode, Stall};
 use spg_ifc::{IfcRobot, RobotError};
 use spg_ros2::{Ros2Options, Ros2Robot};
 
-use super::run::{INTERRUPTED_EXIT_CODE, STOP, Staged, final_path, format_summary};
+use super::run::format_summary;
 use crate::deferred;
+use crate::interrupt::{INTERRUPTED_EXIT_CODE, STOP};
+use crate::output::{Staged, final_path, finish_recording, write_summary};
 use crate::record::RunRecorder;
 use crate::ros2_view::Ros2View;
 use crate::runner::{self, Observer};
@@ -59,9 +61,14 @@ pub struct DriveArgs {
     pub cpu: Option<usize>,
     /// Refuse to run when the stack's worst-case step, measured on this machine before
     /// connecting, exceeds this budget (`500us`, `0.5ms` or seconds); without it, a bound above
-    /// the robot's cycle (FCI's 1 kHz; on ROS 2 the SPG's period) is a warning.
+    /// the robot's cycle (FCI's 1 kHz; on ROS 2 the SPG's period) is stated, not refused.
     #[arg(long, value_name = "TIME", value_parser = parse_budget)]
     pub step_budget: Option<f64>,
+    /// On a ROS 2 robot whose joint states come slower than the scene's SPG period: run the SPG
+    /// at the robot's measured state period instead of refusing (the scene checked again at
+    /// that period; the summary says so).
+    #[arg(long)]
+    pub at_robot_rate: bool,
     /// If the robot is stopped by a reflex, clear it with its automatic error recovery before
     /// moving (without, a stopped robot is an error).
     #[arg(long)]
@@ -155,7 +162,7 @@ fn address(robot: &str) -> Result<Address> {
 /// Before the move to q0: Ctrl-C caught from here on (it ends the run, keeping its record), and
 /// the move said.
 fn about_to_move(args: &DriveArgs, robot: &str, distance: f64) {
-    super::run::install_interrupt_handler();
+    crate::interrupt::install_interrupt_handler();
     if !args.quiet {
         println!(
             "{robot}: moving to q0 ({distance:.3} rad at most, {} rad/s peak)",
@@ -222,12 +229,33 @@ pub fn run(args: &DriveArgs) -> Result<()> {
         Address::Franka(_) => "the robot's 1 kHz cycle".to_string(),
         Address::Ros2(_) => format!("the SPG's period of {:.3} ms", cycle * 1e3),
     };
-    if let Some(budget) = args.step_budget {
-        if let Some(why) = bound.over(budget, "--step-budget") {
-            bail!("{}: refused: {why}", scene.path.display());
+    if let Some(budget) = args.step_budget
+        && let Some(why) = bound.over(budget, "--step-budget")
+    {
+        bail!("{}: refused: {why}", scene.path.display());
+    }
+    // What the steps cost here: the bound is a worst case that no step may reach; a warning is
+    // for steps that will miss cycles.
+    match crate::step_bound::dry_run(&scene) {
+        Ok(dry) => {
+            if !args.quiet {
+                print!("{}", dry.describe(cycle));
+            }
+            if let Some(warning) = dry.misses(cycle, &cycle_name) {
+                eprintln!("warning: {warning}");
+            } else if args.step_budget.is_none()
+                && !args.quiet
+                && let Some(why) = bound.over(cycle, &cycle_name)
+            {
+                println!(
+                    "  note: {why}; the steps measured above stay within it (--step-budget \
+                     refuses such a stack)"
+                );
+            }
         }
-    } else if let Some(why) = bound.over(cycle, &cycle_name) {
-        eprintln!("warning: {why}");
+        // The simulated robot is the scene's, not the robot driven: a scene it cannot run is
+        // no reason to refuse the robot.
+        Err(e) => eprintln!("warning: no dry run of the steps on the simulated robot: {e}"),
     }
     let template = probe.report().clone();
     match robot {
@@ -317,7 +345,7 @@ fn drive_franka(
     }
     about_to_move(args, &robot.describe(), distance);
     robot.move_to(q0, args.move_velocity)?;
-    drive(args, scene, &mut robot, template, None)
+    drive(args, scene, &mut robot, template, None, None)
 }
 
 /// A robot on ROS 2: join its domain, wait for its joint states, check them, move to q0, run.
@@ -336,6 +364,10 @@ fn drive_ros2(
     let mut robot = Ros2Robot::connect(options, &joints, &scene.sim.stiffness, &scene.sim.damping)?;
     let q = robot.first_state()?;
     check_state(scene, &robot.describe(), &q)?;
+    // The robot's clock against the SPG's, before anything moves.
+    let measured = robot.state_period(RATE_STATES)?;
+    let rescaled = at_robot_rate(args, scene, &robot.describe(), &measured)?;
+    let scene = rescaled.as_ref().unwrap_or(scene);
     let q0 = &scene.file.robot.q0;
     let distance = largest_change(q0, &q);
     if args.dry_run {
@@ -371,6 +403,10 @@ fn drive_ros2(
         &mut robot,
         template,
         view.as_mut().map(|v| v as &mut (dyn Observer + Send)),
+        Some(RobotClock {
+            state_period: measured.period,
+            at_robot_rate: rescaled.is_some(),
+        }),
     );
     if let Some(failures) = view.as_ref().map(Ros2View::failures)
         && failures > 0
@@ -383,14 +419,89 @@ fn drive_ros2(
     ran
 }
 
+/// The robot's clock as measured before the run.
+#[derive(Clone, Copy, Debug)]
+struct RobotClock {
+    /// Its joint states' period (s).
+    state_period: f64,
+    /// Whether the SPG runs at it (`--at-robot-rate`) rather than at the scene's period.
+    at_robot_rate: bool,
+}
+
+/// Joint states measured for their rate before the robot moves (0.2 s at 100 Hz).
+const RATE_STATES: usize = 21;
+
+/// A robot whose states come this much slower than the SPG's period is slower than the SPG:
+/// each state would start a period of the scene's time while more of the robot's passed.
+const SLOWER: f64 = 1.25;
+
+/// The robot's state period against the scene's SPG period, said in the plan: a robot slower
+/// than the SPG is refused, or with `--at-robot-rate` the scene is checked again at the robot's
+/// period and returned to run at it.
+fn at_robot_rate(
+    args: &DriveArgs,
+    scene: &Scene,
+    robot: &str,
+    measured: &spg_ifc::rate::StatePeriod,
+) -> Result<Option<Scene>> {
+    let dt = scene.spg.dt;
+    let ms = |s: f64| s * 1e3;
+    if !args.quiet {
+        println!(
+            "{robot}: joint states every {:.2} ms ({:.0} Hz, jitter {:.2} ms over {} states); \
+             the SPG's period {:.2} ms ({:.0} Hz)",
+            ms(measured.period),
+            measured.rate(),
+            ms(measured.jitter),
+            measured.states,
+            ms(dt),
+            1.0 / dt
+        );
+    }
+    if measured.period <= SLOWER * dt {
+        return Ok(None);
+    }
+    if !args.at_robot_rate {
+        bail!(
+            "{robot}: refused: its joint states come every {:.2} ms ({:.0} Hz), slower than the \
+             SPG's period of {:.2} ms ({:.0} Hz) in {}: each state would start one SPG period, \
+             and the scene would run {:.1} times slower than written. Set spg.dt to at least \
+             {:.4} s in the scene, or publish the joint states faster (joint_state_broadcaster's \
+             publish_rate), or pass --at-robot-rate to run the SPG at the robot's period",
+            ms(measured.period),
+            measured.rate(),
+            ms(dt),
+            1.0 / dt,
+            scene.path.display(),
+            measured.period / dt,
+            measured.period
+        );
+    }
+    let at_rate = Scene::load_at_spg_period(&scene.path, measured.period)?;
+    if !args.quiet {
+        println!(
+            "  --at-robot-rate: the SPG steps every {:.2} ms; the scene checked again at that \
+             period:",
+            ms(measured.period)
+        );
+        // A ROS 2 robot's states start the periods: the SPG's period is the cycle.
+        let bound = crate::step_bound::measure(&at_rate)?.for_robot_cycle(measured.period);
+        print!("{}", bound.describe());
+    }
+    eprint!("{}", super::check::ifc_report(&at_rate));
+    Ok(Some(at_rate))
+}
+
 /// The shared run: stage the outputs, observers on their own thread, the loop on the robot,
 /// then the summary and the staged files committed (as `.interrupted.*` when cut short).
+/// `clock` is what was measured of the robot's clock before, where its states come on it.
 fn drive(
     args: &DriveArgs,
     scene: &Scene,
     robot: &mut dyn IfcRobot,
     template: &spg_core::StepReport,
     extra: Option<&mut (dyn Observer + Send)>,
+    clock: Option<RobotClock>,
 ) -> Result<()> {
     let n = scene.model.dof();
     if !args.quiet {
@@ -442,18 +553,15 @@ fn drive(
     let stats = stats?;
     let mut summary = summary.finish(&scene.name, scene.spg.solver.kind, &stats, 0);
     summary.dropped_samples = dropped;
+    if let Some(clock) = clock {
+        summary.robot_state_period = Some(clock.state_period);
+        summary.at_robot_rate = clock.at_robot_rate;
+    }
     let cut_short = stats.interrupted || stats.robot_error.is_some();
     if let Some(r) = recorder {
-        let end = r.finish()?;
-        if let Some(bytes) = end.bytes {
-            summary.output_bytes = bytes;
-            let rbl = staged.temp("rbl");
-            spg_record::write_blueprint(&rbl, crate::record::APPLICATION, &scene.name)?;
-        }
+        finish_recording(r, &mut staged, scene, &mut summary)?;
     }
-    let json = staged.temp("summary.json");
-    std::fs::write(&json, serde_json::to_string_pretty(&summary)?)
-        .with_context(|| format!("{}: cannot write", json.display()))?;
+    write_summary(&mut staged, &summary)?;
     let written = staged.commit(cut_short)?;
     let mut report = format_summary(&summary);
     for path in &written {

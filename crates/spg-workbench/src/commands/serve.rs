@@ -10,7 +10,7 @@ use std::time::Duration;
 
 use anyhow::{Context, Result};
 
-use super::run::{STOP, install_interrupt_handler_saying};
+use crate::interrupt::{STOP, install_interrupt_handler_saying};
 
 /// Arguments of `spg serve`.
 #[derive(Debug, clap::Args)]

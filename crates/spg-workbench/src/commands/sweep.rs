@@ -138,8 +138,8 @@ fn run_points(args: &SweepRunArgs) -> Result<()> {
         record: args.record,
         quiet: args.quiet,
     };
-    super::run::install_interrupt_handler();
-    let report = crate::sweep::run::run(&sweep, &options, &super::run::STOP)?;
+    crate::interrupt::install_interrupt_handler();
+    let report = crate::sweep::run::run(&sweep, &options, &crate::interrupt::STOP)?;
     println!(
         "sweep {}: {} points in shard {}/{}, {} already done, {} run ({} not ok); results in {}",
         sweep.path.display(),
@@ -163,11 +163,11 @@ fn run_points(args: &SweepRunArgs) -> Result<()> {
                 .display()
         );
     }
-    if report.interrupted || super::run::STOP.load(Ordering::SeqCst) {
+    if report.interrupted || crate::interrupt::STOP.load(Ordering::SeqCst) {
         println!(
             "  interrupted: the points in flight were not kept; run the same command again to resume"
         );
-        std::process::exit(super::run::INTERRUPTED_EXIT_CODE);
+        std::process::exit(crate::interrupt::INTERRUPTED_EXIT_CODE);
     }
     Ok(())
 }

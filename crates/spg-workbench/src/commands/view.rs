@@ -9,7 +9,7 @@ use std::time::Duration;
 use anyhow::{Context, Result, bail};
 use spg_record::{ViewServer, ViewSource};
 
-use super::run::{STOP, install_interrupt_handler_saying};
+use crate::interrupt::{STOP, install_interrupt_handler_saying};
 
 /// The viewer page's port unless told otherwise.
 pub const DEFAULT_PORT: u16 = 9090;

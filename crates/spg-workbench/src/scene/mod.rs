@@ -4,7 +4,6 @@
 //! couples.
 
 mod build;
-mod error;
 pub mod format;
 mod stability;
 
@@ -15,8 +14,8 @@ use spg_core::{Environment, SetPointGenerator, SpgConfig, SpgError, Stack};
 use spg_robot::RobotModel;
 use spg_sim::{ObstacleEvent, SimConfig, SimRobot, Simulation};
 
+pub use crate::error::SceneError;
 pub use build::{DEFAULT_IFC_PRESET, IFC_PRESETS, ifc_preset};
-pub use error::SceneError;
 pub use format::SceneFile;
 pub use stability::JointVerdict;
 
@@ -60,6 +59,18 @@ impl Scene {
     pub fn from_text(path: impl AsRef<Path>, text: &str) -> Result<Scene, SceneError> {
         let path = path.as_ref();
         Scene::checked(path, parse(path, text)?)
+    }
+
+    /// The scene of the file at `path` with its SPG period `spg.dt` set to `dt`, checked again
+    /// as a whole (the gains, the tank, the phases at that period): what `spg drive
+    /// --at-robot-rate` runs on a robot whose states come slower than the scene's period.
+    pub fn load_at_spg_period(path: impl AsRef<Path>, dt: f64) -> Result<Scene, SceneError> {
+        let path = path.as_ref();
+        let text = std::fs::read_to_string(path)
+            .map_err(|e| SceneError::new(path, "", format!("cannot read the scene: {e}")))?;
+        let mut file = parse(path, &text)?;
+        file.spg.dt = dt;
+        Scene::checked(path, file)
     }
 
     /// Checks a scene given as a document (the scene format's tables as JSON values: what the

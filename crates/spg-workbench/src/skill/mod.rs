@@ -21,7 +21,7 @@ use spg_core::{Stack, StepReport};
 pub use sequencer::{Firing, Sequencer, Switch, Transition, describe, outcome, signal_value};
 
 use self::format::{ConditionSpec, GuardSpec, PhaseSpec};
-use crate::scene::SceneError;
+use crate::error::SceneError;
 
 /// What a monitor reads.
 #[derive(Debug, Clone, Copy, PartialEq)]

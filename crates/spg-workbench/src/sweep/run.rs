@@ -184,7 +184,7 @@ fn run_point(
             extra.push(r);
         }
         let (mut summary, stats) =
-            crate::commands::run::run_scene(&scene, None, extra, &mut |_, _| {}, stop)?;
+            crate::output::run_scene(&scene, None, extra, &mut |_, _| {}, stop)?;
         if stats.interrupted {
             return Ok(None);
         }

@@ -1,4 +1,6 @@
-//! Scene errors: the file, the key path, the line where known, and the reason.
+//! Scene errors: the file, the key path, the line where known, and the reason. A module of its
+//! own: the scene reader and the application's phases (`skill`), which the scene reader builds,
+//! both report them, and neither need import the other for it.
 
 use std::fmt;
 use std::path::PathBuf;
