@@ -12,7 +12,8 @@
 //! relax-pass friction, every limit row); `…_franka_preset`, the same arm as the `franka` IFC preset
 //! has a robot (`assets/ifc/franka.toml`: its discrete 1 kHz law one cycle late and rate limited,
 //! applied as held joint torques, its drives' rotor inertia and dry friction), against `contact`,
-//! the ideal robot.
+//! the ideal robot; `…_surface`, the table with a surface (the `table` material's 5·10⁴ N/m,
+//! 60 N s/m: its collider on a plate on the layer) against `contact`'s engine contact.
 
 use std::hint::black_box;
 
@@ -53,6 +54,7 @@ fn sim_step(c: &mut Criterion) {
         merge_fixed_links: false,
         friction_in_bias_pass: false,
         prune_idle_limits: false,
+        surface: None,
     };
     contact(&mut group, "contact_old_stepping", old, true);
     let franka = Stepping {
@@ -60,6 +62,14 @@ fn sim_step(c: &mut Criterion) {
         ..Stepping::default()
     };
     contact(&mut group, "contact_franka_preset", franka, true);
+    let surface = Stepping {
+        surface: Some(spg_sim::Surface {
+            stiffness: 5.0e4,
+            damping: 60.0,
+        }),
+        ..Stepping::default()
+    };
+    contact(&mut group, "contact_surface", surface, true);
     group.finish();
 }
 
@@ -74,6 +84,8 @@ struct Stepping {
     merge_fixed_links: bool,
     friction_in_bias_pass: bool,
     prune_idle_limits: bool,
+    /// The table's surface (none: the engine's own contact).
+    surface: Option<spg_sim::Surface>,
 }
 
 impl Default for Stepping {
@@ -86,6 +98,7 @@ impl Default for Stepping {
             merge_fixed_links: SimConfig::DEFAULT_MERGE_FIXED_LINKS,
             friction_in_bias_pass: SimConfig::DEFAULT_FRICTION_IN_BIAS_PASS,
             prune_idle_limits: SimConfig::DEFAULT_PRUNE_IDLE_LIMITS,
+            surface: None,
         }
     }
 }
@@ -113,6 +126,7 @@ fn contact(
     }
     let mut table = Obstacle::table(tip.x, tip.y, tip.z - 0.015, Vector3::new(0.6, 0.8, 0.1));
     table.friction = 0.3;
+    table.surface = stepping.surface;
     config.obstacles.push(table);
     let mut sim = Simulation::new(config).unwrap();
     // Press down (A2 and A4 bend further) and start sliding sideways (A1 turns).

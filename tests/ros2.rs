@@ -810,8 +810,12 @@ fn late_joint_states_are_counted_and_too_many_in_a_row_stop_the_run_keeping_the_
     let late = s["late_states"].as_u64().unwrap();
     let stale = s["stale_periods"].as_u64().unwrap();
     let periods = s["steps"].as_u64().unwrap();
+    // Every injected late state is counted (at least a tenth of the periods, less a fiftieth for
+    // the run's first and last); a peer on a loaded machine is also late by itself now and then
+    // (278 of 2000 with a build running beside it), so the count may exceed the injected ones,
+    // but not double them: counting stale periods as late states would give ten times as many.
     assert!(
-        late.abs_diff(periods / 10) <= periods / 50,
+        late + periods / 50 >= periods / 10 && late <= periods / 5,
         "{late} late states in {periods} periods: {s}"
     );
     assert!(

@@ -525,3 +525,51 @@ fn robot_ifc_mistakes_name_their_key() {
         &["robot.ifc.lowpass_hz", "must be positive (0: none)"],
     );
 }
+
+#[test]
+fn surface_mistakes_name_the_obstacle_and_key() {
+    let table = "position = [0.5, -0.1, 0.1668]\nfriction = 0.3";
+    for (name, keys, expected) in [
+        (
+            "zero_stiffness",
+            "stiffness = 0.0",
+            &["obstacles[0].stiffness", "'table'", "must be positive"][..],
+        ),
+        (
+            "negative_stiffness",
+            "stiffness = -5e4",
+            &["obstacles[0].stiffness", "must be positive"],
+        ),
+        (
+            "damping_ratio_out_of_range",
+            "stiffness = 5e4\ndamping_ratio = 1.5",
+            &["obstacles[0].damping_ratio", "'table'", "must be in [0, 1]"],
+        ),
+        (
+            "both_dampings",
+            "stiffness = 5e4\ndamping = 10.0\ndamping_ratio = 0.1",
+            &["obstacles[0].damping_ratio", "not both"],
+        ),
+        (
+            "negative_damping",
+            "material = \"foam\"\ndamping = -1.0",
+            &["obstacles[0].damping", "non-negative"],
+        ),
+        (
+            "damping_without_surface",
+            "damping = 10.0",
+            &["obstacles[0].damping", "needs a surface"],
+        ),
+        (
+            "unknown_material",
+            "material = \"granite\"",
+            &["obstacles[0].material", "no material 'granite'", "foam"],
+        ),
+    ] {
+        fails(
+            name,
+            |s| s.edit(table, &format!("{table}\n{keys}")),
+            expected,
+        );
+    }
+}

@@ -74,7 +74,7 @@ fn grids_zips_ranges_and_seeded_draws_expand_as_specified() {
     let p = &sweep.points[4];
     let scene = sweep.scene(p).unwrap();
     assert!(matches!(scene.file.robot.stiffness, PerJoint::All(k) if k == 200.0));
-    assert_eq!(scene.file.obstacles[0].friction, 0.3);
+    assert_eq!(scene.file.obstacles[0].friction, Some(0.3));
     let hashes: std::collections::BTreeSet<_> = sweep.points.iter().map(|p| &p.hash).collect();
     assert_eq!(hashes.len(), 6);
 

@@ -166,3 +166,37 @@ pub fn free_joint_inertia(
         .inverse();
     Ok((0..n).map(|i| 1.0 / inverse[(i, i)]).collect())
 }
+
+/// The mass the tip frame's origin shows along the unit `direction` (base frame) at `q`, with
+/// the drives' reflected rotor inertia `armature` (empty: none) and every joint free:
+/// `1 / (dᵀ J_v (M(q) + diag(a))⁻¹ J_vᵀ d)` (the robot's Cartesian inertia along d, kg). What a
+/// surface feels of the arm when the tool touches it along `direction`: infinite where the
+/// joints cannot move the tip that way.
+pub fn tip_effective_mass(
+    model: &RobotModel,
+    q: &[f64],
+    armature: &[f64],
+    direction: &Vector3<f64>,
+) -> Result<f64, ModelError> {
+    let n = model.dof();
+    let mut data = RobotData::new(model);
+    crate::forward_kinematics(model, &mut data, q)?;
+    let mut m = DMatrix::zeros(n, n);
+    mass_matrix(model, &mut data, &mut m)?;
+    for i in 0..n {
+        m[(i, i)] += armature.get(i).copied().unwrap_or(0.0);
+    }
+    let mut jacobian = crate::Jacobian::zeros(n);
+    crate::frame_jacobian(model, &data, model.tip_frame(), &mut jacobian)?;
+    let row = direction.transpose() * jacobian.fixed_rows::<3>(0);
+    let solved = m
+        .cholesky()
+        .ok_or(ModelError::MassNotPositiveDefinite)?
+        .solve(&row.transpose());
+    let mobility = (row * solved)[(0, 0)];
+    Ok(if mobility > 0.0 {
+        1.0 / mobility
+    } else {
+        f64::INFINITY
+    })
+}

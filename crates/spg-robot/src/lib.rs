@@ -22,6 +22,7 @@ mod urdf;
 pub use data::RobotData;
 pub use dynamics::{
     damping_for_ratio, free_joint_inertia, gravity_torque, mass_matrix, potential_energy,
+    tip_effective_mass,
 };
 pub use error::ModelError;
 pub use kinematics::{forward_kinematics, frame_jacobian};

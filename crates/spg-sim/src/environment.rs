@@ -3,6 +3,7 @@
 use nalgebra::{UnitQuaternion, Vector3};
 
 use crate::error::SimError;
+use crate::surface::Surface;
 
 /// The shape of an obstacle, centred on its pose: the robot model's primitive geometry (cylinders
 /// and capsules along the pose's z axis), one type for the robot's links, the SPG's obstacles and
@@ -24,6 +25,10 @@ pub struct Obstacle {
     pub friction: f64,
     /// Restitution of contacts with the robot (0: no bounce).
     pub restitution: f64,
+    /// The surface's contact law along the obstacle's normal (its local z axis: a table's top
+    /// face), or `None` for the engine's own rigid contact (rapier's contact softness against a
+    /// fixed body, the obstacles before surfaces; the crate documentation, "Surfaces").
+    pub surface: Option<Surface>,
 }
 
 impl Obstacle {
@@ -36,6 +41,7 @@ impl Obstacle {
             rotation: UnitQuaternion::identity(),
             friction: 0.5,
             restitution: 0.0,
+            surface: None,
         }
     }
 
@@ -91,6 +97,9 @@ impl Obstacle {
                 format!("{field}.restitution"),
                 format!("must be in [0, 1], got {}", self.restitution),
             ));
+        }
+        if let Some(surface) = &self.surface {
+            surface.validate(field)?;
         }
         Ok(())
     }

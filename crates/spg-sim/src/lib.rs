@@ -25,6 +25,40 @@
 //! Depends on rapier3d, rapier3d-urdf, parry3d, the robot model and the robot interface; it
 //! must not depend on the set-point generator or the recorder.
 //!
+//! # Surfaces
+//! An obstacle may have a surface ([`Obstacle::surface`], [`Surface`]): a Kelvin–Voigt layer of
+//! stiffness k (N/m) and damping c (N s/m) along its normal (its local z axis, a table's top),
+//! the law a user can look up or measure (`F = k δ + c δ̇` while compressed, zero once it would
+//! pull). rapier's own contact cannot carry that law: its softness is a natural frequency and a
+//! damping ratio, mass-normalised (a stiffness in N/m would need the contact's effective mass,
+//! which changes with the arm's pose), and it is integrated implicitly, which takes energy out of
+//! an oscillation (backward Euler's amplitude falls by `1/√(1 + (ωh)²)` a step: about 15 % by a
+//! touchdown's peak at ten steps per contact, by that estimate). So the simulator gives the law an element of its own: the obstacle's
+//! collider rides on a plate free to move along the normal (a one-joint multibody from a fixed
+//! anchor at the obstacle's pose); the layer's damping is the joint's (implicit in the
+//! multibody's dynamics, so a tool on the plate is damped with it) and its stiffness a force on
+//! the plate from the deflection at each step's start (explicit: symplectic Euler, which keeps
+//! the oscillation's energy). Contacts between moving bodies — the robot's links and the plates,
+//! the only such contacts, self-contacts being off — are made rigid where any obstacle has a
+//! surface, so the layer is the contact's only compliance. The plate's mass is `k h²/3` for a
+//! substep h ([`Surface::plate_mass`]: the free plate oscillates at `ω h = √3`, inside the
+//! explicit spring's limit of 2): 1.7 % of a 2 kg tool at 10⁵ N/m, less for softer surfaces.
+//! Friction is rapier's, as on any obstacle. Why not a force computed per contact point from
+//! the penetration (a penalty contact): rapier's friction is bounded by its own normal impulse,
+//! so the friction cone would have to be rebuilt beside it, and the slide the engines agree on
+//! today would change with it.
+//!
+//! Checked against the closed form ([`Surface::touchdown`]; `tests/surface_drop.rs`, a 2 kg mass
+//! on the robot's kind of body dropped at 0.05 and 0.2 m/s at 1 ms steps): peak force, contact
+//! duration and rebound speed within 5 % from 10³ to 3·10⁴ N/m at ζ ≤ 0.2; at 10⁵ N/m (a
+//! contact of 14 steps) within 7 % at ζ ≤ 0.1, the peak 2–6 % low (the plate's mass and the
+//! damper's implicit step). A contact shorter than [`surface::RESOLVED_CONTACT_STEPS`] steps is
+//! not resolved: `spg check` says so for a scene's surfaces, with the tool's mass along the
+//! normal and the touchdown the law predicts. An obstacle without a surface keeps the engine's
+//! own contact, near-rigid: a touchdown stops the tool within about a step
+//! ([`drop::drop_on`] with `None`). A physics step with a surface under the tool costs about
+//! what one without does (`sim_step/contact_surface` against `sim_step/contact`, benches/README.md).
+//!
 //! # Stepping: what a setting buys and costs
 //! The scenes step 1 ms with one substep of 4 contact-solver iterations, the joints driven by the
 //! multibody's implicit joint springs ([`JointDrive::Spring`]; `run.physics_dt`, `run.substeps`,
@@ -116,6 +150,7 @@
 //! in contact the narrow phase is about 7 % of a step.
 
 mod config;
+pub mod drop;
 mod environment;
 mod error;
 pub mod ifc;
@@ -123,6 +158,7 @@ mod merge;
 mod readout;
 mod robot;
 mod sim;
+pub mod surface;
 
 pub use config::{JointDrive, SimConfig};
 pub use environment::{Obstacle, Shape};
@@ -131,3 +167,4 @@ pub use ifc::{DiscreteLaw, Law, QdotSource, RobotIfc, RobotStop, Sensing};
 pub use readout::{ContactReading, Readout};
 pub use robot::{ObstacleEvent, SimRobot};
 pub use sim::{RUNAWAY_VELOCITY_FACTOR, Simulation};
+pub use surface::{Surface, Touchdown};

@@ -11,6 +11,7 @@ use crate::environment::{Obstacle, Shape};
 use crate::error::SimError;
 use crate::ifc::{ControllerState, Law, RobotIfc, RobotStop};
 use crate::readout::{ContactReading, Readout};
+use crate::surface::Surface;
 
 /// One actuated joint in the engine.
 struct EngineJoint {
@@ -51,6 +52,8 @@ pub struct Simulation {
     tool_links: Vec<bool>,
     collider_link: std::collections::HashMap<ColliderHandle, usize>,
     obstacle_colliders: Vec<ColliderHandle>,
+    /// The plates of the obstacles that have a surface, each on its Kelvin–Voigt layer.
+    plates: Vec<Plate>,
     tip: (RigidBodyHandle, Isometry3<f64>),
     q_v: Vec<f64>,
     /// The robot's own controller: the set-point it received, a discrete law's state.
@@ -239,11 +242,8 @@ impl Simulation {
             (link_bodies[i], offset)
         };
 
-        let obstacle_colliders = config
-            .obstacles
-            .iter()
-            .map(|o| insert_obstacle(&mut world, o))
-            .collect();
+        let substep = config.dt / config.substeps as f64;
+        let (obstacle_colliders, plates) = insert_obstacles(&mut world, &config.obstacles, substep);
 
         let controller = ControllerState::new(&config.ifc, config.dt, &config.q0);
         let mut sim = Simulation {
@@ -271,6 +271,7 @@ impl Simulation {
             tool_links,
             collider_link,
             obstacle_colliders,
+            plates,
             tip,
         };
         sim.attach_motors();
@@ -550,6 +551,9 @@ impl Simulation {
         self.controller.step_in_cycle =
             (self.controller.step_in_cycle + 1) % self.controller.cycle_steps;
         self.drive_joints();
+        for plate in &self.plates {
+            plate.apply_layer_force(&mut self.world);
+        }
         self.world.step();
     }
 
@@ -658,13 +662,17 @@ impl Simulation {
         position: Vector3<f64>,
         rotation: UnitQuaternion<f64>,
     ) {
-        let parent = self.world.colliders[self.obstacle_colliders[k]]
-            .parent()
-            .expect("obstacles have a body");
         let pose = to_pose(&Isometry3::from_parts(
             Translation3::from(position),
             rotation,
         ));
+        if let Some(plate) = self.plates.iter().find(|p| p.obstacle == k) {
+            plate.move_anchor(&mut self.world, pose);
+            return;
+        }
+        let parent = self.world.colliders[self.obstacle_colliders[k]]
+            .parent()
+            .expect("obstacles have a body");
         self.world.bodies[parent].set_position(pose, true);
     }
 
@@ -702,12 +710,145 @@ fn motor_data<'a>(world: &'a mut PhysicsWorld, j: &EngineJoint) -> &'a mut Gener
     &mut mb.link_mut(j.link_id).expect("valid link").joint.data
 }
 
-/// A fixed body with one collider for an obstacle; friction and restitution combine by
-/// `Multiply` with the robot's 1.0, so the obstacle's own values apply.
-fn insert_obstacle(world: &mut PhysicsWorld, o: &Obstacle) -> ColliderHandle {
-    let body = world.bodies.insert(RigidBodyBuilder::fixed().pose(to_pose(
-        &Isometry3::from_parts(Translation3::from(o.position), o.rotation),
-    )));
+/// The obstacles in the engine: a fixed body with one collider each, or, for an obstacle with a
+/// surface, its collider on a plate that rests on the surface's layer ([`Plate`]). Where any
+/// obstacle has a surface, contacts between two moving bodies (the robot's and a plate, the
+/// only such contacts: self-contacts are off) are made rigid, so that the layer alone yields.
+pub(crate) fn insert_obstacles(
+    world: &mut PhysicsWorld,
+    obstacles: &[Obstacle],
+    substep: f64,
+) -> (Vec<ColliderHandle>, Vec<Plate>) {
+    let mut colliders = Vec::with_capacity(obstacles.len());
+    let mut plates = Vec::new();
+    for (k, o) in obstacles.iter().enumerate() {
+        let pose = to_pose(&Isometry3::from_parts(
+            Translation3::from(o.position),
+            o.rotation,
+        ));
+        let anchor = world.bodies.insert(RigidBodyBuilder::fixed().pose(pose));
+        let Some(surface) = o.surface else {
+            let collider = obstacle_collider(o);
+            colliders.push(
+                world
+                    .colliders
+                    .insert_with_parent(collider, anchor, &mut world.bodies),
+            );
+            continue;
+        };
+        let plate = Plate::insert(world, k, anchor, pose, &surface, substep);
+        colliders.push(world.colliders.insert_with_parent(
+            obstacle_collider(o),
+            plate.body,
+            &mut world.bodies,
+        ));
+        plates.push(plate);
+    }
+    if !plates.is_empty() {
+        world.integration_parameters.contact_softness = RIGID_CONTACT;
+    }
+    (colliders, plates)
+}
+
+/// The softness of a contact between two moving bodies where obstacles have surfaces: stiff
+/// enough that the contact corrects its whole penetration in one step and barely softens its
+/// impulses (rapier's own default for joints, 10⁶ Hz at ζ = 1), so that a tool on a plate moves
+/// with it and the plate's layer is the contact's only compliance.
+const RIGID_CONTACT: SpringCoefficients<Real> = SpringCoefficients {
+    natural_frequency: 1.0e6,
+    damping_ratio: 1.0,
+};
+
+/// An obstacle with a surface in the engine: its collider on a plate of mass
+/// [`Surface::plate_mass`], free to move along the obstacle's normal on a one-joint multibody
+/// from a fixed anchor at the obstacle's pose. The layer's damping is the joint's (implicit in
+/// the multibody's dynamics, so a tool on the plate is damped with it); its stiffness is a force
+/// on the plate from the displacement at each step's start, explicit, which keeps the layer's
+/// oscillation undamped by the integration (the crate documentation, "Surfaces").
+pub(crate) struct Plate {
+    obstacle: usize,
+    joint: MultibodyJointHandle,
+    body: RigidBodyHandle,
+    anchor: RigidBodyHandle,
+    stiffness: f64,
+}
+
+impl Plate {
+    fn insert(
+        world: &mut PhysicsWorld,
+        obstacle: usize,
+        anchor: RigidBodyHandle,
+        pose: Pose,
+        surface: &Surface,
+        substep: f64,
+    ) -> Plate {
+        let mass = surface.plate_mass(substep) as f32;
+        let body = world.bodies.insert(
+            RigidBodyBuilder::dynamic()
+                .pose(pose)
+                .gravity_scale(0.0)
+                .can_sleep(false)
+                .additional_mass_properties(MassProperties::new(
+                    Vector::ZERO,
+                    mass,
+                    Vector::splat(mass * 1e-2),
+                )),
+        );
+        let joint = world
+            .multibody_joints
+            .insert(anchor, body, PrismaticJointBuilder::new(Vector::Z), true)
+            .expect("a plate's joint closes no loop");
+        let (mb, link) = world
+            .multibody_joints
+            .get_mut(joint)
+            .expect("inserted above");
+        let dof = mb.link(link).expect("inserted above").assembly_id();
+        mb.damping_mut()[dof] = surface.damping as f32;
+        Plate {
+            obstacle,
+            joint,
+            body,
+            anchor,
+            stiffness: surface.stiffness,
+        }
+    }
+
+    /// The plate's displacement along the normal, into the obstacle (m), and its rate (m/s).
+    pub(crate) fn deflection(&self, world: &PhysicsWorld) -> (f64, f64) {
+        let (mb, link) = world
+            .multibody_joints
+            .get(self.joint)
+            .expect("valid handle");
+        let link = mb.link(link).expect("valid link");
+        let x = link.joint().coords()[0] as f64;
+        let v = mb.joint_velocity(link)[0] as f64;
+        (-x, -v)
+    }
+
+    /// The layer's spring on the plate for the coming step: `k δ` back out along the normal.
+    pub(crate) fn apply_layer_force(&self, world: &mut PhysicsWorld) {
+        let (depth, _) = self.deflection(world);
+        let normal = world.bodies[self.anchor].position().rotation * Vector::Z;
+        let rb = &mut world.bodies[self.body];
+        rb.reset_forces(false);
+        rb.add_force(normal * (self.stiffness * depth) as f32, false);
+    }
+
+    /// Moves the plate's anchor to `pose`, the plate with it.
+    fn move_anchor(&self, world: &mut PhysicsWorld, pose: Pose) {
+        world.bodies[self.anchor].set_position(pose, true);
+        let (mb, _) = world
+            .multibody_joints
+            .get_mut(self.joint)
+            .expect("valid handle");
+        mb.forward_kinematics(&world.bodies, true);
+        mb.update_rigid_bodies(&mut world.bodies, true);
+    }
+}
+
+/// An obstacle's collider; friction and restitution combine by `Multiply` with the robot's 1.0,
+/// so the obstacle's own values apply.
+fn obstacle_collider(o: &Obstacle) -> Collider {
     let builder = match o.shape {
         Shape::Box { size } => ColliderBuilder::cuboid(
             size.x as f32 / 2.0,
@@ -725,13 +866,11 @@ fn insert_obstacle(world: &mut PhysicsWorld, o: &Obstacle) -> ColliderHandle {
             ColliderBuilder::capsule_z(length as f32 / 2.0, radius as f32)
         }
     };
-    let collider = builder
+    builder
+        .density(0.0)
         .friction(o.friction as f32)
         .friction_combine_rule(CoefficientCombineRule::Multiply)
         .restitution(o.restitution as f32)
         .restitution_combine_rule(CoefficientCombineRule::Multiply)
-        .build();
-    world
-        .colliders
-        .insert_with_parent(collider, body, &mut world.bodies)
+        .build()
 }

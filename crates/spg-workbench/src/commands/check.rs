@@ -5,6 +5,7 @@ use std::path::PathBuf;
 use anyhow::Result;
 
 use crate::scene::Scene;
+use crate::scene::surface::SurfaceVerdict;
 
 /// Arguments of `spg check`.
 #[derive(Debug, clap::Args)]
@@ -29,6 +30,9 @@ pub fn run(args: &CheckArgs) -> Result<()> {
             scene.file.run.duration
         );
         print!("{}", ifc_report(&scene));
+        for verdict in SurfaceVerdict::of(&scene.model, &scene.sim) {
+            print!("{}", verdict.describe());
+        }
         if let Some(app) = &scene.application {
             print!("{}", app.describe());
         }

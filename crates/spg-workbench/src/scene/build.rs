@@ -12,6 +12,7 @@ use spg_robot::{RobotModel, read_urdf, urdf_rs};
 use spg_sim::{DiscreteLaw, Law, Obstacle, QdotSource, RobotIfc, Sensing, Shape, SimConfig};
 
 use super::format::{IfcSpec, LawName, PerJoint, QdotName, SceneFile, ShapeKind};
+use super::surface::SurfaceContext;
 use super::{Scene, SceneError};
 
 fn per_joint(path: &Path, key: &str, v: &PerJoint, n: usize) -> Result<Vec<f64>, SceneError> {
@@ -59,7 +60,13 @@ pub(super) fn scene(path: &Path, file: SceneFile) -> Result<Scene, SceneError> {
     let ifc = robot_ifc(path, &file.robot.ifc, model.dof())?;
     let (stiffness, damping) = ifc_gains(path, &file, &model, &ifc.armature)?;
     let spg = spg_config(path, &file, &model, &stiffness, &damping)?;
-    let obstacles = obstacles(path, &file)?;
+    let surfaces = SurfaceContext {
+        path,
+        model: &model,
+        q0: &file.robot.q0,
+        armature: &ifc.armature,
+    };
+    let obstacles = obstacles(path, &file, &surfaces)?;
     let sim = sim_config(path, &file, urdf, &model, &spg, obstacles, ifc)?;
     positive(path, "run.duration", file.run.duration)?;
     events(path, &file, &sim.obstacles)?;
@@ -311,7 +318,11 @@ fn spg_config(
 }
 
 /// `[[obstacles]]`.
-fn obstacles(path: &Path, file: &SceneFile) -> Result<Vec<Obstacle>, SceneError> {
+fn obstacles(
+    path: &Path,
+    file: &SceneFile,
+    surfaces: &SurfaceContext,
+) -> Result<Vec<Obstacle>, SceneError> {
     let mut obstacles = Vec::new();
     for (i, o) in file.obstacles.iter().enumerate() {
         let key = format!("obstacles[{i}]");
@@ -343,13 +354,16 @@ fn obstacles(path: &Path, file: &SceneFile) -> Result<Vec<Obstacle>, SceneError>
             },
         };
         let r = o.rpy_deg.map(f64::to_radians);
+        let rotation = UnitQuaternion::from_euler_angles(r[0], r[1], r[2]);
+        let (surface, friction) = surfaces.resolve(&key, o, &rotation)?;
         let obstacle = Obstacle {
             name: o.name.clone(),
             shape,
             position: Vector3::from(o.position),
-            rotation: UnitQuaternion::from_euler_angles(r[0], r[1], r[2]),
-            friction: o.friction,
+            rotation,
+            friction,
             restitution: o.restitution,
+            surface,
         };
         // The obstacle names its fields under the prefix it is given: the scene key.
         obstacle.validate(&key).map_err(|e| match e {

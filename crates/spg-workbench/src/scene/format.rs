@@ -220,16 +220,19 @@ pub struct ObstacleSpec {
     /// Orientation as roll, pitch, yaw (degrees, fixed axes x-y-z).
     #[serde(default)]
     pub rpy_deg: [f64; 3],
-    /// Coulomb friction coefficient (default 0.5).
-    #[serde(default = "default_friction")]
-    pub friction: f64,
+    /// Coulomb friction coefficient (default: the material's, else 0.5).
+    pub friction: Option<f64>,
     /// Restitution (default 0).
     #[serde(default)]
     pub restitution: f64,
-}
-
-fn default_friction() -> f64 {
-    0.5
+    /// A named surface of `assets/surfaces.toml` (its stiffness, damping and friction).
+    pub material: Option<String>,
+    /// The surface's normal stiffness (N/m; over the material's).
+    pub stiffness: Option<f64>,
+    /// The surface's normal damping (N s/m; over the material's).
+    pub damping: Option<f64>,
+    /// The surface's damping as a ratio for the tool's mass along the normal at `q0`.
+    pub damping_ratio: Option<f64>,
 }
 
 /// Obstacle shapes.

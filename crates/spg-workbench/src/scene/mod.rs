@@ -6,6 +6,7 @@
 mod build;
 pub mod format;
 mod stability;
+pub mod surface;
 
 use std::path::{Path, PathBuf};
 
