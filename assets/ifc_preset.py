@@ -7,8 +7,11 @@ simulate the same robot.
 not the IFC's D, which the law applies); `CONTACT_OPTION` the solver settings MuJoCo recommends
 against slip (XML reference, `option/cone` and `impratio`; "Preventing slip" in the modelling
 chapter): the elliptic friction cone with a large impratio; `obstacle_contact(timestep)` an
-obstacle's contact as the workbench's rapier table is: the time constant over which it pulls a
-penetration out, and a force that sets in continuously as the tool reaches the surface.
+obstacle's contact as the workbench's rapier table is on the engine's own contact: the time
+constant over which it pulls a penetration out, and a force that sets in continuously as the
+tool reaches the surface; `surface_contact(surface)` and `surface_solref(surface, model, body)`
+an obstacle with a surface (`assets/surfaces.toml`, read by `materials()`): its Kelvin–Voigt
+layer in N/m and N s/m, as rapier's plate realises it (below).
 """
 
 import math
@@ -87,3 +90,61 @@ def joint_parameters(name, n):
         {"armature": a, "frictionloss": f, "damping": d}
         for a, f, d in zip(armature, coulomb, viscous)
     ]
+
+
+# ---------------------------------------------------------------------------------------------
+# Surfaces with a stiffness (`assets/surfaces.toml`; the workbench's `spg_sim::Surface`): a
+# Kelvin–Voigt layer, F = k d + c d' along the obstacle's normal while pressed, zero once it
+# would pull.
+#
+# MuJoCo's contact is a constraint whose reference acceleration is `a_ref = -b v - k r`
+# (`solref = (-k, -b)`, the direct form), reached through an impedance d (`solimp`):
+# `a = (1 - d) a0 + d a_ref` in the contact's direction, where a0 is the acceleration without the
+# contact. Both are accelerations, not forces: the force is the contact's effective mass times
+# them. With a small constant impedance the constraint stops being a constraint: its
+# regularisation R = (1 - d)/d · Â dominates its inverse inertia A (Â: MuJoCo's approximation of
+# A from the bodies' `body_invweight0`, fixed per body), and the force becomes
+# f = (k_mj r + b_mj v) / ((1 - d) Â + d A) ≈ (k_mj r + b_mj v) / Â — a force law in N/m and
+# N s/m once `solref = (-k Â, -c Â)`, whatever the arm's configuration (A changes with it; Â
+# does not), and the contact dynamics are the layer's: `a = (1 - d) a0 − (k r + c v)/m_eff`, the
+# robot's own push felt fully at d → 0. At d = 0.01 the force is within about 1 % of the law
+# (the d·A term); a dropped 2 kg mass reproduces the closed form to 1–4 %
+# (crates/spg-py/tests/test_surface_drop.py).
+#
+# Â belongs to the pair of bodies in contact, while `solref` belongs to the obstacle's geom: the
+# numbers are exact for contacts with the tool's body (the body `tool_body` names), for which
+# `surface_solref` computes them once the model is compiled. Friction: the contact's friction
+# directions share the impedance, regularised by R / impratio: the elliptic cone with a large
+# `SURFACE_IMPRATIO` keeps a sliding tool's friction at μ f_n.
+SURFACE_IMPEDANCE = 0.01
+SURFACE_IMPRATIO = "100"
+
+
+def surface_contact(surface):
+    """A surfaced obstacle geom's MuJoCo contact attributes but its `solref` (which needs the
+    compiled model: `surface_solref`): priority over the robot's geoms, so that its impedance,
+    solref and friction are the contact's; the constant small impedance; no margin (the layer's
+    force is continuous in the depth)."""
+    d = f"{SURFACE_IMPEDANCE:g}"
+    return {"priority": "1", "margin": "0", "solimp": f"{d} {d} 0.001 0.5 2",
+            # A placeholder until `surface_solref`: the layer's numbers per unit Â.
+            "solref": f"{-surface['stiffness']:.6g} {-surface['damping']:.6g}"}
+
+
+def surface_solref(surface, model, tool_body):
+    """The direct `solref` (-k Â, -c Â) that makes an obstacle's contact with the body
+    `tool_body` (a name or an id) of the compiled `model` the Kelvin–Voigt layer `surface`
+    (`stiffness` N/m, `damping` N s/m): Â is the body's translational `body_invweight0`, as MuJoCo
+    regularises an elliptic contact's normal with it."""
+    import mujoco  # noqa: F401 (the model's module; only its arrays are read)
+    body = model.body(tool_body).id if isinstance(tool_body, str) else int(tool_body)
+    a_hat = float(model.body_invweight0[body, 0])
+    if not a_hat > 0.0:
+        raise ValueError(f"body {tool_body}: no translational inverse weight (is it fixed?)")
+    return (-surface["stiffness"] * a_hat, -surface["damping"] * a_hat)
+
+
+def materials():
+    """The named surfaces of `assets/surfaces.toml`, by name."""
+    with open(pathlib.Path(__file__).resolve().parent / "surfaces.toml", "rb") as f:
+        return tomllib.load(f)

@@ -62,7 +62,8 @@ import spg
 ROOT = pathlib.Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT / "assets"))
 from ifc_preset import (  # noqa: E402
-    CONTACT_OPTION, joint_parameters, obstacle_contact, preset as preset_keys)
+    CONTACT_OPTION, SURFACE_IMPRATIO, joint_parameters, obstacle_contact, preset as preset_keys,
+    surface_contact, surface_solref)
 from urdf_primitives import chain_mjcf  # noqa: E402
 
 CASES = [
@@ -184,7 +185,9 @@ def rapier(case, preset, out, duration=None):
 
 def obstacle_geom(o, timestep):
     """An MJCF geom of one of the scene's obstacles (base coordinates = MuJoCo's world), yielding
-    as the workbench's obstacles do at the physics step `timestep` (`obstacle_contact`)."""
+    as the workbench's obstacles do at the physics step `timestep`: its surface's Kelvin–Voigt
+    layer where it has one (`surface_contact`; `surface_solref` completes it once compiled), else
+    the engine contact matched to rapier's (`obstacle_contact`)."""
     x, y, z = o["position"]
     qx, qy, qz, qw = o["quaternion"]
     if o["shape"] == "box":
@@ -196,7 +199,8 @@ def obstacle_geom(o, timestep):
         size, kind = f"{o['radius']} {o['length'] / 2}", o["shape"]
     else:
         raise SystemExit(f"obstacle {o['name']}: shape {o['shape']} not modelled")
-    contact = " ".join(f'{k}="{v}"' for k, v in obstacle_contact(timestep).items())
+    attributes = surface_contact(o["surface"]) if o.get("surface") else obstacle_contact(timestep)
+    contact = " ".join(f'{k}="{v}"' for k, v in attributes.items())
     return (f'<geom name="{o["name"]}" type="{kind}" size="{size}" pos="{x} {y} {z}" '
             f'quat="{qw} {qx} {qy} {qz}" contype="0" conaffinity="1" condim="3" '
             f'friction="{o["friction"]} 0.005 0.0001" {contact}/>')
@@ -228,12 +232,14 @@ def mujoco_model(case, scene, gen, preset, rate_hz):
     assert names == gen.joint_names, (names, gen.joint_names)
     # The MuJoCo step is the preset's cycle, as the workbench's physics step is.
     geoms = "\n".join(obstacle_geom(o, 1.0 / rate_hz) for o in scene.obstacles)
+    surfaced = [o for o in scene.obstacles if o.get("surface")]
+    impratio = SURFACE_IMPRATIO if surfaced else CONTACT_OPTION["impratio"]
     body_lines = "\n".join(bodies)
     xml = f"""
 <mujoco model="{scene.name}">
   <compiler angle="radian" eulerseq="XYZ" autolimits="true"/>
   <option timestep="{1.0 / rate_hz}" integrator="implicitfast" gravity="0 0 -9.81"
-          cone="{CONTACT_OPTION['cone']}" impratio="{CONTACT_OPTION['impratio']}"/>
+          cone="{CONTACT_OPTION['cone']}" impratio="{impratio}"/>
   <worldbody>
     {geoms}
 {body_lines}
@@ -250,7 +256,19 @@ def mujoco_model(case, scene, gen, preset, rate_hz):
     # contacts are those of an arm without its drives (softer: the FR3's wrist at 8153 against
     # 4.86, joint 7's inverse weight).
     mujoco.mj_setConst(m, mujoco.MjData(m))
+    # The surfaces' layers in N/m for the tool's body, from the inverse weights just computed.
+    for o in surfaced:
+        m.geom_solref[m.geom(o["name"]).id] = surface_solref(o["surface"], m, tool_body(m, robot["tip"]))
     return m, joint_limits(urdf, names, "effort"), joint_limits(urdf, names, "velocity")
+
+
+def tool_body(m, tip):
+    """The body that carries the scene's tip link's collision geometry: the tip link's own body,
+    or the nearest ancestor with geoms."""
+    body = m.body(tip).id
+    while body > 0 and not any(m.geom_bodyid == body):
+        body = m.body_parentid[body]
+    return body
 
 
 def contact_force(m, data, obstacles):
@@ -361,7 +379,9 @@ def fci(case, spg_bin, python, out, duration=None):
     server = subprocess.Popen(
         [python, str(ROOT / "tests/franka/sim_server.py"), "--port", str(port),
          "--contacts", str(contacts), "--table", *map(str, table["position"]),
-         *map(str, table["size"]), "--friction", str(table["friction"])],
+         *map(str, table["size"]), "--friction", str(table["friction"]),
+         *(["--surface", str(table["surface"]["stiffness"]), str(table["surface"]["damping"])]
+           if table.get("surface") else [])],
         stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
     try:
         deadline = time.time() + 90

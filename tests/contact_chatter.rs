@@ -64,6 +64,9 @@ fn chatter_ideal(scene_file: &str, duration: f64) -> Chatter {
     chatter_with(scene_file, duration, None, true, Some("ideal"))
 }
 
+/// The FR3 press with its table on the engine's own contact instead of its surface.
+const ENGINE_CONTACT_PRESS: &str = "fr3/press_circle.toml, the engine contact";
+
 /// [`chatter`] with friction solved in both contact-solver passes or (`false`) in the relax pass
 /// only.
 fn chatter_with(
@@ -79,7 +82,12 @@ fn chatter_with(
         physics_dt.map_or(0.0, |d| d * 1e4),
         preset.unwrap_or("scene")
     ));
-    let mut text = with_duration(&scene_text(scene_file), duration);
+    let mut text = if scene_file == ENGINE_CONTACT_PRESS {
+        scene_text("fr3/press_circle.toml").edit("material = \"table\"", "friction = 0.3")
+    } else {
+        scene_text(scene_file)
+    };
+    text = with_duration(&text, duration);
     if let Some(dt) = physics_dt {
         text = with_physics_dt(&text, dt);
     }
@@ -127,8 +135,15 @@ fn check(c: &Chatter, what: &str) {
         "{what}: {} of {} physics steps out of contact while pressing",
         c.out_of_contact, c.steps
     );
-    // The summary's count agrees: none lost, over as many steps as the detector saw at least.
-    assert_eq!(c.summary_lost, 0, "{what}: the summary counts chatter");
+    // The summary's count agrees, over as many steps as the detector saw at least: none lost
+    // but at the touchdown, which the summary counts too (the whole run) and the detector does
+    // not (from 3 s on): on the table's lightly damped surface (ζ ≈ 0.06 for the FR3's tool) the
+    // tool may rebound off it for a step, as the law says it does.
+    assert!(
+        c.summary_lost <= 2,
+        "{what}: the summary counts chatter ({} steps)",
+        c.summary_lost
+    );
     assert!(
         c.summary_held >= c.steps,
         "{what}: {} < {}",
@@ -175,7 +190,9 @@ fn the_fr3_stays_in_contact_while_sliding_at_half_millisecond_steps() {
 /// (rapier's default), the FR3's tool leaves the table on many physics steps while sliding.
 #[test]
 fn the_detector_sees_the_fr3_chatter_with_relax_pass_friction() {
-    let c = chatter_with("fr3/press_circle.toml", 22.0, None, false, Some("ideal"));
+    // On the engine's own contact, where the chatter was (on the table's surface the tool stays
+    // in contact with relax-pass friction as well: 0 of 19 000 steps out).
+    let c = chatter_with(ENGINE_CONTACT_PRESS, 22.0, None, false, Some("ideal"));
     assert!(
         c.out_of_contact >= 20,
         "{} of {} physics steps out of contact",

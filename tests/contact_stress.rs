@@ -9,6 +9,7 @@ use proptest::prelude::*;
 use proptest::test_runner::{Config, RngSeed};
 use spg_workbench::runner::{self, Observer, RunStats, Sample};
 use spg_workbench::scene::Scene;
+use spg_workbench::scene::surface::SurfaceVerdict;
 
 /// What every case must satisfy, gathered step by step.
 #[derive(Default)]
@@ -170,8 +171,8 @@ fn variant(
             &format!("size = {size:?}\nposition = {centre:?}"),
         )
         .edit(
-            "friction = 0.3\n\n# The obstacle",
-            &format!("friction = {friction}\n\n# The obstacle"),
+            "friction 0.3\n\n# The obstacle",
+            &format!("friction 0.3\nfriction = {friction}\n\n# The obstacle"),
         )
         .edit("stiffness = 200.0", &format!("stiffness = {stiffness}"))
         .edit("target = [10.0]", &format!("target = [{force}]"))
@@ -334,12 +335,47 @@ fn tracking_resumes_when_the_obstacle_is_removed() {
 #[test]
 fn a_table_raised_into_the_tip_is_met_with_bounded_force() {
     let dir = temp_dir("raised");
-    let text = scene_text("table1_a.toml").edit(
-        "[run]",
-        "[[events]]\nt = 3.0\nobstacle = \"table\"\nposition = [0.5, -0.1, 0.1718]\n\n[run]",
+    let raise = "[[events]]\nt = 3.0\nobstacle = \"table\"\nposition = [0.5, -0.1, 0.1718]\n";
+    // On the table's surface, the table rising 5 mm in 50 ms (0.1 m/s): the surface's layer
+    // takes the blow, and the stack's 10 N holds on average once it has passed.
+    let surfaced =
+        scene_text("table1_a.toml").edit("[run]", &format!("{raise}speed = 0.1\n\n[run]"));
+    let surfaced = with_preset(&with_duration(&surfaced, 6.0), "ideal");
+    let (scene, inv, stats) = run(&dir, "raised_surface", &surfaced);
+    check("table raised, its surface", &scene, &inv, &stats, 5.5e-3);
+    // The blow is the law's: the tool (its mass along the normal, `spg check`'s) met at
+    // 0.1 m/s by the 5·10⁴ N/m layer, on top of the 10 N the stack presses with — 53.96 N
+    // measured (10 ms means) against 53.86 N predicted.
+    let verdict = &SurfaceVerdict::of(&scene.model, &scene.sim)[0];
+    let predicted = 10.0 + verdict.peak_per_speed * 0.1;
+    let peak = inv.peak_normal();
+    let after: Vec<f64> = inv
+        .trace
+        .iter()
+        .filter(|r| r.0 > 4.5)
+        .map(|r| r.3)
+        .collect();
+    let mean = after.iter().sum::<f64>() / after.len() as f64;
+    println!(
+        "raised table, its surface: peak 10 ms mean normal force {peak:.2} N (predicted \
+         {predicted:.2} N), mean {mean:.3} N after 4.5 s"
     );
-    // On the ideal robot, whose blow the bound below was measured on (the lbr preset's rotor
-    // inertia makes the arm heavier at the tool: 30.3 N there).
+    assert!(
+        (peak - predicted).abs() <= 0.15 * predicted,
+        "peak 10 ms mean normal force {peak} N against {predicted} N predicted"
+    );
+    // Back to the stack's 10 N (on h_s; the true force reads 0.6 N above it while the ideal
+    // robot slides: the damper's share, scenes/README.md).
+    assert!(
+        (mean - 10.0).abs() < 1.0,
+        "back to 10 N on average: {mean} N"
+    );
+    // The rest on the engine's own contact (near-rigid: the blow the bound below was measured
+    // with), the table jumping 5 mm at once, on the ideal robot (the lbr preset's rotor inertia
+    // makes the arm heavier at the tool: 30.3 N there).
+    let text = scene_text("table1_a.toml")
+        .edit("material = \"table\"", "friction = 0.3 #")
+        .edit("[run]", &format!("{raise}speed = 5.0\n\n[run]"));
     let text = with_preset(&with_duration(&text, 6.0), "ideal");
     let (scene, inv, stats) = run(&dir, "raised", &text);
     // The table jumps 5 mm into the tip: that much penetration, then pushed out.
@@ -355,11 +391,8 @@ fn a_table_raised_into_the_tip_is_met_with_bounded_force() {
         "{} samples after 4.5 s",
         settled.len()
     );
-    assert!(
-        settled.iter().all(|f| (f - 10.0).abs() < 1.0),
-        "back to 10 N: {:?}",
-        settled.first()
-    );
+    let worst = settled.iter().map(|f| (f - 10.0).abs()).fold(0.0, f64::max);
+    assert!(worst < 1.0, "back to 10 N: {worst} N off");
     // The jump is met with a bounded blow: the normal force as its mean over 10 ms (the tool's
     // impulse over the window: what an impact is, whatever the physics step) stays within 3 ×
     // the task's 10 N — the contact pushes the tip 5 mm out within a few milliseconds while the
@@ -443,7 +476,20 @@ fn the_tank_keeps_an_aggressive_stack_passive_and_without_it_the_bound_breaks() 
     let bound = |scene: &Scene, i: usize, t: f64| {
         scene.spg.tank.initial[i] + scene.spg.tank.shuffle_power[i] * t
     };
-    let (scene_off, inv_off, stats_off) = run(&dir, "without_tank", &ideal(aggressive(false)));
+    // Without the tank on the table's surface (lightly damped: ζ ≈ 0.05 for the LBR-IV's tool)
+    // the pumped energy has nowhere to go: the arm runs away and the robot stops itself.
+    let path = write_scene(&dir, "without_tank_surface.toml", &ideal(aggressive(false)));
+    let err = Scene::load(&path)
+        .and_then(|scene| runner::run(&scene, None, &mut [], |_, _| {}).map(|_| ()))
+        .expect_err("without the tank the arm runs away on the table's surface");
+    assert!(
+        err.to_string().contains("joint_velocity_violation"),
+        "{err}"
+    );
+    // On the engine's own contact (near-rigid, heavily damped) it does not run away but pours
+    // energy into the joints past the tank's bound.
+    let engine_contact = aggressive(false).edit("material = \"table\"", "friction = 0.3");
+    let (scene_off, inv_off, stats_off) = run(&dir, "without_tank", &ideal(engine_contact));
     check(
         "aggressive, tank off",
         &scene_off,

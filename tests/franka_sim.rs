@@ -41,11 +41,13 @@ struct Server {
 
 impl Server {
     fn start(dir: &Path, table: bool) -> Server {
-        Server::with_table(dir, table.then_some(TABLE))
+        let surface = press_table_surface();
+        Server::with_table(dir, table.then_some(TABLE), surface.filter(|_| table))
     }
 
-    /// A server whose scene has the table `table` (centre and size, m), if any.
-    fn with_table(dir: &Path, table: Option<[f64; 6]>) -> Server {
+    /// A server whose scene has the table `table` (centre and size, m), if any, with the
+    /// surface `surface` (stiffness N/m, damping N s/m; `None`: the engine contact).
+    fn with_table(dir: &Path, table: Option<[f64; 6]>, surface: Option<[f64; 2]>) -> Server {
         let python = std::env::var("SPG_FRANKA_SIM_PYTHON").unwrap_or_else(|_| "python3".into());
         let port = free_port();
         let contacts = dir.join(format!("contacts-{port}.csv"));
@@ -57,6 +59,9 @@ impl Server {
             .stderr(Stdio::null());
         if let Some(table) = table {
             cmd.arg("--table").args(table.map(|v| v.to_string()));
+        }
+        if let Some(surface) = surface {
+            cmd.arg("--surface").args(surface.map(|v| v.to_string()));
         }
         let child = cmd.spawn().unwrap_or_else(|e| {
             panic!("cannot start `{python}` ({e}): these tests need franka-sim 1.1.7 (SPG_FRANKA_SIM_PYTHON)")
@@ -261,6 +266,33 @@ fn pressing_on_the_table_over_fci_the_estimate_matches_mujocos_contact_force() {
     // tool's micrometre hops cleared the surface on about 2 % of the steps, each a step without
     // contact force: 1.8-2.1 N; on MuJoCo's default table 3.8-5.4 N.
     let slide = assert_slide_std(&press, &t_true, &f_true);
+    // The touchdown on the table's surface, as the fidelity matrix measures it (the largest
+    // 2 ms mean in the first second of contact): franka-sim's within 20 % of the workbench's
+    // rapier FR3 on the same surface (17.4 and 17.7 N in the matrix; on the engines' own
+    // contacts 9.2 and 58.0 N).
+    let rapier = {
+        let out = dir.join("rapier");
+        let o = spg(&[
+            "run",
+            "scenes/fr3/press_circle.toml",
+            "--duration",
+            "3",
+            "--out",
+            out.to_str().unwrap(),
+            "--quiet",
+        ]);
+        assert!(o.status.success(), "{}", text(&o));
+        let series = spg_record::read_series(&out.join("press_circle.rrd")).unwrap();
+        let f = &series["/plots/contact_force"];
+        let f_z: Vec<f64> = f.rows.iter().map(|r| r[2]).collect();
+        touchdown_peak(&f.times, &f_z, 0.002)
+    };
+    let franka_sim = touchdown_peak(&t_true, &f_true, 0.002);
+    eprintln!("touchdown peak: franka-sim {franka_sim:.2} N, rapier {rapier:.2} N");
+    assert!(
+        (franka_sim - rapier).abs() <= 0.2 * rapier.min(franka_sim),
+        "touchdown peak: franka-sim {franka_sim:.1} N, rapier {rapier:.1} N"
+    );
     let out_of_contact = t_true
         .iter()
         .zip(&f_true)
@@ -283,7 +315,7 @@ fn the_wipe_runs_its_phases_over_fci_sequenced_by_the_estimate() {
     let _turn = one_at_a_time();
     let dir = temp_dir("franka-wipe");
     // The table of `scenes/skills/fr3_wipe.toml`: its top 5 cm below the tool at q0.
-    let server = Server::with_table(&dir, Some([0.45, 0.0, 0.3753, 0.6, 0.8, 0.1]));
+    let server = Server::with_table(&dir, Some([0.45, 0.0, 0.3753, 0.6, 0.8, 0.1]), None);
     let out = dir.join("out");
     let o = drive(&[
         "scenes/skills/fr3_wipe.toml",

@@ -208,7 +208,7 @@ fn moved_and_removed_obstacles_are_recorded_at_their_event_times() {
     let dir = temp_dir("events");
     let text = with_duration(&scene_text("table1_c.toml"), 1.0).edit(
         "[run]",
-        "[[events]]\nt = 0.5\nobstacle = \"table\"\nposition = [0.5, -0.1, 0.1718]\n\n\
+        "[[events]]\nt = 0.5\nobstacle = \"table\"\nposition = [0.5, -0.1, 0.1718]\nspeed = 0.1\n\n\
          [[events]]\nt = 0.7\nobstacle = \"obstacle\"\nremove = true\n\n[run]",
     );
     let scene = write_scene(&dir, "events.toml", &text);
@@ -216,9 +216,10 @@ fn moved_and_removed_obstacles_are_recorded_at_their_event_times() {
     let o = spg(&["run", &scene, "--out", out.to_str().unwrap(), "--quiet"]);
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     let contents = spg_record::read_contents(&out.join("events.rrd")).unwrap();
-    // The table: its pose at t = 0 and its new pose at 0.5 s; the obstacle: its pose, then a
-    // recursive clear at 0.7 s (the 3D view no longer shows it).
-    assert_eq!(contents["/world/obstacles/table"].rows, 2);
+    // The table: its pose at t = 0 and along its 5 mm move at 0.1 m/s from 0.5 s, every 10 ms
+    // (5 poses); the obstacle: its pose, then a recursive clear at 0.7 s (the 3D view no
+    // longer shows it).
+    assert_eq!(contents["/world/obstacles/table"].rows, 1 + 5);
     assert_eq!(contents["/world/obstacles/obstacle"].rows, 2);
     std::fs::remove_dir_all(&dir).unwrap();
 }

@@ -94,6 +94,9 @@ impl Peer {
             .stderr(Stdio::null());
         if table {
             cmd.arg("--table").args(TABLE.map(|v| v.to_string()));
+            if let Some(surface) = press_table_surface() {
+                cmd.arg("--surface").args(surface.map(|v| v.to_string()));
+            }
         }
         let child = cmd
             .spawn()

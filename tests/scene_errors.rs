@@ -528,7 +528,8 @@ fn robot_ifc_mistakes_name_their_key() {
 
 #[test]
 fn surface_mistakes_name_the_obstacle_and_key() {
-    let table = "position = [0.5, -0.1, 0.1668]\nfriction = 0.3";
+    let table = "position = [0.5, -0.1, 0.1668]\nmaterial = \"table\"";
+    let plain = "position = [0.5, -0.1, 0.1668]\nfriction = 0.3";
     for (name, keys, expected) in [
         (
             "zero_stiffness",
@@ -568,7 +569,40 @@ fn surface_mistakes_name_the_obstacle_and_key() {
     ] {
         fails(
             name,
-            |s| s.edit(table, &format!("{table}\n{keys}")),
+            |s| s.edit(table, &format!("{plain}\n{keys}")),
+            expected,
+        );
+    }
+}
+
+#[test]
+fn an_obstacle_move_needs_a_duration_or_a_speed() {
+    let event = "[[events]]\nt = 1.0\nobstacle = \"table\"\nposition = [0.5, -0.1, 0.1718]\n";
+    for (name, keys, expected) in [
+        (
+            "move_at_once",
+            "",
+            &["events[0]", "needs `duration` (s) or `speed`"][..],
+        ),
+        (
+            "move_both",
+            "duration = 0.1\nspeed = 0.1\n",
+            &["events[0]", "not both"],
+        ),
+        (
+            "move_zero_speed",
+            "speed = 0.0\n",
+            &["events[0].speed", "must be positive"],
+        ),
+        (
+            "move_negative_duration",
+            "duration = -1.0\n",
+            &["events[0].duration", "must be positive"],
+        ),
+    ] {
+        fails(
+            name,
+            |s| s.edit("[run]", &format!("{event}{keys}\n[run]")),
             expected,
         );
     }

@@ -10,13 +10,17 @@ that body's pose as `O_T_EE`. The fixed links below link7 (the flange, the tool)
 into it. The arm's links do not collide with one another (the workbench does not simulate
 self-contact either); they collide with the table (geom `table`, whose friction and contact
 parameters are the contact's: its priority is higher than the robot's) and the server's
-ground. The table yields as the workbench's rapier table does (`obstacle_contact`): MuJoCo's
-`solref` at the time constant over which rapier's contact pulls a penetration out (54 ms), and a
-force that sets in continuously over the last 0.1 mm before the surfaces touch. The joints'
+ground. The table yields as the workbench's rapier table does: with `--surface K C`, as the
+Kelvin–Voigt layer of stiffness K (N/m) and damping C (N s/m) a scene's surfaced table is
+(`surface_contact`, its `solref` computed from the compiled model's inverse weight of link7,
+which carries the tool: `surface_solref`); without, as the engine contact (`obstacle_contact`:
+MuJoCo's `solref` at the time constant over which rapier's contact pulls a penetration out,
+54 ms, and a force that sets in continuously over the last 0.1 mm before the surfaces touch). The joints'
 armature, dry friction and viscous damping are the `franka` IFC preset's, and contacts use the
 elliptic friction cone (`assets/ifc_preset.py`): the robot the rapier scenes simulate.
 
-Usage: fr3_mjcf.py OUT.xml [--table X Y Z SX SY SZ [--friction MU]]   (box centre and size, m)
+Usage: fr3_mjcf.py OUT.xml [--table X Y Z SX SY SZ [--friction MU] [--surface K C]]
+       (box centre and size, m; the table's stiffness N/m and damping N s/m)
 """
 
 import argparse
@@ -26,7 +30,9 @@ import sys
 import xml.etree.ElementTree as ET
 
 sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
-from ifc_preset import CONTACT_OPTION, joint_parameters, obstacle_contact  # noqa: E402
+from ifc_preset import (  # noqa: E402
+    CONTACT_OPTION, SURFACE_IMPRATIO, joint_parameters, obstacle_contact, surface_contact,
+    surface_solref)
 from urdf_primitives import floats, mjcf_shape, origin  # noqa: E402
 
 URDF = os.path.join(os.path.dirname(os.path.abspath(__file__)), "fr3.urdf")
@@ -122,7 +128,9 @@ def main():
     parser.add_argument("out")
     parser.add_argument("--table", type=float, nargs=6, metavar=("X", "Y", "Z", "SX", "SY", "SZ"))
     parser.add_argument("--friction", type=float, default=0.3)
+    parser.add_argument("--surface", type=float, nargs=2, metavar=("K", "C"))
     args = parser.parse_args()
+    surface = {"stiffness": args.surface[0], "damping": args.surface[1]} if args.surface else None
 
     robot = ET.parse(URDF).getroot()
     links = {l.get("name"): l for l in robot.findall("link")}
@@ -133,14 +141,16 @@ def main():
 
     mujoco = ET.Element("mujoco", {"model": "fr3 (spg-workbench)"})
     ET.SubElement(mujoco, "compiler", {"angle": "radian", "eulerseq": "XYZ", "autolimits": "true"})
-    ET.SubElement(mujoco, "option", {"timestep": f"{TIMESTEP:g}", "integrator": "implicitfast", **CONTACT_OPTION})
+    option = dict(CONTACT_OPTION, impratio=SURFACE_IMPRATIO) if surface else CONTACT_OPTION
+    ET.SubElement(mujoco, "option", {"timestep": f"{TIMESTEP:g}", "integrator": "implicitfast", **option})
     world = ET.SubElement(mujoco, "worldbody")
     if args.table:
         x, y, z, sx, sy, sz = args.table
         table = ET.SubElement(world, "body", {"name": "table", "pos": fmt([x, y, z])})
-        ET.SubElement(table, "geom", {"name": "table", "type": "box", "size": fmt([sx / 2, sy / 2, sz / 2]),
-                                      "contype": "0", "conaffinity": "1", **obstacle_contact(TIMESTEP),
-                                      "friction": f"{args.friction:.6g} 0.005 0.0001", "rgba": "0.6 0.6 0.6 1"})
+        contact = surface_contact(surface) if surface else obstacle_contact(TIMESTEP)
+        table_geom = ET.SubElement(table, "geom", {"name": "table", "type": "box", "size": fmt([sx / 2, sy / 2, sz / 2]),
+                                                   "contype": "0", "conaffinity": "1", **contact,
+                                                   "friction": f"{args.friction:.6g} 0.005 0.0001", "rgba": "0.6 0.6 0.6 1"})
 
     parent, name = world, "link0"
     for index in range(8):
@@ -193,6 +203,12 @@ def main():
         if index < 7:
             name = nxt[0].find("child").get("link")
 
+    if surface:
+        # The layer's solref needs the compiled arm's inverse weight of the tool's body.
+        import mujoco as mj
+        model = mj.MjModel.from_xml_string(ET.tostring(mujoco, encoding="unicode"))
+        k, c = surface_solref(surface, model, "fr3_link7")
+        table_geom.set("solref", f"{k:.10g} {c:.10g}")
     ET.indent(mujoco)
     ET.ElementTree(mujoco).write(args.out, encoding="unicode")
 

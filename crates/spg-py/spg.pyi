@@ -155,7 +155,8 @@ class SetPointGenerator:
     def report(self) -> Dict[str, Any]:
         """What the last step did: ``t``, ``outcome``, ``held_reason``, ``levels``, ``tasks``,
         ``joint_bounds`` (per joint: q̇_v bounds and what set each), ``qdot_v``, ``q_v_start``,
-        ``q_v``, ``tau_s``, ``h_s`` (the static tip wrench estimate, base axes), ``tank_energy``,
+        ``q_v``, ``tau_s``, ``h_s`` (the static tip wrench estimate, base axes), ``h_s_band``
+        (the band the robot's known joint friction can hide in it), ``tank_energy``,
         ``seconds`` (the step's wall time in Rust)."""
     @property
     def q_v(self) -> npt.NDArray[np.float64]:
@@ -169,6 +170,10 @@ class SetPointGenerator:
     @property
     def h_s(self) -> npt.NDArray[np.float64]:
         """The last step's static tip wrench estimate ``J⁺ᵀ K (q_v − q)`` (base axes: N, Nm)."""
+    @property
+    def h_s_band(self) -> npt.NDArray[np.float64]:
+        """The band the robot's known joint friction (its scene's preset) can hide in ``h_s``,
+        per component (N, Nm): ``Σ_j |(J⁺ᵀ)_rj| (coulomb_j + viscous_j |q̇_j|)``."""
     @property
     def step_seconds(self) -> float:
         """The last step's wall time inside Rust (s)."""

@@ -385,3 +385,34 @@ pub fn shipped_scenes() -> Vec<PathBuf> {
         .filter(|p| !is_sweep(p))
         .collect()
 }
+
+/// The surface of `scenes/fr3/press_circle.toml`'s table (stiffness N/m, damping N s/m), which
+/// the MuJoCo peers (franka-sim, the ROS 2 robot) give their table too; `None` for the engine
+/// contact.
+#[allow(dead_code)]
+pub fn press_table_surface() -> Option<[f64; 2]> {
+    let scene = spg_workbench::scene::Scene::load(root().join("scenes/fr3/press_circle.toml"))
+        .expect("the press scene loads");
+    scene.sim.obstacles[0]
+        .surface
+        .map(|s| [s.stiffness, s.damping])
+}
+
+/// The touchdown peak of a normal force sampled at `times`: the largest mean over the bins
+/// `floor(t / width)` in the first second after |value| first exceeds 0.1 N — the fidelity
+/// matrix's measure (benches/fidelity.py, 2 ms bins).
+#[allow(dead_code)]
+pub fn touchdown_peak(times: &[f64], values: &[f64], width: f64) -> f64 {
+    let start = onset(times, values, 0.1);
+    let mut bins: std::collections::BTreeMap<i64, (f64, usize)> = Default::default();
+    for (&t, &v) in times.iter().zip(values) {
+        if t >= start && t < start + 1.0 {
+            let bin = bins.entry((t / width).floor() as i64).or_default();
+            bin.0 += v.abs();
+            bin.1 += 1;
+        }
+    }
+    bins.values()
+        .map(|(sum, n)| sum / *n as f64)
+        .fold(0.0, f64::max)
+}

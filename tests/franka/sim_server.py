@@ -28,6 +28,7 @@ def main():
     parser.add_argument("--contacts", required=True)
     parser.add_argument("--table", type=float, nargs=6)
     parser.add_argument("--friction", type=float, default=0.3)
+    parser.add_argument("--surface", type=float, nargs=2, metavar=("K", "C"))
     args = parser.parse_args()
 
     work = tempfile.mkdtemp(prefix="spg-franka-sim-")
@@ -35,6 +36,8 @@ def main():
     cmd = [sys.executable, os.path.join(ROOT, "assets", "fr3", "fr3_mjcf.py"), mjcf]
     if args.table:
         cmd += ["--table", *map(str, args.table), "--friction", str(args.friction)]
+        if args.surface:
+            cmd += ["--surface", *map(str, args.surface)]
     subprocess.run(cmd, check=True)
     os.environ["FR3_MJCF"] = mjcf
 

@@ -23,7 +23,7 @@ the stamp of S (a clock that stopped). `--view-log FILE` logs what the SPG's vie
 `topic,values…` per message.
 
 Usage: robot.py [--domain D] [--namespace NS] [--rate HZ] [--q0 Q1,…,Q7] [--table X Y Z SX SY SZ
-       [--friction MU]] [--contacts FILE] [--commands FILE] [faults]
+       [--friction MU] [--surface K C]] [--contacts FILE] [--commands FILE] [faults]
 """
 
 import argparse
@@ -61,12 +61,14 @@ def urdf_joints():
     return [j.get("name") for j in joints], np.array([float(j.find("limit").get("effort")) for j in joints])
 
 
-def model(table, friction):
+def model(table, friction, surface=None):
     work = tempfile.mkdtemp(prefix="spg-ros2-robot-")
     path = os.path.join(work, "fr3.xml")
     cmd = [sys.executable, os.path.join(ROOT, "assets", "fr3", "fr3_mjcf.py"), path]
     if table:
         cmd += ["--table", *map(str, table), "--friction", str(friction)]
+        if surface:
+            cmd += ["--surface", *map(str, surface)]
     subprocess.run(cmd, check=True)
     spec = mujoco.MjSpec.from_file(path)
     for body in spec.bodies:
@@ -86,6 +88,8 @@ def main():
     p.add_argument("--q0", default="0,-0.785398,0,-2.356194,0,1.570796,0.785398")
     p.add_argument("--table", type=float, nargs=6)
     p.add_argument("--friction", type=float, default=0.3)
+    p.add_argument("--surface", type=float, nargs=2, metavar=("K", "C"),
+                   help="the table's stiffness (N/m) and damping (N s/m); default: the engine contact")
     p.add_argument("--contacts")
     p.add_argument("--commands")
     p.add_argument("--order", choices=["urdf", "reversed"], default="urdf")
@@ -109,7 +113,7 @@ def main():
         published[names.index(old)] = new
     order = list(range(len(names)))[::-1] if args.order == "reversed" else list(range(len(names)))
 
-    m = model(args.table, args.friction)
+    m = model(args.table, args.friction, args.surface)
     d = mujoco.MjData(m)
     n = len(names)
     assert m.nv == n, (m.nv, n)

@@ -73,6 +73,37 @@ pub struct SpgConfig {
     pub tank: TankConfig,
     /// How the level QPs are solved.
     pub solver: SolverConfig,
+    /// The robot's residual joint friction as far as it is known (none by default): the
+    /// static wrench estimate cannot see it, and reports the band it can hide in `h_s`
+    /// ([`crate::StepReport::tip_wrench_band`]).
+    pub friction: JointFriction,
+}
+
+/// A robot's residual joint friction, which its joint-impedance controller leaves and the
+/// springs' torques `τ_s` therefore carry: the torque the contact sees is `τ_s` less the friction,
+/// so the static estimate `h_s = J⁺ᵀ τ_s` is off the true wrench by `J⁺ᵀ τ_f`. Dry friction is
+/// set-valued at rest (any torque within ±`coulomb`), so only its bound is known:
+/// `|J⁺ᵀ τ_f|_r ≤ Σ_j |(J⁺ᵀ)_rj| (coulomb_j + viscous_j |q̇_j|)` per row r of the wrench.
+/// Empty vectors: unknown (no band).
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct JointFriction {
+    /// Dry friction per joint (N m).
+    pub coulomb: Vec<f64>,
+    /// Viscous friction per joint (N m s/rad).
+    pub viscous: Vec<f64>,
+}
+
+impl JointFriction {
+    /// Joint `i`'s friction torque bound at joint speed `qdot` (N m).
+    pub fn bound(&self, i: usize, qdot: f64) -> f64 {
+        self.coulomb.get(i).copied().unwrap_or(0.0)
+            + self.viscous.get(i).copied().unwrap_or(0.0) * qdot.abs()
+    }
+
+    /// Whether any friction is known.
+    pub fn is_known(&self) -> bool {
+        !(self.coulomb.is_empty() && self.viscous.is_empty())
+    }
 }
 
 /// Which method solves the level QPs.
@@ -212,6 +243,7 @@ impl SpgConfig {
                 SpgConfig::DEFAULT_TANK_MAX,
             ),
             solver: SolverConfig::default(),
+            friction: JointFriction::default(),
         }
     }
 
@@ -269,6 +301,24 @@ impl SpgConfig {
                         format!("{} value, got {x}", check.describe()),
                     ));
                 }
+            }
+        }
+        for (name, v) in [
+            ("friction.coulomb", &self.friction.coulomb),
+            ("friction.viscous", &self.friction.viscous),
+        ] {
+            if !v.is_empty() && v.len() != n {
+                return Err(SpgError::config(
+                    name,
+                    format!("expected {n} values (or none), got {}", v.len()),
+                ));
+            }
+            if let Some(i) = v.iter().position(|x| !(x.is_finite() && *x >= 0.0)) {
+                return Err(SpgError::config_at(
+                    name,
+                    i,
+                    format!("a non-negative finite value, got {}", v[i]),
+                ));
             }
         }
         for i in 0..n {

@@ -45,7 +45,9 @@ pub mod task;
 mod trajectory;
 
 pub use bound::{LevelBound, StepBound};
-pub use config::{JointLimitConfig, SolverConfig, SolverKind, SpgConfig, TankConfig};
+pub use config::{
+    JointFriction, JointLimitConfig, SolverConfig, SolverKind, SpgConfig, TankConfig,
+};
 pub use environment::{Environment, Obstacle};
 pub use error::SpgError;
 pub use report::{

@@ -177,6 +177,10 @@ pub struct StepReport {
     /// The static wrench estimate at the robot's tip, `h_s = J(q)⁺ᵀ τ_s` (damped Moore–Penrose),
     /// base axes: force (N) then moment (Nm) the springs exert on the environment.
     pub tip_wrench: [f64; 6],
+    /// The band the robot's known joint friction can hide in `tip_wrench`, per component (N,
+    /// Nm; zeros where none is known): the true wrench lies within `tip_wrench ± band` up to the
+    /// arm's dynamics and the damper ([`crate::JointFriction`]).
+    pub tip_wrench_band: [f64; 6],
     /// Tank energy `E_r` per joint after the step (J).
     pub tank_energy: Vec<f64>,
     /// Wall time of the whole step (s): input check, kinematics, tasks, bounds, solves, report.
@@ -297,6 +301,7 @@ impl Clone for StepReport {
         self.q_v.clone_from(&s.q_v);
         self.tau_s.clone_from(&s.tau_s);
         self.tip_wrench = s.tip_wrench;
+        self.tip_wrench_band = s.tip_wrench_band;
         self.tank_energy.clone_from(&s.tank_energy);
         self.seconds = s.seconds;
     }

@@ -279,6 +279,7 @@ impl SetPointGenerator {
             }
             // The report still describes no step.
             self.report.tip_wrench = [0.0; 6];
+            self.report.tip_wrench_band = [0.0; 6];
             self.exchange(k);
         }
     }
@@ -329,7 +330,7 @@ impl SetPointGenerator {
     /// [`SetPointGenerator::step_bound`] of the stack in place.
     fn active_step_bound(&mut self) -> StepBound {
         let q = self.q_v.clone();
-        let tip_wrench = self.report.tip_wrench;
+        let (tip_wrench, band) = (self.report.tip_wrench, self.report.tip_wrench_band);
         let mut outside_qp = f64::INFINITY;
         for _ in 0..20 {
             let clock = Instant::now();
@@ -340,6 +341,7 @@ impl SetPointGenerator {
             outside_qp = outside_qp.min(clock.elapsed().as_secs_f64());
         }
         self.report.tip_wrench = tip_wrench;
+        self.report.tip_wrench_band = band;
         let n = self.model.dof();
         let levels = self
             .levels
@@ -533,6 +535,11 @@ impl SetPointGenerator {
         self.report
             .tip_wrench
             .copy_from_slice(self.tip.value.sigma.as_slice());
+        self.tip.function.friction_band(
+            &self.config.friction,
+            ctx.qdot,
+            &mut self.report.tip_wrench_band,
+        );
     }
 
     /// Stage 3: the bounds on `q̇_v` per joint — the tank's interval (credited with the damper's
@@ -810,6 +817,7 @@ fn empty_report(
         q_v: q_v0.to_vec(),
         tau_s: vec![0.0; n],
         tip_wrench: [0.0; 6],
+        tip_wrench_band: [0.0; 6],
         tank_energy: config.tank.initial.clone(),
         seconds: 0.0,
     }

@@ -504,6 +504,7 @@ fn random_stacks_never_panic_stay_in_their_bounds_and_keep_the_tank_ledger() {
                 shuffle_power: vec![shuffle; n],
             },
             solver: SolverConfig::default(),
+            friction: Default::default(),
         };
         let levels = (0..1 + rng.below(4))
             .map(|k| {

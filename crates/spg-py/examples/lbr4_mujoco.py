@@ -7,7 +7,9 @@ reference `qpos_spring`, i.e. the joint-impedance law `τ = K (q_v − q) − D 
 itself — with an optional table box. With an IFC preset (`preset="lbr"`), the joints get the
 preset's rotor inertia, dry friction and viscous friction (`assets/ifc/<preset>.toml`, the files
 the workbench's scenes read), contacts the elliptic friction cone and the table the contact time
-constant of the workbench's (`assets/ifc_preset.py`).
+constant of the workbench's (`assets/ifc_preset.py`). A table with a `surface` (a dict of
+`stiffness` N/m and `damping` N s/m, as `spg.Scene.obstacles` gives it) is that Kelvin–Voigt
+layer instead, for robot and preset alike (`surface_contact`, `surface_solref`).
 """
 
 import pathlib
@@ -19,7 +21,9 @@ import numpy as np
 
 ROOT = pathlib.Path(__file__).resolve().parents[3]
 sys.path.insert(0, str(ROOT / "assets"))
-from ifc_preset import CONTACT_OPTION, joint_parameters, obstacle_contact  # noqa: E402
+from ifc_preset import (  # noqa: E402
+    CONTACT_OPTION, SURFACE_IMPRATIO, joint_parameters, obstacle_contact, surface_contact,
+    surface_solref)
 from urdf_primitives import chain_mjcf  # noqa: E402
 
 URDF = ROOT / "assets" / "lbr4" / "lbr4.urdf"
@@ -41,10 +45,13 @@ def model(gen, table=None, preset=None):
     if table is not None:
         x, y, z = table["position"]
         hx, hy, hz = (s / 2 for s in table["size"])
-        # The preset's robot gets the workbench's table (`obstacle_contact`); the ideal one
-        # MuJoCo's default.
-        contact = "" if preset is None else " ".join(
-            f'{k}="{v}"' for k, v in obstacle_contact(TIMESTEP).items())
+        # A surfaced table is its layer; else the preset's robot gets the workbench's engine
+        # contact (`obstacle_contact`), the ideal one MuJoCo's default.
+        if table.get("surface"):
+            attributes = surface_contact(table["surface"])
+        else:
+            attributes = {} if preset is None else obstacle_contact(TIMESTEP)
+        contact = " ".join(f'{k}="{v}"' for k, v in attributes.items())
         table_geom = (
             f'<geom name="table" type="box" size="{hx} {hy} {hz}" pos="{x} {y} {z}" '
             f'contype="0" conaffinity="1" condim="3" friction="{friction}" {contact}/>'
@@ -74,6 +81,12 @@ def model(gen, table=None, preset=None):
         # MuJoCo's compile-time constants (the inverse weights its contacts' softness is scaled
         # by) again, with the rotor inertia.
         mujoco.mj_setConst(m, mujoco.MjData(m))
+    if table is not None and table.get("surface"):
+        m.opt.cone = mujoco.mjtCone.mjCONE_ELLIPTIC
+        m.opt.impratio = float(SURFACE_IMPRATIO)
+        # The layer in N/m for the body that carries the tool (the URDF's last link with geoms).
+        tool = max(set(int(b) for b in m.geom_bodyid) - {0})
+        m.geom_solref[m.geom("table").id] = surface_solref(table["surface"], m, tool)
     return m
 
 

@@ -309,6 +309,17 @@ impl SetPointGenerator {
         Ok(PyArray1::from_slice(py, &self.lock()?.report().tip_wrench))
     }
 
+    /// The band the robot's known joint friction can hide in `h_s`, per component (N, Nm;
+    /// zeros where the scene's robot has none): the true wrench lies within `h_s ± h_s_band` up
+    /// to the arm's dynamics and the damper.
+    #[getter]
+    fn h_s_band<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyArray1<f64>>> {
+        Ok(PyArray1::from_slice(
+            py,
+            &self.lock()?.report().tip_wrench_band,
+        ))
+    }
+
     /// The last step's wall time inside Rust (s): what a call to `step` costs beyond it is the
     /// binding's.
     #[getter]
@@ -424,6 +435,7 @@ fn step_report<'py>(py: Python<'py>, r: &spg_core::StepReport) -> PyResult<Bound
     d.set_item("q_v", array(&r.q_v))?;
     d.set_item("tau_s", array(&r.tau_s))?;
     d.set_item("h_s", array(&r.tip_wrench))?;
+    d.set_item("h_s_band", array(&r.tip_wrench_band))?;
     d.set_item("tank_energy", array(&r.tank_energy))?;
     d.set_item("seconds", r.seconds)?;
     Ok(d)

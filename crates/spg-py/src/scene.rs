@@ -119,8 +119,11 @@ impl Scene {
 
     /// The obstacles in base coordinates, as dicts: `name`, `shape` (`box`, `cylinder`,
     /// `sphere`, `capsule`), `size` (a box's side lengths, m) or `radius` and `length` (m),
-    /// `position` (m), `quaternion` (`[x, y, z, w]`), `friction`, `restitution` — to build the
-    /// same world in another simulator.
+    /// `position` (m), `quaternion` (`[x, y, z, w]`), `friction`, `restitution`, `surface`
+    /// (`None`: the engine's own contact; else a dict of the Kelvin–Voigt layer along the
+    /// obstacle's normal, its local z axis: `stiffness` in N/m and `damping` in N s/m, resolved
+    /// from the scene's `material`, `stiffness`, `damping` or `damping_ratio`) — to build the
+    /// same world in another simulator (`assets/ifc_preset.py`, `surface_contact`).
     #[getter]
     fn obstacles<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyList>> {
         let list = PyList::empty(py);
@@ -153,6 +156,15 @@ impl Scene {
             d.set_item("quaternion", [q.i, q.j, q.k, q.w])?;
             d.set_item("friction", o.friction)?;
             d.set_item("restitution", o.restitution)?;
+            match &o.surface {
+                None => d.set_item("surface", py.None())?,
+                Some(surface) => {
+                    let layer = PyDict::new(py);
+                    layer.set_item("stiffness", surface.stiffness)?;
+                    layer.set_item("damping", surface.damping)?;
+                    d.set_item("surface", layer)?;
+                }
+            }
             list.append(d)?;
         }
         Ok(list)

@@ -43,7 +43,12 @@
 //! surface, so the layer is the contact's only compliance. The plate's mass is `k h²/3` for a
 //! substep h ([`Surface::plate_mass`]: the free plate oscillates at `ω h = √3`, inside the
 //! explicit spring's limit of 2): 1.7 % of a 2 kg tool at 10⁵ N/m, less for softer surfaces.
-//! Friction is rapier's, as on any obstacle. Why not a force computed per contact point from
+//! Friction is rapier's, as on any obstacle. Obstacles touch the robot, not one another (an
+//! obstacle resting on a surfaced table does not push its plate). An obstacle an event moves
+//! moves a little on every physics step over the event's duration ([`ObstacleEvent::duration`]),
+//! never in one: a 3 cm jump into the tool within a step is a blow no real table makes (a raise
+//! at 0.1 m/s onto the 5·10⁴ N/m table meets the tool with the law's 54 N, `tests/contact_stress.rs`).
+//! Why not a force computed per contact point from
 //! the penetration (a penalty contact): rapier's friction is bounded by its own normal impulse,
 //! so the friction cone would have to be rebuilt beside it, and the slide the engines agree on
 //! today would change with it.

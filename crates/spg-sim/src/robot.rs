@@ -17,6 +17,28 @@ pub struct ObstacleEvent {
     pub obstacle: usize,
     /// Its new pose, or `None`: it is removed (no longer touches anything).
     pub pose: Option<(Vector3<f64>, UnitQuaternion<f64>)>,
+    /// How long a move takes (s): the obstacle moves there at constant speed from where it is,
+    /// a little on every physics step (0: at once; a removal is always at once).
+    pub duration: f64,
+}
+
+/// An obstacle on its way: from a pose to another over a time span.
+struct Motion {
+    obstacle: usize,
+    from: (Vector3<f64>, UnitQuaternion<f64>),
+    to: (Vector3<f64>, UnitQuaternion<f64>),
+    start: f64,
+    duration: f64,
+}
+
+impl Motion {
+    /// The pose at time `t` (the end pose from the end on) and whether the move is over.
+    fn at(&self, t: f64) -> ((Vector3<f64>, UnitQuaternion<f64>), bool) {
+        let s = ((t - self.start) / self.duration).clamp(0.0, 1.0);
+        let position = self.from.0.lerp(&self.to.0, s);
+        let rotation = self.from.1.slerp(&self.to.1, s);
+        ((position, rotation), s >= 1.0)
+    }
 }
 
 /// A [`Simulation`] behind the robot interface.
@@ -24,6 +46,8 @@ pub struct SimRobot {
     sim: Simulation,
     events: Vec<ObstacleEvent>,
     next_event: usize,
+    /// The moves under way.
+    motions: Vec<Motion>,
     contact: ContactMeasure,
     /// The readout's time and tool impulses at the last controller call.
     mark_time: f64,
@@ -108,6 +132,7 @@ impl SimRobot {
             sim,
             events,
             next_event: 0,
+            motions: Vec::new(),
         }
     }
 
@@ -122,6 +147,16 @@ impl SimRobot {
             && e.time <= t + 1e-12
         {
             match e.pose {
+                Some(to) if e.duration > 0.0 => {
+                    self.motions.retain(|m| m.obstacle != e.obstacle);
+                    self.motions.push(Motion {
+                        obstacle: e.obstacle,
+                        from: self.sim.obstacle_pose(e.obstacle),
+                        to,
+                        start: e.time,
+                        duration: e.duration,
+                    });
+                }
                 Some((position, rotation)) => {
                     self.sim.set_obstacle_pose(e.obstacle, position, rotation)
                 }
@@ -129,6 +164,16 @@ impl SimRobot {
             }
             self.next_event += 1;
         }
+    }
+
+    /// Moves the obstacles under way to where they are at time `t`.
+    fn apply_motions(&mut self, t: f64) {
+        let sim = &mut self.sim;
+        self.motions.retain(|m| {
+            let ((position, rotation), done) = m.at(t);
+            sim.set_obstacle_pose(m.obstacle, position, rotation);
+            !done
+        });
     }
 
     /// The tool's mean wrench since the mark (what it exerted: the negated reading), and the
@@ -219,6 +264,10 @@ impl IfcRobot for SimRobot {
             self.sim.set_setpoint(&q_v).map_err(|e| refused(self, e))?;
             self.contact.max_penetration = 0.0;
             for _ in 0..steps {
+                if !self.motions.is_empty() {
+                    let t = self.sim.readout().time + dt;
+                    self.apply_motions(t);
+                }
                 let depth = self.sim.step().max_penetration();
                 self.contact.max_penetration = self.contact.max_penetration.max(depth);
                 if let Some(stop) = self.sim.stopped() {

@@ -655,7 +655,20 @@ impl Simulation {
             .map(|h| to_iso(self.world.bodies[*h].position()))
     }
 
-    /// Moves obstacle `k` to a new pose (the engine treats it as teleported).
+    /// Obstacle `k`'s pose (its anchor's: a surfaced obstacle's plate yields from it).
+    pub fn obstacle_pose(&self, k: usize) -> (Vector3<f64>, UnitQuaternion<f64>) {
+        let body = match self.plates.iter().find(|p| p.obstacle == k) {
+            Some(plate) => plate.anchor,
+            None => self.world.colliders[self.obstacle_colliders[k]]
+                .parent()
+                .expect("obstacles have a body"),
+        };
+        let pose = to_iso(self.world.bodies[body].position());
+        (pose.translation.vector, pose.rotation)
+    }
+
+    /// Moves obstacle `k` to a new pose (the engine treats it as teleported; a move over time is
+    /// one such step per physics step, [`crate::ObstacleEvent::duration`]).
     pub fn set_obstacle_pose(
         &mut self,
         k: usize,
@@ -868,6 +881,13 @@ fn obstacle_collider(o: &Obstacle) -> Collider {
     };
     builder
         .density(0.0)
+        // Obstacles touch the robot, not one another: a surfaced obstacle's plate moves, and an
+        // obstacle resting on it must not push it.
+        .collision_groups(InteractionGroups::new(
+            Group::GROUP_1,
+            Group::GROUP_1.complement(),
+            InteractionTestMode::And,
+        ))
         .friction(o.friction as f32)
         .friction_combine_rule(CoefficientCombineRule::Multiply)
         .restitution(o.restitution as f32)

@@ -77,14 +77,33 @@ fn log_obstacle(
                 .with_colors([solid]),
         )?,
     }
+    // A move is logged along its way, every MOVE_SAMPLE_SECONDS and at its end, as the physics
+    // moves the obstacle a little on every step.
+    let mut at = o.position;
     for e in events.iter().filter(|e| e.obstacle == o.name) {
         match e.position {
-            Some(p) => recorder.log_at(&entity, e.t, &pose(&Vector3::from(p)))?,
+            Some(p) => {
+                let to = Vector3::from(p);
+                let duration = match (e.duration, e.speed) {
+                    (Some(d), _) => d,
+                    (None, Some(v)) => (to - at).norm() / v,
+                    (None, None) => 0.0,
+                };
+                let samples = (duration / MOVE_SAMPLE_SECONDS - 1e-9).ceil().max(1.0) as usize;
+                for k in 1..=samples {
+                    let s = k as f64 / samples as f64;
+                    recorder.log_at(&entity, e.t + s * duration, &pose(&at.lerp(&to, s)))?;
+                }
+                at = to;
+            }
             None => recorder.log_at(&entity, e.t, &re_sdk_types::archetypes::Clear::recursive())?,
         }
     }
     Ok(())
 }
+
+/// How often a moving obstacle's pose is logged (s).
+const MOVE_SAMPLE_SECONDS: f64 = 0.01;
 
 /// Poses are logged every this many SPG steps.
 pub const POSE_EVERY: usize = 5;
@@ -415,6 +434,13 @@ impl RunRecorder {
             self.series("plots/contact_force", t, &s.contact.as_slice()[..3], xyz);
         }
         self.series("plots/h_s_base", t, &s.h_s.as_slice()[..3], xyz);
+        // The band the robot's known joint friction can hide in h_s (zero without one).
+        self.series(
+            "plots/h_s_band_base",
+            t,
+            &s.report.tip_wrench_band[..3],
+            xyz,
+        );
         if self.phases {
             // The phase as its index, one line per phase switch with what fired it.
             self.recorder.scalar("plots/phase", t, s.phase as f64);

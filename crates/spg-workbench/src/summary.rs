@@ -70,6 +70,9 @@ pub struct Summary {
     pub max_abs_tau_s: Vec<f64>,
     /// max |h_s| per base axis (fx, fy, fz, mx, my, mz), the static estimate at the tip.
     pub max_abs_h_s: Vec<f64>,
+    /// The largest band per base axis that the robot's known joint friction can hide in `h_s`
+    /// (`StepReport::tip_wrench_band`; zeros where the scene's robot has none).
+    pub max_h_s_band: Vec<f64>,
     /// max |F| per base axis of the true contact wrench the tool exerts (from the simulator).
     pub max_abs_contact: Vec<f64>,
     /// Minimum tank energy per joint (J).
@@ -129,6 +132,12 @@ pub struct Summary {
     /// RMS over those steps of |h_s − f| (N): the static estimate's force against the true
     /// contact force, base axes (0 without contact).
     pub estimate_error_rms: f64,
+    /// Over those steps but the first [`BAND_SETTLE`] seconds of each contact (a touchdown is
+    /// the arm's inertia, which no static estimate sees: the peak contact force is its
+    /// measure), per base axis (fx, fy, fz), the most by which the estimate's force was off the
+    /// true force beyond its friction band, `max(|h_s − f| − band)` (N; 0 or less: always
+    /// within; what is left is the arm's dynamics and the damper, which the band does not count).
+    pub estimate_beyond_band_max: Vec<f64>,
     /// Physics steps inside the SPG periods that began and ended with the tool in contact, and
     /// those of them after which the tool touched nothing: contact chatter at the physics step,
     /// which a period's mean force hides (`None` on a robot that reports no physics steps).
@@ -218,12 +227,21 @@ struct OpenPhase {
     rows: Vec<Vec<(f64, f64)>>,
 }
 
+/// How long after a contact begins its estimate is held to its friction band
+/// ([`Summary::estimate_beyond_band_max`]): a touchdown's transient (s).
+pub const BAND_SETTLE: f64 = 0.5;
+
 /// Accumulates a [`Summary`] step by step.
 pub struct SummaryObserver {
     dt: f64,
     /// Steps in contact, and the sum of squared estimate errors over them.
     contact_steps: usize,
     estimate_error: f64,
+    /// [`Summary::max_h_s_band`] and [`Summary::estimate_beyond_band_max`] so far.
+    h_s_band: [f64; 6],
+    beyond_band: [f64; 3],
+    /// When the current contact began.
+    contact_since: Option<f64>,
     /// The simulator's physics-step counts at the last sample (all steps, those after which the
     /// tool touched something) and whether the tool was then in contact.
     physics_last: Option<(u64, u64, bool)>,
@@ -274,6 +292,9 @@ impl SummaryObserver {
             dt,
             contact_steps: 0,
             estimate_error: 0.0,
+            h_s_band: [0.0; 6],
+            beyond_band: [f64::NEG_INFINITY; 3],
+            contact_since: None,
             physics_last: None,
             contact_held: None,
             contact_lost: 0,
@@ -471,9 +492,21 @@ impl Observer for SummaryObserver {
         self.impulses.push_back((s.t, impulse));
         let force = s.contact.fixed_rows::<3>(0);
         let in_contact = force.norm() > CONTACT_FORCE;
+        let band = &s.report.tip_wrench_band;
+        for (m, b) in self.h_s_band.iter_mut().zip(band) {
+            *m = m.max(*b);
+        }
         if in_contact {
             self.contact_steps += 1;
             self.estimate_error += (s.h_s.fixed_rows::<3>(0) - force).norm_squared();
+            let since = *self.contact_since.get_or_insert(s.t);
+            if s.t - since >= BAND_SETTLE {
+                for (i, beyond) in self.beyond_band.iter_mut().enumerate() {
+                    *beyond = beyond.max((s.h_s[i] - force[i]).abs() - band[i]);
+                }
+            }
+        } else {
+            self.contact_since = None;
         }
         if let Some(readout) = s.details::<spg_sim::Readout>() {
             let now = (readout.steps, readout.tool_contact_steps);
@@ -593,6 +626,7 @@ impl SummaryObserver {
                 .collect(),
             max_abs_tau_s: self.tau.clone(),
             max_abs_h_s: self.h_s.to_vec(),
+            max_h_s_band: self.h_s_band.to_vec(),
             max_abs_contact: self.contact.to_vec(),
             min_tank_energy: self.tank.clone(),
             tank_limited_steps: self.tank_limited.clone(),
@@ -625,6 +659,11 @@ impl SummaryObserver {
             output_bytes,
             contact_seconds: self.contact_steps as f64 * self.dt,
             estimate_error_rms: (self.estimate_error / self.contact_steps.max(1) as f64).sqrt(),
+            estimate_beyond_band_max: self
+                .beyond_band
+                .iter()
+                .map(|b| if b.is_finite() { *b } else { 0.0 })
+                .collect(),
             contact_held_steps: self.contact_held,
             contact_lost_steps: self.contact_held.map(|_| self.contact_lost),
             peak_contact_force: self.peak_impulse / CONTACT_WINDOW,

@@ -120,6 +120,22 @@ impl Wrench {
         self
     }
 
+    /// The band the joints' friction can hide in the last evaluation's `h_s`, per row (N, Nm):
+    /// `Σ_j |(J⁺ᵀ)_rj| τ_f,j` with `τ_f,j` joint j's friction bound at its speed `qdot[j]`
+    /// ([`crate::JointFriction`]).
+    pub fn friction_band(&self, friction: &crate::JointFriction, qdot: &[f64], out: &mut [f64; 6]) {
+        *out = [0.0; 6];
+        for (j, &v) in qdot.iter().enumerate() {
+            let torque = friction.bound(j, v);
+            if torque == 0.0 {
+                continue;
+            }
+            for (r, o) in out.iter_mut().enumerate() {
+                *o += self.pinv[(r, j)].abs() * torque;
+            }
+        }
+    }
+
     /// What the pseudoinverse saw at the last evaluation (smallest singular value, damping).
     pub fn last_pinv(&self) -> Option<PinvInfo> {
         self.last

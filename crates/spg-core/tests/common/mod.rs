@@ -75,6 +75,7 @@ pub fn loose_config(model: &RobotModel) -> SpgConfig {
             hold_tolerance: 1e-7,
             ..SolverConfig::default()
         },
+        friction: Default::default(),
     }
 }
 

@@ -155,6 +155,12 @@ pub fn format_summary(s: &Summary) -> String {
     }
     out += &format!("  max |tau_s| (Nm)     {}\n", fmt_vec(&s.max_abs_tau_s, 2));
     out += &format!("  max |h_s| (N, Nm)    {}\n", fmt_vec(&s.max_abs_h_s, 2));
+    if s.max_h_s_band.iter().any(|b| *b > 0.0) {
+        out += &format!(
+            "  h_s friction band    {}  (the robot's joint friction through J⁺ᵀ, largest)\n",
+            fmt_vec(&s.max_h_s_band, 2)
+        );
+    }
     if s.contact_measured {
         out += &format!(
             "  max |contact| (N,Nm) {}\n",
@@ -167,6 +173,13 @@ pub fn format_summary(s: &Summary) -> String {
             crate::summary::CONTACT_WINDOW * 1e3,
             s.peak_contact_time
         );
+        if s.contact_seconds > 0.0 {
+            out += &format!(
+                "  estimate vs contact  {:.2} N RMS; beyond its friction band by at most {} N (fx fy fz; ≤ 0: within)\n",
+                s.estimate_error_rms,
+                fmt_vec(&s.estimate_beyond_band_max, 2)
+            );
+        }
     } else {
         out +=
             "  contact              not measured by this robot (h_s above is the SPG's estimate)\n";

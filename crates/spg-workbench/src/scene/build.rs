@@ -4,8 +4,8 @@ use std::path::{Path, PathBuf};
 
 use nalgebra::{Isometry3, Translation3, UnitQuaternion, Vector3};
 use spg_core::{
-    Environment, JointLimitConfig, Obstacle as SpgObstacle, SolverConfig, SpgConfig, Stack,
-    TankConfig,
+    Environment, JointFriction, JointLimitConfig, Obstacle as SpgObstacle, SolverConfig, SpgConfig,
+    Stack, TankConfig,
 };
 use spg_robot::damping_for_ratio;
 use spg_robot::{RobotModel, read_urdf, urdf_rs};
@@ -59,7 +59,12 @@ pub(super) fn scene(path: &Path, file: SceneFile) -> Result<Scene, SceneError> {
     let (model, urdf, parsed) = robot_model(path, &file)?;
     let ifc = robot_ifc(path, &file.robot.ifc, model.dof())?;
     let (stiffness, damping) = ifc_gains(path, &file, &model, &ifc.armature)?;
-    let spg = spg_config(path, &file, &model, &stiffness, &damping)?;
+    // The robot's residual joint friction the SPG knows of: its preset's (the estimate's band).
+    let friction = JointFriction {
+        coulomb: ifc.coulomb.clone(),
+        viscous: ifc.viscous.clone(),
+    };
+    let spg = spg_config(path, &file, &model, (&stiffness, &damping), friction)?;
     let surfaces = SurfaceContext {
         path,
         model: &model,
@@ -279,8 +284,8 @@ fn spg_config(
     path: &Path,
     file: &SceneFile,
     model: &RobotModel,
-    stiffness: &[f64],
-    damping: &[f64],
+    (stiffness, damping): (&[f64], &[f64]),
+    friction: JointFriction,
 ) -> Result<SpgConfig, SceneError> {
     let robot = &file.robot;
     let n = model.dof();
@@ -314,6 +319,7 @@ fn spg_config(
             shuffle_power: per_joint(path, "spg.tank.shuffle_power", &tank.shuffle_power, n)?,
         },
         solver: SolverConfig::with_kind(file.spg.solver.map(Into::into).unwrap_or_default()),
+        friction,
     })
 }
 
@@ -459,6 +465,42 @@ fn events(path: &Path, file: &SceneFile, obstacles: &[Obstacle]) -> Result<(), S
                 format!("{key}.position"),
                 "must be finite",
             ));
+        }
+        match (e.position.is_some(), e.duration, e.speed) {
+            (false, None, None) => {}
+            (false, _, _) => {
+                return Err(SceneError::new(
+                    path,
+                    key,
+                    "a removal takes no `duration` or `speed`",
+                ));
+            }
+            (true, None, None) => {
+                return Err(SceneError::new(
+                    path,
+                    key,
+                    "a move needs `duration` (s) or `speed` (m/s): obstacles move as real ones \
+                     do, not in one physics step",
+                ));
+            }
+            (true, Some(_), Some(_)) => {
+                return Err(SceneError::new(
+                    path,
+                    key,
+                    "give `duration` or `speed`, not both",
+                ));
+            }
+            (true, duration, speed) => {
+                let (field, v) = duration.map_or(("speed", speed), |d| ("duration", Some(d)));
+                let v = v.expect("one of the two");
+                if !(v.is_finite() && v > 0.0) {
+                    return Err(SceneError::new(
+                        path,
+                        format!("{key}.{field}"),
+                        format!("must be positive and finite, got {v}"),
+                    ));
+                }
+            }
         }
     }
     Ok(())

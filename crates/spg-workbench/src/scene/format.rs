@@ -47,8 +47,12 @@ pub struct EventSpec {
     /// Take the obstacle out of the world.
     #[serde(default)]
     pub remove: bool,
-    /// Move the obstacle's centre here (m); the move is instantaneous.
+    /// Move the obstacle's centre here (m), over `duration` or at `speed` (one of the two).
     pub position: Option<[f64; 3]>,
+    /// How long the move takes (s): the obstacle moves at constant speed from where it is.
+    pub duration: Option<f64>,
+    /// Or the move's speed (m/s).
+    pub speed: Option<f64>,
 }
 
 /// One value for every joint, or one per joint.

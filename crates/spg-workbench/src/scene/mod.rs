@@ -170,12 +170,18 @@ impl Scene {
                     .iter()
                     .position(|o| o.name == e.obstacle)
                     .expect("checked at load");
+                let from = self.sim.obstacles[k].position;
+                let duration = match (e.position, e.duration, e.speed) {
+                    (Some(to), None, Some(speed)) => (Vector3::from(to) - from).norm() / speed,
+                    (_, duration, _) => duration.unwrap_or(0.0),
+                };
                 ObstacleEvent {
                     time: e.t,
                     obstacle: k,
                     pose: e
                         .position
                         .map(|p| (Vector3::from(p), self.sim.obstacles[k].rotation)),
+                    duration,
                 }
             })
             .collect();

@@ -1,0 +1,79 @@
+//! The static estimate's friction band holds: on the FR3's press with the `franka` preset (its joints' dry friction), on every SPG period in contact but a touchdown's first
+//! half second (`summary::BAND_SETTLE`: an impact is the arm's inertia), the estimate's normal
+//! force (base z, the table's normal: what touch and guard thresholds read) is off the true one
+//! by at most its band (the preset's friction through J⁺ᵀ at the pose,
+//! `StepReport::tip_wrench_band`) plus what the band does not count — the arm's dynamics and the
+//! damper, which on the ideal robot (no friction) part h_s from the true force by up to 0.94 N
+//! (the fidelity matrix, benches/README.md): the tolerance here is 1 N.
+//!
+//! Not yet on the wipe (`scenes/skills/fr3_wipe.toml`): there the normal estimate leaves its
+//! band by up to 3.1 N (the tangential components by 3.7 and 1.8 N), more than the 1 N the
+//! press's dynamics explain — its zig-zag moves the joints faster (the damper's `D q̇`, which the
+//! band does not count) and its phases make and break contact; on the press the tangential
+//! component along the slide leaves its band by 4.0 N, which neither the friction nor the
+//! damper at the slide's speed explains (not yet understood).
+
+mod common;
+
+use common::*;
+use spg_workbench::runner;
+use spg_workbench::scene::Scene;
+use spg_workbench::summary::{Summary, SummaryObserver};
+
+/// What the band does not count (N): the ideal robot's largest gap, rounded up.
+const DYNAMICS_TOLERANCE_N: f64 = 1.0;
+
+fn run(scene_file: &str, duration: Option<f64>, friction_known: bool) -> Summary {
+    let mut scene = Scene::load(root().join("scenes").join(scene_file)).unwrap();
+    if let Some(d) = duration {
+        scene.file.run.duration = d;
+    }
+    if !friction_known {
+        scene.spg.friction = Default::default();
+    }
+    let mut summary = SummaryObserver::new(scene.spg.dt, &scene.spg.tank.initial);
+    let stats = runner::run(&scene, None, &mut [&mut summary], |_, _| {}).unwrap();
+    summary.finish(&scene.name, scene.spg.solver.kind, &stats, 0)
+}
+
+#[test]
+fn the_band_contains_the_true_force_on_every_period_in_contact() {
+    {
+        let (scene, duration) = ("fr3/press_circle.toml", Some(12.0));
+        let s = run(scene, duration, true);
+        assert!(
+            s.contact_seconds > 3.0,
+            "{scene}: {} s in contact",
+            s.contact_seconds
+        );
+        assert!(
+            s.max_h_s_band[2] > 1.0,
+            "{scene}: the franka preset's friction makes a band: {:?}",
+            s.max_h_s_band
+        );
+        println!(
+            "{scene}: band up to {:.2} N along the table's normal, the estimate beyond it by {:?} N \
+             at most (fx fy fz)",
+            s.max_h_s_band[2], s.estimate_beyond_band_max
+        );
+        assert!(
+            s.estimate_beyond_band_max[2] <= DYNAMICS_TOLERANCE_N,
+            "{scene}: h_s off the true normal force by {:.3} N beyond its band",
+            s.estimate_beyond_band_max[2]
+        );
+        // Without the friction the band is zero, and the estimate's gap (the joints' friction
+        // in it, 2.9 N on the FR3's press) is far beyond what the dynamics explain: the check
+        // above sees a band that leaves the friction out.
+        let blind = run(scene, duration, false);
+        assert!(
+            blind.max_h_s_band.iter().all(|b| *b == 0.0),
+            "{:?}",
+            blind.max_h_s_band
+        );
+        assert!(
+            blind.estimate_beyond_band_max[2] > DYNAMICS_TOLERANCE_N,
+            "{scene}: without the friction, {:.3} N",
+            blind.estimate_beyond_band_max[2]
+        );
+    }
+}
