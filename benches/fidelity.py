@@ -4,12 +4,13 @@
     pip install ./crates/spg-py mujoco
     python3 benches/fidelity.py [--spg target/release/spg] [--franka-sim-python PY] [--out DIR]
 
-Two cases, each with the robot's IFC preset (`assets/ifc/<preset>.toml`):
+Three cases, each with the robot's IFC preset (`assets/ifc/<preset>.toml`):
 
 - Table I c (`scenes/table1_c.toml`, the LBR-IV, preset `lbr`): pressing 10 N on the table and
   sliding two circles past an obstacle;
 - the FR3 press (`scenes/fr3/press_circle.toml`, preset `franka`): pressing 10 N and sliding a
-  5 cm circle.
+  5 cm circle;
+- the same on a foam pad (`scenes/fr3/press_foam.toml`: the `foam` surface, 2·10³ N/m).
 
 Columns:
 
@@ -71,6 +72,8 @@ CASES = [
      "preset": "lbr", "fci": False},
     {"key": "fr3_press", "title": "FR3 press", "scene": "scenes/fr3/press_circle.toml",
      "preset": "franka", "fci": True},
+    {"key": "fr3_press_foam", "title": "FR3 press on a foam pad",
+     "scene": "scenes/fr3/press_foam.toml", "preset": "franka", "fci": True},
 ]
 # The scene's task that places the tool in the table plane.
 IN_PLANE_TASK = "position"

@@ -99,13 +99,13 @@ def test_the_scripts_fr3_is_franka_sims_fr3_with_the_workbenchs_table(fidelity, 
         assert m.opt.impratio == 100.0 and m.opt.cone == mujoco.mjtCone.mjCONE_ELLIPTIC
 
 
-@pytest.mark.parametrize("key", ["fr3_press", "table1_c"])
+@pytest.mark.parametrize("key", ["fr3_press", "table1_c", "fr3_press_foam"])
 def test_the_touchdown_is_the_same_in_rapier_and_mujoco_on_the_tables_surface(fidelity, key,
                                                                             tmp_path):
     # The touchdown peak (the largest 2 ms mean of the normal force in the first second of
     # contact) on the scene's surface, its robot's preset, rapier and MuJoCo in-process: within
     # 20 % (the fidelity matrix, whole runs: 17.7 and 17.8 N on the FR3, 22.0 and 22.2 N on the
-    # LBR-IV; on the engines' own contacts they were 5-7x apart).
+    # LBR-IV, 7.7 and 7.7 N on the foam pad; on the engines' own contacts they were 5-7x apart).
     c = case(fidelity, key)
     r = fidelity.rapier(c, c["preset"], tmp_path, duration=3.0)
     m = fidelity.mujoco_run(c, c["preset"], duration=3.0)
