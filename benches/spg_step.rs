@@ -16,6 +16,9 @@
 //! LBR-IV, the FR3 press). Before measuring it prints the first step's median and maximum over
 //! 200 fresh generators against the steady steps' median, p99 and maximum over 2000, and the
 //! first step's allocations.
+//!
+//! `spg_step/fr3_wipe_moving` and `spg_step/fr3_wipe_moving_compensated`: the FR3 wipe's stack
+//! stepping with the joints moving, without and with the estimate's friction compensation.
 
 mod previous_active_set;
 
@@ -285,5 +288,35 @@ fn first_step(c: &mut Criterion) {
     group.finish();
 }
 
-criterion_group!(benches, spg_step, first_step);
+/// `spg_step/fr3_wipe_moving` and `…_compensated`: a step of the FR3 wipe's stack with every
+/// joint moving at 0.05 rad/s (above the 5 mrad/s threshold), the paper's estimate against the
+/// one that takes out the moving joints' friction and the damper (`spg.friction_compensation`).
+fn compensation(c: &mut Criterion) {
+    let mut group = c.benchmark_group("spg_step");
+    let file = "scenes/skills/fr3_wipe.toml";
+    for (name, compensate) in [
+        ("fr3_wipe_moving", None),
+        ("fr3_wipe_moving_compensated", Some(0.005)),
+    ] {
+        let mut scene =
+            Scene::load(format!("{}/../../{file}", env!("CARGO_MANIFEST_DIR"))).unwrap();
+        scene.spg.friction.compensate_above = compensate;
+        let mut spg = scene.spg_generator().unwrap();
+        let qdot = vec![0.05; scene.file.robot.q0.len()];
+        let (mut q, mut t) = (scene.file.robot.q0.clone(), 0.0);
+        for _ in 0..500 {
+            follow(&mut spg, t, &mut q, &qdot);
+            t += scene.spg.dt;
+        }
+        group.bench_function(name, |b| {
+            b.iter(|| {
+                t += scene.spg.dt;
+                black_box(follow(&mut spg, t, &mut q, &qdot))
+            })
+        });
+    }
+    group.finish();
+}
+
+criterion_group!(benches, spg_step, first_step, compensation);
 criterion_main!(benches);

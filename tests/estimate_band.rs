@@ -77,3 +77,48 @@ fn the_band_contains_the_true_force_on_every_period_in_contact() {
         );
     }
 }
+
+/// With `spg.friction_compensation` (the FR3 skill scenes turn it on) the estimate reads under
+/// 1 N in free space while the arm moves down to the table (0.50 N at most measured from 0.5 s
+/// on, 0.1 N once the arm moves steadily; the start's transient, the arm accelerating, 3.7 N),
+/// and up to 6.0 N without (4.4 N on average): the joints' friction and the damper that hold q
+/// behind q_v.
+#[test]
+fn with_compensation_the_free_space_estimate_reads_under_a_newton() {
+    use spg_workbench::runner::{Observer, Sample};
+    /// The largest |h_s| (force) from 0.5 s until the tool first touches anything.
+    struct FreeSpace {
+        touched: bool,
+        largest: f64,
+    }
+    impl Observer for FreeSpace {
+        fn observe(&mut self, s: &Sample<'_>) {
+            self.touched |= s.contact.fixed_rows::<3>(0).norm() > 0.1;
+            if !self.touched && s.t >= 0.5 {
+                self.largest = self.largest.max(s.h_s.fixed_rows::<3>(0).norm());
+            }
+        }
+    }
+    let free_space = |compensate: bool| {
+        let mut scene = Scene::load(root().join("scenes/skills/fr3_wipe.toml")).unwrap();
+        assert!(
+            scene.spg.friction.compensate_above.is_some(),
+            "the scene compensates"
+        );
+        if !compensate {
+            scene.spg.friction.compensate_above = None;
+        }
+        scene.file.run.duration = 3.0;
+        let mut o = FreeSpace {
+            touched: false,
+            largest: 0.0,
+        };
+        runner::run(&scene, None, &mut [&mut o], |_, _| {}).unwrap();
+        assert!(o.touched, "the tool reaches the table within 3 s");
+        o.largest
+    };
+    let (with, without) = (free_space(true), free_space(false));
+    println!("free-space estimate: {with:.3} N with compensation, {without:.3} N without");
+    assert!(with <= 1.0, "{with} N");
+    assert!(without > 3.0, "{without} N");
+}

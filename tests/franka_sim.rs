@@ -353,7 +353,7 @@ fn the_wipe_runs_its_phases_over_fci_sequenced_by_the_estimate() {
     assert_eq!(s["application_outcome"], "done");
     assert_eq!(s["dropped_samples"], 0, "{s}");
     // The touch was detected on MuJoCo's table, 5 cm below: after about 2.5 s of the 2 cm/s
-    // approach (the estimate's 8 N threshold and the lag add a few tenths).
+    // approach (the estimate's 5 N threshold, friction-compensated, and the lag add a few tenths).
     let touched = s["phases"][0]["end"].as_f64().unwrap();
     assert!((2.4..3.5).contains(&touched), "touched at {touched} s");
     std::fs::remove_dir_all(&dir).unwrap();

@@ -183,7 +183,7 @@ fn phase_switches_on_the_real_time_path_allocate_nothing_and_reach_the_observers
     let name = "skills/fr3_wipe.toml";
     let text = scene_text(name)
         .edit(
-            "when = { h_s = { axis = \"fz\", below = -8.0 } }",
+            "when = { h_s = { axis = \"fz\", below = -5.0 } }",
             "when = { time = { above = 0.3 } }",
         )
         .edit(

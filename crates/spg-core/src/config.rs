@@ -85,19 +85,46 @@ pub struct SpgConfig {
 /// set-valued at rest (any torque within ±`coulomb`), so only its bound is known:
 /// `|J⁺ᵀ τ_f|_r ≤ Σ_j |(J⁺ᵀ)_rj| (coulomb_j + viscous_j |q̇_j|)` per row r of the wrench.
 /// Empty vectors: unknown (no band).
+///
+/// With `compensate_above` set (off by default: the paper's estimate), the estimate takes out
+/// the friction of the joints that move faster than that (rad/s), whose sign is known:
+/// `h_s = J⁺ᵀ (τ_s − τ̂_f)`, `τ̂_f,j = coulomb_j sign(q̇_j) + viscous_j q̇_j`; their share of the
+/// band is then what the preset's numbers miss, which the band does not count.
 #[derive(Clone, Debug, Default, PartialEq)]
 pub struct JointFriction {
     /// Dry friction per joint (N m).
     pub coulomb: Vec<f64>,
     /// Viscous friction per joint (N m s/rad).
     pub viscous: Vec<f64>,
+    /// The joint speed above which the estimate compensates a joint's friction (rad/s), or
+    /// `None`: no compensation.
+    pub compensate_above: Option<f64>,
 }
 
 impl JointFriction {
-    /// Joint `i`'s friction torque bound at joint speed `qdot` (N m).
+    /// Whether joint `i`'s friction is compensated at joint speed `qdot`.
+    fn compensated(&self, qdot: f64) -> bool {
+        self.compensate_above.is_some_and(|v| qdot.abs() > v)
+    }
+
+    /// Joint `i`'s friction torque bound at joint speed `qdot` (N m): what the estimate may
+    /// carry of it (none for a compensated joint).
     pub fn bound(&self, i: usize, qdot: f64) -> f64 {
+        if self.compensated(qdot) {
+            return 0.0;
+        }
         self.coulomb.get(i).copied().unwrap_or(0.0)
             + self.viscous.get(i).copied().unwrap_or(0.0) * qdot.abs()
+    }
+
+    /// The friction torque the estimate takes out of joint `i`'s spring torque at speed `qdot`
+    /// (N m): `coulomb sign(q̇) + viscous q̇` when compensated, else zero.
+    pub fn compensation(&self, i: usize, qdot: f64) -> f64 {
+        if !self.compensated(qdot) {
+            return 0.0;
+        }
+        self.coulomb.get(i).copied().unwrap_or(0.0) * qdot.signum()
+            + self.viscous.get(i).copied().unwrap_or(0.0) * qdot
     }
 
     /// Whether any friction is known.
@@ -302,6 +329,14 @@ impl SpgConfig {
                     ));
                 }
             }
+        }
+        if let Some(v) = self.friction.compensate_above
+            && !(v.is_finite() && v > 0.0)
+        {
+            return Err(SpgError::config(
+                "friction.compensate_above",
+                format!("must be a positive speed (rad/s), got {v}"),
+            ));
         }
         for (name, v) in [
             ("friction.coulomb", &self.friction.coulomb),

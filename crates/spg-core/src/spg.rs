@@ -38,7 +38,9 @@ struct Measured {
 }
 
 /// The static wrench at the tip, `h_s = J(q)⁺ᵀ τ_s`, for observers: the wrench task's own
-/// function, evaluated with the step's context.
+/// function, evaluated with the step's context — with the friction compensation where the
+/// configuration asks for it ([`crate::JointFriction::compensate_above`]; the wrench tasks
+/// regulate the paper's estimate either way).
 struct TipWrench {
     function: Wrench,
     value: TaskValue,
@@ -159,7 +161,8 @@ impl SetPointGenerator {
                     &model,
                     &model.frame(model.tip_frame()).name,
                     PinvDamping::default(),
-                )?,
+                )?
+                .compensated(),
                 value: TaskValue::zeros(6, n),
             },
             model,
@@ -253,6 +256,8 @@ impl SetPointGenerator {
             qdot: &self.measured.qdot,
             q_v: &self.q_v,
             stiffness: &self.config.stiffness,
+            damping: &self.config.damping,
+            friction: &self.config.friction,
         };
         for task in self.levels.iter_mut().flat_map(|l| l.tasks.iter_mut()) {
             task.anchor_initial(&ctx);
@@ -513,6 +518,8 @@ impl SetPointGenerator {
             qdot: &self.measured.qdot,
             q_v: &self.q_v,
             stiffness: &self.config.stiffness,
+            damping: &self.config.damping,
+            friction: &self.config.friction,
         };
         let rows = &mut self.rows;
         for level in &mut self.levels {
@@ -733,6 +740,8 @@ fn build_levels(
         qdot: &zeros,
         q_v: start.q(),
         stiffness: &config.stiffness,
+        damping: &config.damping,
+        friction: &config.friction,
     };
     let mut names = std::collections::HashSet::new();
     let mut kinds = Vec::new();

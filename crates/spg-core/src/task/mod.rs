@@ -73,6 +73,10 @@ pub struct TaskContext<'a> {
     pub q_v: &'a [f64],
     /// IFC stiffness, the diagonal of `K`.
     pub stiffness: &'a [f64],
+    /// IFC damping, the diagonal of `D`.
+    pub damping: &'a [f64],
+    /// The robot's known joint friction (the wrench estimate's band and compensation).
+    pub friction: &'a crate::JointFriction,
 }
 
 /// A task's value in its full space (dimension 6 or n), before the subspace projection.

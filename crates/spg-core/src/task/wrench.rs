@@ -90,6 +90,9 @@ pub struct Wrench {
     jacobian: Matrix6xX<f64>,
     pinv: Matrix6xX<f64>,
     last: Option<PinvInfo>,
+    /// Whether it takes out what the joints' motion takes of the springs' torque where the
+    /// configuration asks for it ([`crate::JointFriction::compensate_above`]).
+    compensate: bool,
 }
 
 impl Wrench {
@@ -105,7 +108,17 @@ impl Wrench {
             jacobian: Matrix6xX::zeros(model.dof()),
             pinv: Matrix6xX::zeros(model.dof()),
             last: None,
+            compensate: false,
         })
+    }
+
+    /// The estimate the monitors read: with compensation on, it takes out the moving joints'
+    /// friction and the IFC's damper `D q̇` from the springs' torque. A wrench task's estimate
+    /// stays the paper's (its σ continuous where a joint reverses; the compensation's sign is
+    /// not).
+    pub fn compensated(mut self) -> Wrench {
+        self.compensate = true;
+        self
     }
 
     /// Uses the given generalised inverse (the model must have inertials for the dynamically
@@ -185,7 +198,13 @@ impl TaskFunction for Wrench {
             let k = ctx.stiffness[j];
             let col = self.pinv.column(j);
             out.jacobian.column_mut(j).copy_from(&(col * k));
-            out.sigma.axpy(k * (ctx.q_v[j] - ctx.q[j]), &col, 1.0);
+            // The spring torque, less (with compensation on) what the joint's motion takes of it:
+            // its friction and the IFC's damper `D q̇` (the paper's estimate keeps both in).
+            let mut torque = k * (ctx.q_v[j] - ctx.q[j]);
+            if self.compensate && ctx.friction.compensate_above.is_some() {
+                torque -= ctx.friction.compensation(j, ctx.qdot[j]) + ctx.damping[j] * ctx.qdot[j];
+            }
+            out.sigma.axpy(torque, &col, 1.0);
             out.gamma.axpy(k * ctx.qdot[j], &col, 1.0);
         }
     }

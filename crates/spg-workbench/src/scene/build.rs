@@ -63,6 +63,7 @@ pub(super) fn scene(path: &Path, file: SceneFile) -> Result<Scene, SceneError> {
     let friction = JointFriction {
         coulomb: ifc.coulomb.clone(),
         viscous: ifc.viscous.clone(),
+        compensate_above: file.spg.friction_compensation,
     };
     let spg = spg_config(path, &file, &model, (&stiffness, &damping), friction)?;
     let surfaces = SurfaceContext {

@@ -268,6 +268,10 @@ pub struct SpgSpec {
     /// The energy tank.
     #[serde(default)]
     pub tank: TankSpec,
+    /// The joint speed (rad/s) above which the static estimate takes out the robot's known
+    /// friction (its IFC preset's) of the joints that move; off when left out (the paper's
+    /// estimate).
+    pub friction_compensation: Option<f64>,
 }
 
 impl Default for SpgSpec {
@@ -277,6 +281,7 @@ impl Default for SpgSpec {
             rho: default_rho(),
             solver: None,
             tank: TankSpec::default(),
+            friction_compensation: None,
         }
     }
 }

@@ -234,6 +234,9 @@ impl Scene {
                     "stack" => "levels".to_string(),
                     f if f.starts_with("tank.") => format!("spg.{f}"),
                     f if f.starts_with("solver.") => format!("spg.{f}"),
+                    "friction.compensate_above" => "spg.friction_compensation".to_string(),
+                    "friction.coulomb" => "robot.ifc.coulomb".to_string(),
+                    "friction.viscous" => "robot.ifc.viscous".to_string(),
                     f => f.to_string(),
                 };
                 let key = match index {
