@@ -621,3 +621,46 @@ fn the_hole_search_finds_the_hole_by_the_tips_drop_and_inserts_to_its_bottom() {
         assert!((z - bottom).abs() < 2e-3, "{scene}: z = {z}");
     }
 }
+
+/// A touch that is surely a touch: on the FR3 without friction compensation, a touch test on h_s
+/// that asks its friction band to clear the threshold (`surely = true`) fires only once the true
+/// force is past the threshold less what the band does not count (the arm's dynamics, 1 N:
+/// tests/estimate_band.rs) — 3.86 N measured at 5 N — where the plain test fired at 1.49 N.
+#[test]
+fn a_surely_test_waits_for_the_band_to_clear_the_threshold() {
+    let dir = temp_dir("skills-surely");
+    let plain = scene_text("skills/fr3_wipe.toml").edit("friction_compensation = 0.005\n", "");
+    let surely = plain.edit(
+        "when = { h_s = { axis = \"fz\", below = -5.0 } }",
+        "when = { h_s = { axis = \"fz\", below = -5.0, surely = true } }",
+    );
+    let touch = |name: &str, text: &str| {
+        let scene = write_scene(&dir, &format!("{name}.toml"), text);
+        let out = dir.join(name);
+        let run = spg(&["run", &scene, "--out", out.to_str().unwrap(), "--quiet"]);
+        assert!(
+            run.status.success(),
+            "{}",
+            String::from_utf8_lossy(&run.stderr)
+        );
+        let summary: serde_json::Value = serde_json::from_str(
+            &std::fs::read_to_string(out.join(format!("{name}.summary.json"))).unwrap(),
+        )
+        .unwrap();
+        let seen = phases(&summary);
+        assert_eq!(seen[0].3.as_deref(), Some("touched"), "{name}: {seen:?}");
+        let series = spg_record::read_series(&out.join(format!("{name}.rrd"))).unwrap();
+        let f = &series["/plots/contact_force"];
+        let at = f.times.iter().position(|t| *t >= seen[0].2).unwrap();
+        let r = &f.rows[at];
+        (seen[0].2, (r[0] * r[0] + r[1] * r[1] + r[2] * r[2]).sqrt())
+    };
+    let (t_plain, f_plain) = touch("plain", &plain);
+    let (t_surely, f_surely) = touch("surely", &surely);
+    println!(
+        "touched at {t_plain:.3} s with {f_plain:.2} N, surely at {t_surely:.3} s with {f_surely:.2} N"
+    );
+    assert!(t_surely > t_plain, "{t_surely} against {t_plain}");
+    assert!(f_surely >= 5.0 - 1.0 - 0.5, "{f_surely} N");
+    std::fs::remove_dir_all(&dir).unwrap();
+}

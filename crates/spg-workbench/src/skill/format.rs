@@ -162,6 +162,11 @@ pub struct AxisTest {
     /// For at least this long (s).
     #[serde(default, rename = "for")]
     pub hold: f64,
+    /// Whether the estimate's friction band must clear the threshold too: the test holds only
+    /// when the estimate is past it by more than the band the robot's joint friction can hide in
+    /// it (a touch that is surely a touch, a guard that fires only when the force surely passed).
+    #[serde(default)]
+    pub surely: bool,
 }
 
 /// A test on the tip's position.

@@ -18,7 +18,9 @@ use std::path::Path;
 
 use spg_core::{Stack, StepReport};
 
-pub use sequencer::{Firing, Sequencer, Switch, Transition, describe, outcome, signal_value};
+pub use sequencer::{
+    Firing, Sequencer, Switch, Transition, describe, outcome, signal_band, signal_value,
+};
 
 use self::format::{ConditionSpec, GuardSpec, PhaseSpec};
 use crate::error::SceneError;
@@ -69,9 +71,21 @@ pub struct Leaf {
     pub hold: f64,
     /// How the scene says it (`h_s.fz below -5`), for logs.
     pub text: String,
+    /// Whether the signal's band must clear the threshold ([`Leaf::tested_value`]).
+    pub surely: bool,
 }
 
 impl Leaf {
+    /// The value the test compares: the signal's, or with `surely` its band's far edge from the
+    /// threshold (`value − band` for `above`, `value + band` for `below`).
+    pub fn tested_value(&self, value: f64, band: f64) -> f64 {
+        match (self.surely, self.above) {
+            (false, _) => value,
+            (true, true) => value - band,
+            (true, false) => value + band,
+        }
+    }
+
     /// Whether the test holds for `value` (its hold time aside).
     pub fn holds(&self, value: f64) -> bool {
         if self.above {
@@ -545,6 +559,7 @@ impl Compiler<'_> {
 
     fn condition(&mut self, spec: &ConditionSpec, key: &str) -> Result<Condition, SceneError> {
         let err = |k: String, reason: String| SceneError::new(self.path, k, reason);
+        let mut surely = false;
         let (signal, above, below, hold, name, key) = match spec {
             ConditionSpec::All(list) | ConditionSpec::Any(list) => {
                 let which = if matches!(spec, ConditionSpec::All(_)) {
@@ -592,6 +607,7 @@ impl Compiler<'_> {
                 (Signal::Error { task }, t.above, t.below, t.hold, name, key)
             }
             ConditionSpec::WrenchEstimate(t) => {
+                surely = t.surely;
                 let key = format!("{key}.h_s");
                 let signal = match t.axis.as_str() {
                     "force" => Signal::Force,
@@ -694,6 +710,9 @@ impl Compiler<'_> {
             "{name} {} {threshold}",
             if is_above { "above" } else { "below" }
         );
+        if surely {
+            text += " beyond its friction band";
+        }
         if hold > 0.0 {
             text += &format!(" for {hold} s");
         }
@@ -703,6 +722,7 @@ impl Compiler<'_> {
             threshold,
             hold,
             text,
+            surely,
         });
         Ok(Condition::Leaf(self.leaves.len() - 1))
     }

@@ -181,6 +181,7 @@ impl<'a> Sequencer<'a> {
             let leaf = &self.app.leaves[l];
             let tip = self.last_tip.unwrap_or_else(|| Vector3::repeat(f64::NAN));
             let v = signal_value(leaf.signal, t - self.start, self.travelled, &tip, report);
+            let v = leaf.tested_value(v, signal_band(leaf.signal, report));
             self.values[l] = v;
             self.since[l] = if leaf.holds(v) {
                 self.since[l].or(Some(t))
@@ -229,6 +230,20 @@ pub fn signal_value(
         Signal::Travelled => travelled,
         Signal::Tip(axis) => tip[axis],
         Signal::Time => time_in_phase,
+    }
+}
+
+/// The band the robot's known joint friction can hide in a signal (`h_s`'s components and
+/// norm; zero for the others, which the friction does not enter).
+pub fn signal_band(signal: Signal, r: &StepReport) -> f64 {
+    match signal {
+        Signal::Wrench(i) => r.tip_wrench_band[i],
+        Signal::Force => r.tip_wrench_band[..3]
+            .iter()
+            .map(|x| x * x)
+            .sum::<f64>()
+            .sqrt(),
+        _ => 0.0,
     }
 }
 
