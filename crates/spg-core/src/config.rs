@@ -102,34 +102,22 @@ pub struct JointFriction {
 }
 
 impl JointFriction {
-    /// Whether joint `i`'s friction is compensated at joint speed `qdot`.
-    fn compensated(&self, qdot: f64) -> bool {
-        self.compensate_above.is_some_and(|v| qdot.abs() > v)
-    }
-
-    /// Joint `i`'s friction torque bound at joint speed `qdot` (N m): what the estimate may
-    /// carry of it (none for a compensated joint).
+    /// Joint `i`'s friction torque bound at joint speed `qdot` (N m): what the springs' torque
+    /// may carry of it, `coulomb + viscous |q̇|`.
     pub fn bound(&self, i: usize, qdot: f64) -> f64 {
-        if self.compensated(qdot) {
-            return 0.0;
-        }
         self.coulomb.get(i).copied().unwrap_or(0.0)
             + self.viscous.get(i).copied().unwrap_or(0.0) * qdot.abs()
     }
 
-    /// The friction torque the estimate takes out of joint `i`'s spring torque at speed `qdot`
-    /// (N m): `coulomb sign(q̇) + viscous q̇` when compensated, else zero.
-    pub fn compensation(&self, i: usize, qdot: f64) -> f64 {
-        if !self.compensated(qdot) {
-            return 0.0;
-        }
-        self.coulomb.get(i).copied().unwrap_or(0.0) * qdot.signum()
-            + self.viscous.get(i).copied().unwrap_or(0.0) * qdot
-    }
-
-    /// Whether any friction is known.
-    pub fn is_known(&self) -> bool {
-        !(self.coulomb.is_empty() && self.viscous.is_empty())
+    /// The friction torque a compensating estimate takes out of joint `i`'s spring torque at
+    /// speed `qdot` (N m), `coulomb sign(q̇) + viscous q̇`, or `None` where the joint does not
+    /// move faster than [`JointFriction::compensate_above`] (or compensation is off).
+    pub fn compensation(&self, i: usize, qdot: f64) -> Option<f64> {
+        self.compensate_above.filter(|v| qdot.abs() > *v)?;
+        Some(
+            self.coulomb.get(i).copied().unwrap_or(0.0) * qdot.signum()
+                + self.viscous.get(i).copied().unwrap_or(0.0) * qdot,
+        )
     }
 }
 

@@ -10,8 +10,10 @@
 use nalgebra::{UnitQuaternion, Vector3};
 use rapier3d::prelude::*;
 
+use crate::config::SimConfig;
 use crate::environment::{Obstacle, Shape};
-use crate::sim::insert_obstacles;
+use crate::obstacles::insert_obstacles;
+use crate::sim::stepping_world;
 use crate::surface::Surface;
 
 /// The ball's height above the top at the start (m).
@@ -51,13 +53,13 @@ pub struct DropMeasurement {
 /// own contact) and friction 0.5, and measures the touchdown. The ball starts 0.1 mm above the
 /// top; the run ends once the ball has left the surface for ten steps, or after 2 s.
 pub fn drop_on(surface: Option<Surface>, setup: &DropSetup) -> DropMeasurement {
-    let mut world = PhysicsWorld::new();
+    let mut world = stepping_world(
+        setup.dt,
+        setup.substeps,
+        setup.solver_iterations,
+        SimConfig::DEFAULT_FRICTION_IN_BIAS_PASS,
+    );
     world.gravity = Vector::ZERO;
-    world.integration_parameters.dt = setup.dt as f32;
-    world.integration_parameters.num_solver_iterations = setup.substeps;
-    world.integration_parameters.num_internal_pgs_iterations = setup.solver_iterations;
-    world.integration_parameters.contact_recycling = false;
-    world.integration_parameters.friction_in_bias_pass = true;
 
     let table = Obstacle {
         surface,
@@ -66,7 +68,7 @@ pub fn drop_on(surface: Option<Surface>, setup: &DropSetup) -> DropMeasurement {
     debug_assert!(matches!(table.shape, Shape::Box { .. }));
     debug_assert_eq!(table.rotation, UnitQuaternion::identity());
     let substep = setup.dt / setup.substeps as f64;
-    let (_, plates) = insert_obstacles(&mut world, &[table], substep);
+    let obstacles = insert_obstacles(&mut world, &[table], substep);
 
     let radius = 0.02f32;
     let start = Vector::new(0.0, 0.0, radius + GAP as f32);
@@ -108,8 +110,8 @@ pub fn drop_on(surface: Option<Surface>, setup: &DropSetup) -> DropMeasurement {
     let mut first_step = 0;
     for step in 0..steps {
         let before = velocity(&world);
-        for plate in &plates {
-            plate.apply_layer_force(&mut world);
+        for obstacle in &obstacles {
+            obstacle.apply_layer_force(&mut world);
         }
         world.step();
         let after = velocity(&world);

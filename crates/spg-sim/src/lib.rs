@@ -160,6 +160,7 @@ mod environment;
 mod error;
 pub mod ifc;
 mod merge;
+mod obstacles;
 mod readout;
 mod robot;
 mod sim;

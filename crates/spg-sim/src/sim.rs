@@ -7,11 +7,10 @@ use rapier3d_urdf::{UrdfLoaderOptions, UrdfMultibodyOptions, UrdfRobot};
 use spg_robot::{FrameParent, JointKind, RobotModel};
 
 use crate::config::{JointDrive, SimConfig};
-use crate::environment::{Obstacle, Shape};
 use crate::error::SimError;
 use crate::ifc::{ControllerState, Law, RobotIfc, RobotStop};
+use crate::obstacles::{EngineObstacle, insert_obstacles};
 use crate::readout::{ContactReading, Readout};
-use crate::surface::Surface;
 
 /// One actuated joint in the engine.
 struct EngineJoint {
@@ -51,9 +50,8 @@ pub struct Simulation {
     link_bodies: Vec<RigidBodyHandle>,
     tool_links: Vec<bool>,
     collider_link: std::collections::HashMap<ColliderHandle, usize>,
-    obstacle_colliders: Vec<ColliderHandle>,
-    /// The plates of the obstacles that have a surface, each on its Kelvin–Voigt layer.
-    plates: Vec<Plate>,
+    /// The obstacles in the engine, in the configuration's order.
+    obstacles: Vec<EngineObstacle>,
     tip: (RigidBodyHandle, Isometry3<f64>),
     q_v: Vec<f64>,
     /// The robot's own controller: the set-point it received, a discrete law's state.
@@ -67,7 +65,7 @@ fn to_na(v: Vector) -> Vector3<f64> {
     Vector3::new(v.x as f64, v.y as f64, v.z as f64)
 }
 
-fn to_iso(p: &Pose) -> Isometry3<f64> {
+pub(crate) fn to_iso(p: &Pose) -> Isometry3<f64> {
     let q = p.rotation;
     Isometry3::from_parts(
         Translation3::from(to_na(p.translation)),
@@ -77,7 +75,7 @@ fn to_iso(p: &Pose) -> Isometry3<f64> {
     )
 }
 
-fn to_pose(iso: &Isometry3<f64>) -> Pose {
+pub(crate) fn to_pose(iso: &Isometry3<f64>) -> Pose {
     let t = iso.translation.vector;
     let q = iso.rotation;
     Pose::from_parts(
@@ -114,14 +112,13 @@ impl Simulation {
         config.validate(n)?;
         model.check_joint_vector("q0", &config.q0)?;
 
-        let mut world = PhysicsWorld::new();
+        let mut world = stepping_world(
+            config.dt,
+            config.substeps,
+            config.solver_iterations,
+            config.friction_in_bias_pass,
+        );
         world.gravity = Vector::new(0.0, 0.0, -9.81);
-        world.integration_parameters.dt = config.dt as f32;
-        world.integration_parameters.num_solver_iterations = config.substeps;
-        world.integration_parameters.num_internal_pgs_iterations = config.solver_iterations;
-        // Exact per-step contact readouts: recompute contacts every step.
-        world.integration_parameters.contact_recycling = false;
-        world.integration_parameters.friction_in_bias_pass = config.friction_in_bias_pass;
 
         let options = UrdfLoaderOptions {
             make_roots_fixed: true,
@@ -243,7 +240,7 @@ impl Simulation {
         };
 
         let substep = config.dt / config.substeps as f64;
-        let (obstacle_colliders, plates) = insert_obstacles(&mut world, &config.obstacles, substep);
+        let obstacles = insert_obstacles(&mut world, &config.obstacles, substep);
 
         let controller = ControllerState::new(&config.ifc, config.dt, &config.q0);
         let mut sim = Simulation {
@@ -270,8 +267,7 @@ impl Simulation {
             link_bodies,
             tool_links,
             collider_link,
-            obstacle_colliders,
-            plates,
+            obstacles,
             tip,
         };
         sim.attach_motors();
@@ -551,8 +547,8 @@ impl Simulation {
         self.controller.step_in_cycle =
             (self.controller.step_in_cycle + 1) % self.controller.cycle_steps;
         self.drive_joints();
-        for plate in &self.plates {
-            plate.apply_layer_force(&mut self.world);
+        for obstacle in &self.obstacles {
+            obstacle.apply_layer_force(&mut self.world);
         }
         self.world.step();
     }
@@ -594,7 +590,7 @@ impl Simulation {
         self.readout.contacts.clear();
         let dt = self.config.dt;
         let tip = self.tip_pose().translation.vector;
-        for (k, &obstacle) in self.obstacle_colliders.iter().enumerate() {
+        for (k, obstacle) in self.obstacles.iter().map(|o| o.collider).enumerate() {
             for pair in self.world.narrow_phase.contact_pairs_with(obstacle) {
                 let (robot_collider, robot_is_first) = if pair.collider1 == obstacle {
                     (pair.collider2, false)
@@ -657,14 +653,7 @@ impl Simulation {
 
     /// Obstacle `k`'s pose (its anchor's: a surfaced obstacle's plate yields from it).
     pub fn obstacle_pose(&self, k: usize) -> (Vector3<f64>, UnitQuaternion<f64>) {
-        let body = match self.plates.iter().find(|p| p.obstacle == k) {
-            Some(plate) => plate.anchor,
-            None => self.world.colliders[self.obstacle_colliders[k]]
-                .parent()
-                .expect("obstacles have a body"),
-        };
-        let pose = to_iso(self.world.bodies[body].position());
-        (pose.translation.vector, pose.rotation)
+        self.obstacles[k].pose(&self.world)
     }
 
     /// Moves obstacle `k` to a new pose (the engine treats it as teleported; a move over time is
@@ -679,21 +668,33 @@ impl Simulation {
             Translation3::from(position),
             rotation,
         ));
-        if let Some(plate) = self.plates.iter().find(|p| p.obstacle == k) {
-            plate.move_anchor(&mut self.world, pose);
-            return;
-        }
-        let parent = self.world.colliders[self.obstacle_colliders[k]]
-            .parent()
-            .expect("obstacles have a body");
-        self.world.bodies[parent].set_position(pose, true);
+        self.obstacles[k].set_pose(&mut self.world, pose);
     }
 
     /// Disables (or re-enables) obstacle `k`'s collisions: it stays in the list but no longer
     /// touches anything.
     pub fn set_obstacle_enabled(&mut self, k: usize, enabled: bool) {
-        self.world.colliders[self.obstacle_colliders[k]].set_enabled(enabled);
+        self.world.colliders[self.obstacles[k].collider].set_enabled(enabled);
     }
+}
+
+/// An empty world stepped as the simulation steps: `dt` with `substeps` of `iterations`
+/// contact-solver iterations, friction in both solver passes or not, contacts recomputed every
+/// step (exact per-step contact readouts).
+pub(crate) fn stepping_world(
+    dt: f64,
+    substeps: usize,
+    iterations: usize,
+    friction_in_bias_pass: bool,
+) -> PhysicsWorld {
+    let mut world = PhysicsWorld::new();
+    let p = &mut world.integration_parameters;
+    p.dt = dt as f32;
+    p.num_solver_iterations = substeps;
+    p.num_internal_pgs_iterations = iterations;
+    p.contact_recycling = false;
+    p.friction_in_bias_pass = friction_in_bias_pass;
+    world
 }
 
 /// Hands the engine a limited joint's limit constraint for the coming step only near the limit
@@ -721,176 +722,4 @@ fn motor_data<'a>(world: &'a mut PhysicsWorld, j: &EngineJoint) -> &'a mut Gener
         .get_mut(j.handle)
         .expect("valid handle");
     &mut mb.link_mut(j.link_id).expect("valid link").joint.data
-}
-
-/// The obstacles in the engine: a fixed body with one collider each, or, for an obstacle with a
-/// surface, its collider on a plate that rests on the surface's layer ([`Plate`]). Where any
-/// obstacle has a surface, contacts between two moving bodies (the robot's and a plate, the
-/// only such contacts: self-contacts are off) are made rigid, so that the layer alone yields.
-pub(crate) fn insert_obstacles(
-    world: &mut PhysicsWorld,
-    obstacles: &[Obstacle],
-    substep: f64,
-) -> (Vec<ColliderHandle>, Vec<Plate>) {
-    let mut colliders = Vec::with_capacity(obstacles.len());
-    let mut plates = Vec::new();
-    for (k, o) in obstacles.iter().enumerate() {
-        let pose = to_pose(&Isometry3::from_parts(
-            Translation3::from(o.position),
-            o.rotation,
-        ));
-        let anchor = world.bodies.insert(RigidBodyBuilder::fixed().pose(pose));
-        let Some(surface) = o.surface else {
-            let collider = obstacle_collider(o);
-            colliders.push(
-                world
-                    .colliders
-                    .insert_with_parent(collider, anchor, &mut world.bodies),
-            );
-            continue;
-        };
-        let plate = Plate::insert(world, k, anchor, pose, &surface, substep);
-        colliders.push(world.colliders.insert_with_parent(
-            obstacle_collider(o),
-            plate.body,
-            &mut world.bodies,
-        ));
-        plates.push(plate);
-    }
-    if !plates.is_empty() {
-        world.integration_parameters.contact_softness = RIGID_CONTACT;
-    }
-    (colliders, plates)
-}
-
-/// The softness of a contact between two moving bodies where obstacles have surfaces: stiff
-/// enough that the contact corrects its whole penetration in one step and barely softens its
-/// impulses (rapier's own default for joints, 10⁶ Hz at ζ = 1), so that a tool on a plate moves
-/// with it and the plate's layer is the contact's only compliance.
-const RIGID_CONTACT: SpringCoefficients<Real> = SpringCoefficients {
-    natural_frequency: 1.0e6,
-    damping_ratio: 1.0,
-};
-
-/// An obstacle with a surface in the engine: its collider on a plate of mass
-/// [`Surface::plate_mass`], free to move along the obstacle's normal on a one-joint multibody
-/// from a fixed anchor at the obstacle's pose. The layer's damping is the joint's (implicit in
-/// the multibody's dynamics, so a tool on the plate is damped with it); its stiffness is a force
-/// on the plate from the displacement at each step's start, explicit, which keeps the layer's
-/// oscillation undamped by the integration (the crate documentation, "Surfaces").
-pub(crate) struct Plate {
-    obstacle: usize,
-    joint: MultibodyJointHandle,
-    body: RigidBodyHandle,
-    anchor: RigidBodyHandle,
-    stiffness: f64,
-}
-
-impl Plate {
-    fn insert(
-        world: &mut PhysicsWorld,
-        obstacle: usize,
-        anchor: RigidBodyHandle,
-        pose: Pose,
-        surface: &Surface,
-        substep: f64,
-    ) -> Plate {
-        let mass = surface.plate_mass(substep) as f32;
-        let body = world.bodies.insert(
-            RigidBodyBuilder::dynamic()
-                .pose(pose)
-                .gravity_scale(0.0)
-                .can_sleep(false)
-                .additional_mass_properties(MassProperties::new(
-                    Vector::ZERO,
-                    mass,
-                    Vector::splat(mass * 1e-2),
-                )),
-        );
-        let joint = world
-            .multibody_joints
-            .insert(anchor, body, PrismaticJointBuilder::new(Vector::Z), true)
-            .expect("a plate's joint closes no loop");
-        let (mb, link) = world
-            .multibody_joints
-            .get_mut(joint)
-            .expect("inserted above");
-        let dof = mb.link(link).expect("inserted above").assembly_id();
-        mb.damping_mut()[dof] = surface.damping as f32;
-        Plate {
-            obstacle,
-            joint,
-            body,
-            anchor,
-            stiffness: surface.stiffness,
-        }
-    }
-
-    /// The plate's displacement along the normal, into the obstacle (m), and its rate (m/s).
-    pub(crate) fn deflection(&self, world: &PhysicsWorld) -> (f64, f64) {
-        let (mb, link) = world
-            .multibody_joints
-            .get(self.joint)
-            .expect("valid handle");
-        let link = mb.link(link).expect("valid link");
-        let x = link.joint().coords()[0] as f64;
-        let v = mb.joint_velocity(link)[0] as f64;
-        (-x, -v)
-    }
-
-    /// The layer's spring on the plate for the coming step: `k δ` back out along the normal.
-    pub(crate) fn apply_layer_force(&self, world: &mut PhysicsWorld) {
-        let (depth, _) = self.deflection(world);
-        let normal = world.bodies[self.anchor].position().rotation * Vector::Z;
-        let rb = &mut world.bodies[self.body];
-        rb.reset_forces(false);
-        rb.add_force(normal * (self.stiffness * depth) as f32, false);
-    }
-
-    /// Moves the plate's anchor to `pose`, the plate with it.
-    fn move_anchor(&self, world: &mut PhysicsWorld, pose: Pose) {
-        world.bodies[self.anchor].set_position(pose, true);
-        let (mb, _) = world
-            .multibody_joints
-            .get_mut(self.joint)
-            .expect("valid handle");
-        mb.forward_kinematics(&world.bodies, true);
-        mb.update_rigid_bodies(&mut world.bodies, true);
-    }
-}
-
-/// An obstacle's collider; friction and restitution combine by `Multiply` with the robot's 1.0,
-/// so the obstacle's own values apply.
-fn obstacle_collider(o: &Obstacle) -> Collider {
-    let builder = match o.shape {
-        Shape::Box { size } => ColliderBuilder::cuboid(
-            size.x as f32 / 2.0,
-            size.y as f32 / 2.0,
-            size.z as f32 / 2.0,
-        ),
-        // The engine's cylinders stand along y; the project's along z.
-        Shape::Cylinder { radius, length } => ColliderBuilder::cylinder(
-            length as f32 / 2.0,
-            radius as f32,
-        )
-        .rotation(Vector::new(std::f32::consts::FRAC_PI_2, 0.0, 0.0)),
-        Shape::Sphere { radius } => ColliderBuilder::ball(radius as f32),
-        Shape::Capsule { radius, length } => {
-            ColliderBuilder::capsule_z(length as f32 / 2.0, radius as f32)
-        }
-    };
-    builder
-        .density(0.0)
-        // Obstacles touch the robot, not one another: a surfaced obstacle's plate moves, and an
-        // obstacle resting on it must not push it.
-        .collision_groups(InteractionGroups::new(
-            Group::GROUP_1,
-            Group::GROUP_1.complement(),
-            InteractionTestMode::And,
-        ))
-        .friction(o.friction as f32)
-        .friction_combine_rule(CoefficientCombineRule::Multiply)
-        .restitution(o.restitution as f32)
-        .restitution_combine_rule(CoefficientCombineRule::Multiply)
-        .build()
 }

@@ -135,11 +135,16 @@ impl Wrench {
 
     /// The band the joints' friction can hide in the last evaluation's `h_s`, per row (N, Nm):
     /// `Σ_j |(J⁺ᵀ)_rj| τ_f,j` with `τ_f,j` joint j's friction bound at its speed `qdot[j]`
-    /// ([`crate::JointFriction`]).
+    /// ([`crate::JointFriction`]) — none for a joint a compensating estimate takes it out of.
     pub fn friction_band(&self, friction: &crate::JointFriction, qdot: &[f64], out: &mut [f64; 6]) {
         *out = [0.0; 6];
         for (j, &v) in qdot.iter().enumerate() {
-            let torque = friction.bound(j, v);
+            let compensated = self.compensate && friction.compensation(j, v).is_some();
+            let torque = if compensated {
+                0.0
+            } else {
+                friction.bound(j, v)
+            };
             if torque == 0.0 {
                 continue;
             }
@@ -202,7 +207,8 @@ impl TaskFunction for Wrench {
             // its friction and the IFC's damper `D q̇` (the paper's estimate keeps both in).
             let mut torque = k * (ctx.q_v[j] - ctx.q[j]);
             if self.compensate && ctx.friction.compensate_above.is_some() {
-                torque -= ctx.friction.compensation(j, ctx.qdot[j]) + ctx.damping[j] * ctx.qdot[j];
+                torque -= ctx.friction.compensation(j, ctx.qdot[j]).unwrap_or(0.0)
+                    + ctx.damping[j] * ctx.qdot[j];
             }
             out.sigma.axpy(torque, &col, 1.0);
             out.gamma.axpy(k * ctx.qdot[j], &col, 1.0);

@@ -356,10 +356,7 @@ fn explain_phase(
     let values: Vec<f64> = app
         .leaves
         .iter()
-        .map(|l| {
-            let v = crate::skill::signal_value(l.signal, t, 0.0, tip, r);
-            l.tested_value(v, crate::skill::signal_band(l.signal, r))
-        })
+        .map(|l| crate::skill::leaf_value(l, t, 0.0, tip, r))
         .collect();
     let monitor = |name: String,
                    outcome: &str,

@@ -19,7 +19,7 @@ use std::path::Path;
 use spg_core::{Stack, StepReport};
 
 pub use sequencer::{
-    Firing, Sequencer, Switch, Transition, describe, outcome, signal_band, signal_value,
+    Firing, Sequencer, Switch, Transition, describe, leaf_value, outcome, signal_value,
 };
 
 use self::format::{ConditionSpec, GuardSpec, PhaseSpec};

@@ -5,7 +5,7 @@
 use nalgebra::Vector3;
 use spg_core::StepReport;
 
-use super::{Application, Condition, Signal};
+use super::{Application, Condition, Leaf, Signal};
 
 /// What ended a phase.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -180,8 +180,7 @@ impl<'a> Sequencer<'a> {
         for &l in leaves {
             let leaf = &self.app.leaves[l];
             let tip = self.last_tip.unwrap_or_else(|| Vector3::repeat(f64::NAN));
-            let v = signal_value(leaf.signal, t - self.start, self.travelled, &tip, report);
-            let v = leaf.tested_value(v, signal_band(leaf.signal, report));
+            let v = leaf_value(leaf, t - self.start, self.travelled, &tip, report);
             self.values[l] = v;
             self.since[l] = if leaf.holds(v) {
                 self.since[l].or(Some(t))
@@ -233,9 +232,23 @@ pub fn signal_value(
     }
 }
 
+/// What a leaf's test compares in a step's report: its signal's value
+/// ([`signal_value`]), or with `surely` the far edge of its friction band
+/// ([`Leaf::tested_value`]).
+pub fn leaf_value(
+    leaf: &Leaf,
+    time_in_phase: f64,
+    travelled: f64,
+    tip: &Vector3<f64>,
+    r: &StepReport,
+) -> f64 {
+    let value = signal_value(leaf.signal, time_in_phase, travelled, tip, r);
+    leaf.tested_value(value, signal_band(leaf.signal, r))
+}
+
 /// The band the robot's known joint friction can hide in a signal (`h_s`'s components and
 /// norm; zero for the others, which the friction does not enter).
-pub fn signal_band(signal: Signal, r: &StepReport) -> f64 {
+fn signal_band(signal: Signal, r: &StepReport) -> f64 {
     match signal {
         Signal::Wrench(i) => r.tip_wrench_band[i],
         Signal::Force => r.tip_wrench_band[..3]
