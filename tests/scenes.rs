@@ -2,7 +2,7 @@
 
 mod common;
 
-use common::{friction_force_bound, readout};
+use common::{SceneEdit, friction_force_bound, readout, root, scene_text};
 
 use spg_workbench::runner::{self, Observer, Sample};
 use spg_workbench::scene::Scene;
@@ -210,4 +210,24 @@ fn a_circle_phase_is_read_in_degrees() {
     let (mut x, mut r) = ([0.0; 2], [0.0; 2]);
     bound.target.evaluate(0.0, &mut x, &mut r);
     assert!(x[0].abs() < 1e-12 && (x[1] - 0.5).abs() < 1e-12, "{x:?}");
+}
+
+#[test]
+fn an_obstacle_moves_from_where_its_last_move_ended() {
+    // Up 5 mm, then back down: the second move starts where the first ended, so at 0.1 m/s it
+    // takes as long as the first (50 ms), not the no time a move from the start would take.
+    let text = scene_text("table1_c.toml").edit(
+        "[run]",
+        "[[events]]\nt = 0.5\nobstacle = \"table\"\nposition = [0.5, -0.1, 0.1718]\nspeed = 0.1\n\n\
+         [[events]]\nt = 0.8\nobstacle = \"table\"\nposition = [0.5, -0.1, 0.1668]\nspeed = 0.1\n\n\
+         [[events]]\nt = 0.9\nobstacle = \"obstacle\"\nremove = true\n\n[run]",
+    );
+    let scene = Scene::from_text(root().join("scenes/table1_c.toml"), &text).unwrap();
+    let moves = scene.event_moves();
+    let up = moves[0].expect("a move");
+    let down = moves[1].expect("a move");
+    assert!((up.duration - 0.05).abs() < 1e-9, "{up:?}");
+    assert!((down.from.z - 0.1718).abs() < 1e-12, "{down:?}");
+    assert!((down.duration - 0.05).abs() < 1e-9, "{down:?}");
+    assert_eq!(moves[2], None, "a removal is no move");
 }

@@ -28,6 +28,7 @@ fn log_obstacle(
     recorder: &mut Recorder,
     o: &spg_sim::Obstacle,
     events: &[crate::scene::format::EventSpec],
+    moves: &[Option<crate::scene::EventMove>],
 ) -> Result<(), RecordError> {
     let entity = format!("world/obstacles/{}", o.name);
     let q = re_sdk_types::datatypes::Quaternion::from_xyzw([
@@ -79,24 +80,22 @@ fn log_obstacle(
     }
     // A move is logged along its way, every MOVE_SAMPLE_SECONDS and at its end, as the physics
     // moves the obstacle a little on every step.
-    let mut at = o.position;
-    for e in events.iter().filter(|e| e.obstacle == o.name) {
-        match e.position {
-            Some(p) => {
+    for (e, m) in events
+        .iter()
+        .zip(moves)
+        .filter(|(e, _)| e.obstacle == o.name)
+    {
+        match (e.position, m) {
+            (Some(p), Some(m)) => {
                 let to = Vector3::from(p);
-                let duration = match (e.duration, e.speed) {
-                    (Some(d), _) => d,
-                    (None, Some(v)) => (to - at).norm() / v,
-                    (None, None) => 0.0,
-                };
-                let samples = (duration / MOVE_SAMPLE_SECONDS - 1e-9).ceil().max(1.0) as usize;
+                let samples = (m.duration / MOVE_SAMPLE_SECONDS - 1e-9).ceil().max(1.0) as usize;
                 for k in 1..=samples {
                     let s = k as f64 / samples as f64;
-                    recorder.log_at(&entity, e.t + s * duration, &pose(&at.lerp(&to, s)))?;
+                    let at = m.from.lerp(&to, s);
+                    recorder.log_at(&entity, e.t + s * m.duration, &pose(&at))?;
                 }
-                at = to;
             }
-            None => recorder.log_at(&entity, e.t, &re_sdk_types::archetypes::Clear::recursive())?,
+            _ => recorder.log_at(&entity, e.t, &re_sdk_types::archetypes::Clear::recursive())?,
         }
     }
     Ok(())
@@ -280,8 +279,9 @@ impl RunRecorder {
             }
             links.push((frame.index(), link.name.clone()));
         }
+        let moves = scene.event_moves();
         for o in &scene.sim.obstacles {
-            log_obstacle(&mut recorder, o, &scene.file.events)?;
+            log_obstacle(&mut recorder, o, &scene.file.events, &moves)?;
         }
         let desired = DesiredPath::of(scene);
         Ok(RunRecorder {

@@ -8,6 +8,15 @@ pub mod format;
 mod stability;
 pub mod surface;
 
+/// An obstacle's move as a scene's event asks for it ([`Scene::event_moves`]).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct EventMove {
+    /// Where the obstacle's centre is when the move begins (m).
+    pub from: nalgebra::Vector3<f64>,
+    /// How long the move takes (s).
+    pub duration: f64,
+}
+
 use std::path::{Path, PathBuf};
 
 use nalgebra::Vector3;
@@ -159,33 +168,59 @@ impl Scene {
     pub fn sim_robot(&self) -> Result<SimRobot, SceneError> {
         let sim = Simulation::from_robot(self.sim.clone(), &self.urdf)
             .map_err(|e| SceneError::new(&self.path, "robot", e.to_string()))?;
+        let moves = self.event_moves();
         let events = self
             .file
             .events
             .iter()
-            .map(|e| {
+            .enumerate()
+            .map(|(i, e)| {
                 let k = self
                     .sim
                     .obstacles
                     .iter()
                     .position(|o| o.name == e.obstacle)
                     .expect("checked at load");
-                let from = self.sim.obstacles[k].position;
-                let duration = match (e.position, e.duration, e.speed) {
-                    (Some(to), None, Some(speed)) => (Vector3::from(to) - from).norm() / speed,
-                    (_, duration, _) => duration.unwrap_or(0.0),
-                };
                 ObstacleEvent {
                     time: e.t,
                     obstacle: k,
                     pose: e
                         .position
                         .map(|p| (Vector3::from(p), self.sim.obstacles[k].rotation)),
-                    duration,
+                    duration: moves[i].map_or(0.0, |m| m.duration),
                 }
             })
             .collect();
         Ok(SimRobot::new(sim, events))
+    }
+
+    /// Each `[[events]]` entry's move (`None` for a removal): where the obstacle then is — its
+    /// start, or where its last earlier move ended — and how long the move takes, its `duration`
+    /// or its distance at its `speed`.
+    pub fn event_moves(&self) -> Vec<Option<EventMove>> {
+        let events = &self.file.events;
+        let mut order: Vec<usize> = (0..events.len()).collect();
+        order.sort_by(|&a, &b| events[a].t.total_cmp(&events[b].t));
+        let mut at: Vec<Vector3<f64>> = self.sim.obstacles.iter().map(|o| o.position).collect();
+        let mut moves = vec![None; events.len()];
+        for i in order {
+            let e = &events[i];
+            let (Some(k), Some(to)) = (
+                self.sim.obstacles.iter().position(|o| o.name == e.obstacle),
+                e.position.map(Vector3::from),
+            ) else {
+                continue;
+            };
+            let from = at[k];
+            let duration = match (e.duration, e.speed) {
+                (Some(d), _) => d,
+                (None, Some(v)) => (to - from).norm() / v,
+                (None, None) => 0.0,
+            };
+            moves[i] = Some(EventMove { from, duration });
+            at[k] = to;
+        }
+        moves
     }
 
     /// The recordings folder of this scene's run.
