@@ -1,17 +1,21 @@
-//! The static estimate's friction band holds: on the FR3's press with the `franka` preset (its joints' dry friction), on every SPG period in contact but a touchdown's first
-//! half second (`summary::BAND_SETTLE`: an impact is the arm's inertia), the estimate's normal
+//! The static estimate's friction band holds: on the FR3's press and wipe with the `franka`
+//! preset (its joints' dry friction), on every SPG period in contact but the first half second of
+//! a touchdown or of a phase (`summary::BAND_SETTLE`: an impact, and the change of motion a new
+//! phase makes, are the arm's inertia), the estimate's normal
 //! force (base z, the table's normal: what touch and guard thresholds read) is off the true one
 //! by at most its band (the preset's friction through J⁺ᵀ at the pose,
 //! `StepReport::tip_wrench_band`) plus what the band does not count — the arm's dynamics and the
 //! damper, which on the ideal robot (no friction) part h_s from the true force by up to 0.94 N
 //! (the fidelity matrix, benches/README.md): the tolerance here is 1 N.
 //!
-//! Not yet on the wipe (`scenes/skills/fr3_wipe.toml`): there the normal estimate leaves its
-//! band by up to 3.1 N (the tangential components by 3.7 and 1.8 N), more than the 1 N the
-//! press's dynamics explain — its zig-zag moves the joints faster (the damper's `D q̇`, which the
-//! band does not count) and its phases make and break contact; on the press the tangential
-//! component along the slide leaves its band by 4.0 N, which neither the friction nor the
-//! damper at the slide's speed explains (not yet understood).
+//! The wipe (`scenes/skills/fr3_wipe.toml`) runs as it ships, with `spg.friction_compensation`:
+//! its normal estimate leaves the band by 0.36 N at most. Without the compensation it leaves it by
+//! 1.9 N: its zig-zag moves the joints faster, and the damper's `D q̇`, which the band does not
+//! count and the compensation takes out, is then in the estimate. Along the wipe the tangential
+//! estimate is off by up to 2.9 N on the ideal robot too (no friction, no band): the tool's
+//! inertia at each reversal of the zig-zag, which no static estimate sees. On the press the
+//! tangential component along the slide leaves its band by 4.0 N, which neither the friction nor
+//! the damper at the slide's speed explains (not yet understood).
 
 mod common;
 
@@ -38,8 +42,10 @@ fn run(scene_file: &str, duration: Option<f64>, friction_known: bool) -> Summary
 
 #[test]
 fn the_band_contains_the_true_force_on_every_period_in_contact() {
-    {
-        let (scene, duration) = ("fr3/press_circle.toml", Some(12.0));
+    for (scene, duration) in [
+        ("fr3/press_circle.toml", Some(12.0)),
+        ("skills/fr3_wipe.toml", None),
+    ] {
         let s = run(scene, duration, true);
         assert!(
             s.contact_seconds > 3.0,

@@ -407,11 +407,36 @@ fn a_free_space_scene_runs_over_ros2_and_the_view_is_published() {
     // the stack's tasks, the tank's levels, the set-point, and the phase (the scene's name).
     let view = Peer::lines(&view);
     let count = |topic: &str| view.iter().filter(|l| l.starts_with(topic)).count();
-    for topic in ["h_s,", "task_errors,", "tank_energy,", "set_point,"] {
+    for topic in [
+        "h_s,",
+        "h_s_band,",
+        "task_errors,",
+        "tank_energy,",
+        "set_point,",
+    ] {
         // Best effort, read every 10 ms by the peer: measured 4900-5000 of 5000.
         assert!(count(topic) >= 2500, "{topic} {} messages", count(topic));
     }
     assert!(view.iter().any(|l| l.starts_with("h_s,base,")), "h_s frame");
+    // h_s's band: the franka preset's friction through J⁺ᵀ, never negative, some of it along
+    // every force axis.
+    let bands: Vec<Vec<f64>> = view
+        .iter()
+        .filter_map(|l| l.strip_prefix("h_s_band,base,"))
+        .map(|l| l.split(',').skip(1).map(|v| v.parse().unwrap()).collect())
+        .collect();
+    assert!(
+        bands
+            .iter()
+            .all(|b| b.len() == 6 && b.iter().all(|v| *v >= 0.0)),
+        "bands: {:?}",
+        bands.first()
+    );
+    assert!(
+        bands.iter().any(|b| b[..3].iter().all(|v| *v > 0.1)),
+        "a band: {:?}",
+        bands.first()
+    );
     assert!(
         view.iter()
             .any(|l| l.starts_with("task_errors,tasks: torque; orientation; position; posture,")),

@@ -566,6 +566,16 @@ fn surface_mistakes_name_the_obstacle_and_key() {
             "material = \"granite\"",
             &["obstacles[0].material", "no material 'granite'", "foam"],
         ),
+        (
+            "negative_touchdown_limit",
+            "material = \"table\"\ntouchdown_limit = -5.0",
+            &["obstacles[0].touchdown_limit", "'table'", "positive force"],
+        ),
+        (
+            "nan_touchdown_limit",
+            "material = \"table\"\ntouchdown_limit = nan",
+            &["obstacles[0].touchdown_limit", "positive force"],
+        ),
     ] {
         fails(
             name,

@@ -19,7 +19,7 @@ N-th joint state (from S seconds on) and those due within MS ms (30) after it, s
 comes late; `--frozen-after S`
 keeps publishing them from then on, with
 the stamp of S (a clock that stopped). `--view-log FILE` logs what the SPG's view topics
-(`spg/h_s`, `spg/task_errors`, `spg/tank_energy`, `spg/phase`, `spg/set_point`) bring:
+(`spg/h_s`, `spg/h_s_band`, `spg/task_errors`, `spg/tank_energy`, `spg/phase`, `spg/set_point`) bring:
 `topic,values…` per message.
 
 Usage: robot.py [--domain D] [--namespace NS] [--rate HZ] [--q0 Q1,…,Q7] [--table X Y Z SX SY SZ
@@ -131,7 +131,8 @@ def main():
 
     view = []
     if args.view_log:
-        for name, cls, latched in [("h_s", WrenchStamped, False), ("task_errors", Float64MultiArray, False),
+        for name, cls, latched in [("h_s", WrenchStamped, False), ("h_s_band", WrenchStamped, False),
+                                   ("task_errors", Float64MultiArray, False),
                                    ("tank_energy", Float64MultiArray, False), ("phase", String, True),
                                    ("set_point", Float64MultiArray, False)]:
             topic = Topic(dp, dds_topic(args.namespace, f"spg/{name}"), cls)
@@ -202,7 +203,7 @@ def main():
                 for v in reader.take(N=100):
                     if not hasattr(v, "layout") and not hasattr(v, "data") and not hasattr(v, "wrench"):
                         continue
-                    if name == "h_s":
+                    if name in ("h_s", "h_s_band"):
                         f, t = v.wrench.force, v.wrench.torque
                         values = [v.header.stamp.sec + 1e-9 * v.header.stamp.nanosec, f.x, f.y, f.z, t.x, t.y, t.z]
                         view_log.write(f"{name},{v.header.frame_id}," + ",".join(map(str, values)) + "\n")

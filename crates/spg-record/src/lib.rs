@@ -653,7 +653,8 @@ pub fn read_poses(path: &Path) -> Result<BTreeMap<String, Poses>, RecordError> {
 
 /// The viewer layout for workbench recordings: the 3D view of `world` beside a column of time
 /// series laid out like the paper's Fig. 5 (joint torques, wrenches, tool positions) with tabs
-/// for tank energies, slacks, contact forces, solver effort, the application's phase and the
+/// for tank energies, contact forces, the estimate beside its friction band and the contact,
+/// slacks, solver effort, the application's phase and the
 /// log of events and phase switches.
 fn blueprint() -> re_sdk::blueprint::Blueprint {
     use re_sdk::blueprint::{
@@ -671,6 +672,14 @@ fn blueprint() -> re_sdk::blueprint::Blueprint {
         Tabs::new([
             series("tank energy (J)", "+ /plots/tank/**").into(),
             series("contact force (N)", "+ /plots/contact_force/**").into(),
+            TimeSeriesView::new("h_s, its band, contact (N)")
+                .with_origin("/plots")
+                .with_contents([
+                    "+ /plots/h_s_base/**".to_string(),
+                    "+ /plots/h_s_band_base/**".to_string(),
+                    "+ /plots/contact_force/**".to_string(),
+                ])
+                .into(),
             series("slack per level", "+ /plots/slack/**").into(),
             series("QP iterations", "+ /plots/qp_iterations").into(),
             series("other tasks", "+ /plots/task/**").into(),

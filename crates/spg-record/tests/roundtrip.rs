@@ -174,10 +174,10 @@ fn the_viewer_layout_holds_the_3d_view_and_the_plots() {
         .keys()
         .filter(|k| k.starts_with("/view/") && !k.ends_with("/ViewContents"))
         .count();
-    // The 3D view, 9 plots — τ_s, h_s, tool position, tank, contact force, slack, QP
-    // iterations, other tasks, the application's phase — and the log of events and phase
-    // switches.
-    assert_eq!(views, 11, "{:?}", contents.keys());
+    // The 3D view, 10 plots — τ_s, h_s, tool position, tank, contact force, h_s beside its
+    // band and the contact, slack, QP iterations, other tasks, the application's phase — and
+    // the log of events and phase switches.
+    assert_eq!(views, 12, "{:?}", contents.keys());
     assert!(contents.contains_key("/viewport"));
     let messages = spg_record::blueprint_messages("spg-workbench-test", "layout").unwrap();
     let chunks = messages

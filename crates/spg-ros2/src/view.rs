@@ -4,6 +4,7 @@
 //! | topic | type | what |
 //! |---|---|---|
 //! | `spg/h_s` | `geometry_msgs/WrenchStamped` | the static estimate h_s at the tip, base axes (N, N m) |
+//! | `spg/h_s_band` | `geometry_msgs/WrenchStamped` | its friction band per axis: how far the joints' dry friction can put h_s off the true wrench at that pose (N, N m; zero where the robot's friction is not known) |
 //! | `spg/task_errors` | `std_msgs/Float64MultiArray` | each task's error norm, in the stack's order (its one dimension's label lists the tasks) |
 //! | `spg/tank_energy` | `std_msgs/Float64MultiArray` | the energy tanks' levels (J) |
 //! | `spg/phase` | `std_msgs/String` | the application's phase (transient local: published when it changes) |
@@ -24,6 +25,8 @@ pub struct ViewSample<'a> {
     pub t: f64,
     /// h_s, force then moment.
     pub h_s: [f64; 6],
+    /// h_s's friction band per axis.
+    pub h_s_band: [f64; 6],
     /// Each task's error norm.
     pub task_errors: &'a [f64],
     /// The tanks' levels (J).
@@ -41,6 +44,7 @@ pub struct ViewPublisher {
     task_label: String,
     joint_label: String,
     h_s: Publisher<WrenchStamped>,
+    h_s_band: Publisher<WrenchStamped>,
     task_errors: Publisher<Float64MultiArray>,
     tank_energy: Publisher<Float64MultiArray>,
     phase: Publisher<StringMsg>,
@@ -63,6 +67,7 @@ impl ViewPublisher {
         let latched = qos(Reliability::Reliable, 1, Durability::TransientLocal);
         Ok(ViewPublisher {
             h_s: node.publisher("spg/h_s", stream.clone())?,
+            h_s_band: node.publisher("spg/h_s_band", stream.clone())?,
             task_errors: node.publisher("spg/task_errors", stream.clone())?,
             tank_energy: node.publisher("spg/tank_energy", stream.clone())?,
             phase: node.publisher("spg/phase", latched)?,
@@ -83,6 +88,10 @@ impl ViewPublisher {
         let mut ok = self
             .h_s
             .publish(WrenchStamped::new(stamp, &self.frame, s.h_s))
+            .is_ok();
+        ok &= self
+            .h_s_band
+            .publish(WrenchStamped::new(stamp, &self.frame, s.h_s_band))
             .is_ok();
         ok &= self
             .task_errors

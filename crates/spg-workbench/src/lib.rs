@@ -21,6 +21,7 @@ pub mod skill;
 pub mod step_bound;
 pub mod summary;
 pub mod sweep;
+pub mod touchdown;
 
 /// The scene `cargo run --release` runs when no subcommand is given.
 pub const DEFAULT_SCENE: &str = "scenes/table1_c.toml";

@@ -10,7 +10,7 @@ use crate::runner::{Observer, Sample};
 use crate::scene::Scene;
 use crate::summary::violation;
 
-/// Publishes every sample's h_s, task errors, tank energy, phase and set-point.
+/// Publishes every sample's h_s with its friction band, task errors, tank energy, phase and set-point.
 pub struct Ros2View {
     publisher: ViewPublisher,
     phases: Vec<String>,
@@ -60,6 +60,7 @@ impl Observer for Ros2View {
         self.publisher.publish(&ViewSample {
             t: s.t,
             h_s: s.h_s.into(),
+            h_s_band: s.report.tip_wrench_band,
             task_errors: &self.errors,
             tank_energy: &s.report.tank_energy,
             phase,

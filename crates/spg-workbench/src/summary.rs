@@ -132,9 +132,9 @@ pub struct Summary {
     /// RMS over those steps of |h_s − f| (N): the static estimate's force against the true
     /// contact force, base axes (0 without contact).
     pub estimate_error_rms: f64,
-    /// Over those steps but the first [`BAND_SETTLE`] seconds of each contact (a touchdown is
-    /// the arm's inertia, which no static estimate sees: the peak contact force is its
-    /// measure), per base axis (fx, fy, fz), the most by which the estimate's force was off the
+    /// Over those steps but the first [`BAND_SETTLE`] seconds of each contact and of each phase
+    /// (a touchdown, and the change of motion a new phase makes, are the arm's inertia, which no
+    /// static estimate sees: the peak contact force is its measure), per base axis (fx, fy, fz), the most by which the estimate's force was off the
     /// true force beyond its friction band, `max(|h_s − f| − band)` (N; 0 or less: always
     /// within; what is left is the arm's dynamics and the damper, which the band does not count).
     pub estimate_beyond_band_max: Vec<f64>,
@@ -196,6 +196,10 @@ pub struct Summary {
     pub application_outcome: Option<String>,
     /// The phases in the order they ran (empty for a scene without phases).
     pub phases: Vec<PhaseSummary>,
+    /// The tool's first touch of each obstacle it touched, with the peak its surface's law
+    /// predicts beside the one measured (`crate::touchdown`); empty where the robot does not
+    /// measure its contact.
+    pub touchdowns: Vec<crate::touchdown::TouchdownSummary>,
 }
 
 impl Summary {
@@ -228,7 +232,8 @@ struct OpenPhase {
 }
 
 /// How long after a contact begins its estimate is held to its friction band
-/// ([`Summary::estimate_beyond_band_max`]): a touchdown's transient (s).
+/// ([`Summary::estimate_beyond_band_max`]), and after a phase begins: a touchdown's transient
+/// (s).
 pub const BAND_SETTLE: f64 = 0.5;
 
 /// Accumulates a [`Summary`] step by step.
@@ -242,6 +247,8 @@ pub struct SummaryObserver {
     beyond_band: [f64; 3],
     /// When the current contact began.
     contact_since: Option<f64>,
+    /// When the running phase began (−∞: the first phase, or none).
+    phase_since: f64,
     /// The simulator's physics-step counts at the last sample (all steps, those after which the
     /// tool touched something) and whether the tool was then in contact.
     physics_last: Option<(u64, u64, bool)>,
@@ -282,6 +289,8 @@ pub struct SummaryObserver {
     /// Which tasks took part in the last step.
     phase_active: Vec<bool>,
     outcome: Option<String>,
+    /// The touchdown section (a scene's run: its obstacles).
+    touchdown: Option<crate::touchdown::TouchdownObserver>,
 }
 
 impl SummaryObserver {
@@ -295,6 +304,7 @@ impl SummaryObserver {
             h_s_band: [0.0; 6],
             beyond_band: [f64::NEG_INFINITY; 3],
             contact_since: None,
+            phase_since: f64::NEG_INFINITY,
             physics_last: None,
             contact_held: None,
             contact_lost: 0,
@@ -324,6 +334,7 @@ impl SummaryObserver {
             open_phase: None,
             phase_active: Vec::new(),
             outcome: None,
+            touchdown: None,
         }
     }
 
@@ -333,6 +344,7 @@ impl SummaryObserver {
         if let Some(app) = &scene.application {
             s.phase_names = app.phases.iter().map(|p| p.name.clone()).collect();
         }
+        s.touchdown = Some(crate::touchdown::TouchdownObserver::for_scene(scene));
         s
     }
 
@@ -428,6 +440,9 @@ pub fn on_tank_bound(v: f64, bound: &spg_core::JointBoundReport) -> bool {
 
 impl Observer for SummaryObserver {
     fn observe(&mut self, s: &Sample<'_>) {
+        if let Some(t) = &mut self.touchdown {
+            t.observe(s);
+        }
         let r = s.report;
         if self.tasks.is_empty() {
             self.tasks = r
@@ -500,13 +515,16 @@ impl Observer for SummaryObserver {
             self.contact_steps += 1;
             self.estimate_error += (s.h_s.fixed_rows::<3>(0) - force).norm_squared();
             let since = *self.contact_since.get_or_insert(s.t);
-            if s.t - since >= BAND_SETTLE {
+            if s.t - since >= BAND_SETTLE && s.t - self.phase_since >= BAND_SETTLE {
                 for (i, beyond) in self.beyond_band.iter_mut().enumerate() {
                     *beyond = beyond.max((s.h_s[i] - force[i]).abs() - band[i]);
                 }
             }
         } else {
             self.contact_since = None;
+        }
+        if s.transition.is_some() {
+            self.phase_since = s.t;
         }
         if let Some(readout) = s.details::<spg_sim::Readout>() {
             let now = (readout.steps, readout.tool_contact_steps);
@@ -694,6 +712,10 @@ impl SummaryObserver {
                         .map(|open| self.phase_summary(open, stats.duration, None, None)),
                 )
                 .collect(),
+            touchdowns: self
+                .touchdown
+                .as_ref()
+                .map_or_else(Vec::new, |t| t.touchdowns()),
         }
     }
 }

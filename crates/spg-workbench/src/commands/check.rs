@@ -5,7 +5,9 @@ use std::path::PathBuf;
 use anyhow::Result;
 
 use crate::scene::Scene;
+use crate::scene::SceneError;
 use crate::scene::surface::SurfaceVerdict;
+use crate::touchdown::{Forecast, TouchdownSummary};
 
 /// Arguments of `spg check`.
 #[derive(Debug, clap::Args)]
@@ -32,6 +34,19 @@ pub fn run(args: &CheckArgs) -> Result<()> {
         print!("{}", ifc_report(&scene));
         for verdict in SurfaceVerdict::of(&scene.model, &scene.sim) {
             print!("{}", verdict.describe());
+        }
+        // The touchdowns foreseen; a scene whose simulation stops (a robot the checks above
+        // call unstable) is still a valid scene: its run says why it stops.
+        let forecast = (!scene.sim.obstacles.is_empty()).then(|| Forecast::of(&scene));
+        match forecast {
+            None => {}
+            Some(Ok(forecast)) => {
+                print!("{}", forecast.describe());
+                if let Some(over) = forecast.over_limit().first() {
+                    return Err(over_limit_error(&scene, over).into());
+                }
+            }
+            Some(Err(e)) => println!("  warning: the approach could not be simulated: {e}"),
         }
         if let Some(app) = &scene.application {
             print!("{}", app.describe());
@@ -65,4 +80,29 @@ pub fn ifc_report(scene: &Scene) -> String {
         out += &format!("  warning: {warning}\n");
     }
     out
+}
+
+/// The error of a touchdown over its obstacle's `touchdown_limit`.
+fn over_limit_error(scene: &Scene, d: &TouchdownSummary) -> SceneError {
+    let i = scene
+        .file
+        .obstacles
+        .iter()
+        .position(|o| o.name == d.obstacle)
+        .unwrap_or(0);
+    let predicted = d
+        .predicted_peak
+        .map_or_else(String::new, |p| format!("predicted {p:.1} N, "));
+    SceneError::new(
+        &scene.path,
+        format!("obstacles[{i}].touchdown_limit"),
+        format!(
+            "obstacle '{}': the touchdown ({predicted}{:.1} N in simulation, the tool at \
+             {:.1} mm/s) passes the limit of {:.1} N: approach slower or give a softer surface",
+            d.obstacle,
+            d.measured_peak,
+            d.approach.speed * 1e3,
+            d.limit.unwrap_or(f64::NAN)
+        ),
+    )
 }

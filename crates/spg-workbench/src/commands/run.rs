@@ -173,6 +173,9 @@ pub fn format_summary(s: &Summary) -> String {
             crate::summary::CONTACT_WINDOW * 1e3,
             s.peak_contact_time
         );
+        for d in &s.touchdowns {
+            out += &format!("  {}\n", d.describe());
+        }
         if s.contact_seconds > 0.0 {
             out += &format!(
                 "  estimate vs contact  {:.2} N RMS; beyond its friction band by at most {} N (fx fy fz; ≤ 0: within)\n",

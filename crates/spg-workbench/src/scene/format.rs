@@ -237,6 +237,9 @@ pub struct ObstacleSpec {
     pub damping: Option<f64>,
     /// The surface's damping as a ratio for the tool's mass along the normal at `q0`.
     pub damping_ratio: Option<f64>,
+    /// The largest touchdown force the scene allows on this obstacle (N): `spg check` refuses
+    /// a scene whose predicted touchdown passes it, and a run's summary flags a measured one.
+    pub touchdown_limit: Option<f64>,
 }
 
 /// Obstacle shapes.

@@ -102,6 +102,14 @@ impl SurfaceContext<'_> {
                 }
             }
         };
+        if let Some(limit) = spec.touchdown_limit
+            && !(limit.is_finite() && limit > 0.0)
+        {
+            return Err(err(
+                "touchdown_limit",
+                format!("must be a positive force (N), got {limit}"),
+            ));
+        }
         let friction = spec
             .friction
             .or(material.as_ref().map(|m| m.friction))
