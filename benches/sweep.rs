@@ -41,10 +41,11 @@ fn sweep(c: &mut Criterion) {
                         jobs,
                         shard: (0, 1),
                         record: RecordMode::None,
-                        quiet: true,
                     };
                     let start = std::time::Instant::now();
-                    let report = spg_workbench::sweep::run::run(&sweep, &options, &stop).unwrap();
+                    let report =
+                        spg_workbench::sweep::run::run(&sweep, &options, &stop, &|_, _| {})
+                            .unwrap();
                     total += start.elapsed();
                     assert_eq!(report.finished, 16);
                     std::fs::remove_dir_all(&out).unwrap();

@@ -21,7 +21,7 @@ echo "two commands: cargo test took $(( $(date +%s) - start )) s, compiling $(gr
 compiled() { grep -E '^ *Compiling ' "$1" | grep -v '(/' | awk '{print $2" "$3}' | sort -u; }
 # The program's own dependencies (normal ones: a build script's dependency compiled for the
 # host, e.g. walkdir, is another unit than the same crate compiled into criterion).
-program() { cargo tree -p spg-workbench -e normal --prefix none --locked | awk '{print $1" "$2}' | sort -u; }
+program() { cargo tree -p spg-cli -e normal --prefix none --locked | awk '{print $1" "$2}' | sort -u; }
 twice=$(comm -12 <(comm -12 <(compiled "$run_log") <(program)) <(compiled "$test_log"))
 if [[ -n "$twice" ]]; then
     echo "two commands: the test command compiled again what cargo run had compiled:" >&2

@@ -1,12 +1,13 @@
-//! The spg-workbench program: the `spg` command line and the pieces behind its subcommands.
+//! The workbench library: scenes, the closed-loop runner on any `spg-ifc` robot, summaries,
+//! recordings and a run's outputs, sweeps — what the `spg` program (`crates/spg-cli`), the
+//! Python package (`crates/spg-py`) and the benchmarks share.
 //!
-//! This is the one crate that may depend on everything else (robot model, SPG core, simulator,
-//! recorder); only the Python package (`crates/spg-py`), which exposes the same scenes and runs,
-//! depends on it. The library modules never call into `commands/` (the program's arguments and
-//! printing): running a scene and writing its outputs is [`output`], the interrupt flag
-//! [`interrupt`].
+//! It may depend on the robot model, the SPG core, the simulator and the recorder. It must not
+//! depend on a command line (no clap, progress bars or signal handlers: the program parses,
+//! prints and installs the interrupt handler that sets [`interrupt::STOP`]), nor on a robot
+//! backend unless asked: the ROS 2 view of a run is the feature `ros2`. Running a scene and
+//! writing its outputs is [`output`].
 
-pub mod commands;
 pub mod deferred;
 pub mod error;
 pub mod interrupt;
@@ -14,6 +15,7 @@ pub mod output;
 pub mod plot;
 pub mod realtime;
 pub mod record;
+#[cfg(feature = "ros2")]
 pub mod ros2_view;
 pub mod runner;
 pub mod scene;

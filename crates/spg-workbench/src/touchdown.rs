@@ -23,7 +23,7 @@ use spg_robot::RobotModel;
 use spg_sim::Surface;
 
 use crate::runner::{Observer, Sample};
-use crate::scene::Scene;
+use crate::scene::{Scene, SceneError};
 
 /// How long after the touch its peak is looked for (s): the fidelity matrix's window.
 pub const TOUCHDOWN_WINDOW: f64 = 1.0;
@@ -398,7 +398,7 @@ pub struct Forecast {
 
 impl Forecast {
     /// Runs the scene (in simulation, without recording) until its touchdowns are known.
-    pub fn of(scene: &Scene) -> Result<Forecast, crate::scene::SceneError> {
+    pub fn of(scene: &Scene) -> Result<Forecast, SceneError> {
         struct Until<'a> {
             touchdowns: TouchdownObserver,
             stop: &'a std::sync::atomic::AtomicBool,
@@ -451,6 +451,33 @@ impl Forecast {
     /// The touches over their obstacle's `touchdown_limit`.
     pub fn over_limit(&self) -> Vec<&TouchdownSummary> {
         self.touchdowns.iter().filter(|d| d.over_limit()).collect()
+    }
+
+    /// The error of the first touch over its obstacle's `touchdown_limit`, naming the key.
+    pub fn limit_error(&self, scene: &Scene) -> Option<SceneError> {
+        let d = self.over_limit().into_iter().next()?;
+        let i = scene
+            .file
+            .obstacles
+            .iter()
+            .position(|o| o.name == d.obstacle)
+            .unwrap_or(0);
+        let predicted = d
+            .predicted_peak
+            .map_or_else(String::new, |p| format!("predicted {p:.1} N, "));
+        Some(SceneError::new(
+            &scene.path,
+            format!("obstacles[{i}].touchdown_limit"),
+            format!(
+                "obstacle '{}': the touchdown ({predicted}{:.1} N in simulation, the tool at \
+                 {:.1} mm/s) passes the limit of {:.1} N: approach slower or give a softer \
+                 surface",
+                d.obstacle,
+                d.measured_peak,
+                d.approach.speed * 1e3,
+                d.limit.unwrap_or(f64::NAN)
+            ),
+        ))
     }
 }
 

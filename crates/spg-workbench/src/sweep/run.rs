@@ -14,7 +14,7 @@ use crate::record::RunRecorder;
 use crate::runner::Observer;
 
 /// Which points keep a recording.
-#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, clap::ValueEnum)]
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
 pub enum RecordMode {
     /// None.
     #[default]
@@ -36,8 +36,6 @@ pub struct Options {
     pub shard: (usize, usize),
     /// Which points keep a recording.
     pub record: RecordMode,
-    /// No progress bar.
-    pub quiet: bool,
 }
 
 /// What a sweep run did.
@@ -67,8 +65,14 @@ fn outcome(summary: &crate::summary::Summary) -> String {
     }
 }
 
-/// Runs the shard's points not yet in `out/results.csv` until done or `stop`.
-pub fn run(sweep: &Sweep, options: &Options, stop: &AtomicBool) -> Result<Report> {
+/// Runs the shard's points not yet in `out/results.csv` until done or `stop`, calling
+/// `progress(finished, to_run)` before the first point and after each one appended.
+pub fn run(
+    sweep: &Sweep,
+    options: &Options,
+    stop: &AtomicBool,
+    progress: &(dyn Fn(usize, usize) + Sync),
+) -> Result<Report> {
     let (i, n) = options.shard;
     anyhow::ensure!(n >= 1 && i < n, "--shard {i}/{n}: needs 0 ≤ I < N");
     std::fs::create_dir_all(options.out.join("points"))
@@ -85,23 +89,7 @@ pub fn run(sweep: &Sweep, options: &Options, stop: &AtomicBool) -> Result<Report
         ..Report::default()
     };
     report.skipped = report.shard_points - todo.len();
-    let bar = match options.quiet {
-        true => indicatif::ProgressBar::hidden(),
-        false => indicatif::ProgressBar::new(todo.len() as u64).with_style(
-            indicatif::ProgressStyle::with_template(
-                "{prefix:>12} [{bar:40}] {pos}/{len} points {elapsed}",
-            )
-            .expect("valid template")
-            .progress_chars("=> "),
-        ),
-    };
-    bar.set_prefix(
-        sweep
-            .path
-            .file_stem()
-            .map(|s| s.to_string_lossy().into_owned())
-            .unwrap_or_default(),
-    );
+    progress(0, todo.len());
     let next = AtomicUsize::new(0);
     // Held while a row is appended: one writer at a time, and the counts of what was appended.
     let counts = Mutex::new((0usize, 0usize));
@@ -126,7 +114,7 @@ pub fn run(sweep: &Sweep, options: &Options, stop: &AtomicBool) -> Result<Report
                             }
                             c.0 += 1;
                             c.1 += usize::from(!ok);
-                            bar.inc(1);
+                            progress(c.0, todo.len());
                         }
                         Ok(None) => {} // interrupted in flight: left for the next run
                         Err(e) => {
@@ -137,7 +125,6 @@ pub fn run(sweep: &Sweep, options: &Options, stop: &AtomicBool) -> Result<Report
             });
         }
     });
-    bar.finish_and_clear();
     if let Some(e) = failure.into_inner().expect("no panics") {
         return Err(e);
     }

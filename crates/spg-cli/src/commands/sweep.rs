@@ -6,9 +6,9 @@ use std::sync::atomic::Ordering;
 
 use anyhow::{Context, Result, bail};
 
-use crate::sweep::Sweep;
-use crate::sweep::results::{self, Table};
-use crate::sweep::run::{Options, RecordMode};
+use spg_workbench::sweep::Sweep;
+use spg_workbench::sweep::results::{self, Table};
+use spg_workbench::sweep::run::{Options, RecordMode};
 
 /// Arguments of `spg sweep`.
 #[derive(Debug, clap::Args)]
@@ -38,11 +38,32 @@ pub struct SweepRunArgs {
     #[arg(long)]
     pub out: Option<PathBuf>,
     /// Which points keep a recording.
-    #[arg(long, value_enum, default_value_t = RecordMode::None)]
-    pub record: RecordMode,
+    #[arg(long, value_enum, default_value_t = RecordArg::None)]
+    pub record: RecordArg,
     /// No progress bar.
     #[arg(long)]
     pub quiet: bool,
+}
+
+/// `--record`: the library's [`RecordMode`] as the command line spells it.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub enum RecordArg {
+    /// None.
+    None,
+    /// Points whose outcome is not `ok`.
+    Failures,
+    /// Every point.
+    All,
+}
+
+impl From<RecordArg> for RecordMode {
+    fn from(r: RecordArg) -> RecordMode {
+        match r {
+            RecordArg::None => RecordMode::None,
+            RecordArg::Failures => RecordMode::Failures,
+            RecordArg::All => RecordMode::All,
+        }
+    }
 }
 
 /// `spg sweep merge | plot | slurm`.
@@ -135,11 +156,33 @@ fn run_points(args: &SweepRunArgs) -> Result<()> {
             .unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get()))
             .max(1),
         shard,
-        record: args.record,
-        quiet: args.quiet,
+        record: args.record.into(),
     };
     crate::interrupt::install_interrupt_handler();
-    let report = crate::sweep::run::run(&sweep, &options, &crate::interrupt::STOP)?;
+    let bar = match args.quiet {
+        true => indicatif::ProgressBar::hidden(),
+        false => indicatif::ProgressBar::new(0).with_style(
+            indicatif::ProgressStyle::with_template(
+                "{prefix:>12} [{bar:40}] {pos}/{len} points {elapsed}",
+            )
+            .expect("valid template")
+            .progress_chars("=> "),
+        ),
+    };
+    bar.set_prefix(
+        sweep
+            .path
+            .file_stem()
+            .map(|s| s.to_string_lossy().into_owned())
+            .unwrap_or_default(),
+    );
+    let progress = |done: usize, total: usize| {
+        bar.set_length(total as u64);
+        bar.set_position(done as u64);
+    };
+    let report =
+        spg_workbench::sweep::run::run(&sweep, &options, &crate::interrupt::STOP, &progress)?;
+    bar.finish_and_clear();
     println!(
         "sweep {}: {} points in shard {}/{}, {} already done, {} run ({} not ok); results in {}",
         sweep.path.display(),
@@ -261,7 +304,7 @@ fn plot(dir: &Path, x: &str, y: &str, hue: Option<&str>) -> Result<()> {
     let ((x0, x1), (y0, y1)) = (pad(x0, x1), pad(y0, y1));
     let safe = |s: &str| s.replace(|c: char| !c.is_ascii_alphanumeric(), "_");
     let path = dir.join(format!("{}_vs_{}.png", safe(y), safe(x)));
-    crate::plot::register_font();
+    spg_workbench::plot::register_font();
     {
         let root = BitMapBackend::new(&path, (900, 600)).into_drawing_area();
         root.fill(&WHITE).map_err(|e| anyhow::anyhow!("{e}"))?;

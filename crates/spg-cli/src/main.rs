@@ -4,7 +4,8 @@ use std::process::ExitCode;
 
 use anyhow::Result;
 use clap::{Parser, Subcommand};
-use spg_workbench::commands;
+mod commands;
+mod interrupt;
 
 /// Hierarchical set-point generation for a simulated joint-impedance LBR-IV.
 #[derive(Debug, Parser)]

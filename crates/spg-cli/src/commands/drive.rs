@@ -16,14 +16,14 @@ use spg_ifc::{IfcRobot, RobotError};
 use spg_ros2::{Ros2Options, Ros2Robot};
 
 use super::run::format_summary;
-use crate::deferred;
 use crate::interrupt::{INTERRUPTED_EXIT_CODE, STOP};
-use crate::output::{Staged, final_path, finish_recording, write_summary};
-use crate::record::RunRecorder;
-use crate::ros2_view::Ros2View;
-use crate::runner::{self, Observer};
-use crate::scene::Scene;
-use crate::summary::SummaryObserver;
+use spg_workbench::deferred;
+use spg_workbench::output::{Staged, final_path, finish_recording, write_summary};
+use spg_workbench::record::RunRecorder;
+use spg_workbench::ros2_view::Ros2View;
+use spg_workbench::runner::{self, Observer};
+use spg_workbench::scene::Scene;
+use spg_workbench::summary::SummaryObserver;
 
 /// Arguments of `spg drive`.
 #[derive(Debug, clap::Args)]
@@ -221,7 +221,7 @@ pub fn run(args: &DriveArgs) -> Result<()> {
         Address::Ros2(_) => scene.spg.dt,
     };
     let mut probe = scene.spg_generator()?;
-    let bound = crate::step_bound::measure_on(&scene, &mut probe).for_robot_cycle(cycle);
+    let bound = spg_workbench::step_bound::measure_on(&scene, &mut probe).for_robot_cycle(cycle);
     if !args.quiet {
         print!("{}", bound.describe());
     }
@@ -236,7 +236,7 @@ pub fn run(args: &DriveArgs) -> Result<()> {
     }
     // What the steps cost here: the bound is a worst case that no step may reach; a warning is
     // for steps that will miss cycles.
-    match crate::step_bound::dry_run(&scene) {
+    match spg_workbench::step_bound::dry_run(&scene) {
         Ok(dry) => {
             if !args.quiet {
                 print!("{}", dry.describe(cycle));
@@ -485,7 +485,7 @@ fn at_robot_rate(
             ms(measured.period)
         );
         // A ROS 2 robot's states start the periods: the SPG's period is the cycle.
-        let bound = crate::step_bound::measure(&at_rate)?.for_robot_cycle(measured.period);
+        let bound = spg_workbench::step_bound::measure(&at_rate)?.for_robot_cycle(measured.period);
         print!("{}", bound.describe());
     }
     eprint!("{}", super::check::ifc_report(&at_rate));
@@ -534,7 +534,7 @@ fn drive(
         // After the observer thread is spawned: it must not inherit the loop's scheduling.
         if args.realtime {
             report_realtime(
-                &crate::realtime::prepare_current_thread(args.cpu),
+                &spg_workbench::realtime::prepare_current_thread(args.cpu),
                 args.quiet,
             );
         }
@@ -584,12 +584,12 @@ fn drive(
 }
 
 /// Prints what the real-time preparation did (unless `quiet`) and, always, what it could not.
-fn report_realtime(steps: &[crate::realtime::Step], quiet: bool) {
+fn report_realtime(steps: &[spg_workbench::realtime::Step], quiet: bool) {
     for step in steps {
         match step {
-            crate::realtime::Step::Done(what) if !quiet => println!("realtime: {what}"),
-            crate::realtime::Step::Done(_) => {}
-            crate::realtime::Step::Refused(why) => eprintln!("warning: realtime: {why}"),
+            spg_workbench::realtime::Step::Done(what) if !quiet => println!("realtime: {what}"),
+            spg_workbench::realtime::Step::Done(_) => {}
+            spg_workbench::realtime::Step::Refused(why) => eprintln!("warning: realtime: {why}"),
         }
     }
 }

@@ -12,13 +12,13 @@ use spg_robot::{JointKind, RobotData, RobotModel, forward_kinematics, frame_jaco
 #[derive(Debug, clap::Args)]
 pub struct ModelArgs {
     /// The URDF file.
-    #[arg(default_value = crate::DEFAULT_URDF)]
+    #[arg(default_value = spg_workbench::DEFAULT_URDF)]
     pub urdf: PathBuf,
     /// The chain's base link.
-    #[arg(long, default_value = crate::DEFAULT_BASE)]
+    #[arg(long, default_value = spg_workbench::DEFAULT_BASE)]
     pub base: String,
     /// The chain's tip link (the frame whose pose and Jacobian are printed).
-    #[arg(long, default_value = crate::DEFAULT_TIP)]
+    #[arg(long, default_value = spg_workbench::DEFAULT_TIP)]
     pub tip: String,
     /// Joint values, comma-separated (rad or m), one per joint; all zero when left out.
     #[arg(long, allow_hyphen_values = true)]

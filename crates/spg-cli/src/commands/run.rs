@@ -9,9 +9,9 @@ use anyhow::{Context, Result};
 use spg_core::SolverKind;
 
 use crate::interrupt::{INTERRUPTED_EXIT_CODE, STOP, install_interrupt_handler};
-use crate::output::{RunOptions, final_path, write_run};
-use crate::scene::Scene;
-use crate::summary::Summary;
+use spg_workbench::output::{RunOptions, final_path, write_run};
+use spg_workbench::scene::Scene;
+use spg_workbench::summary::Summary;
 
 /// Arguments of `spg run`.
 #[derive(Debug, clap::Args)]
@@ -170,7 +170,7 @@ pub fn format_summary(s: &Summary) -> String {
             "  peak contact         {:.2} N mean, {:.4} N·s over {:.0} ms ending at t = {:.3} s (step-size independent; the line above is per SPG period)\n",
             s.peak_contact_force,
             s.peak_contact_impulse,
-            crate::summary::CONTACT_WINDOW * 1e3,
+            spg_workbench::summary::CONTACT_WINDOW * 1e3,
             s.peak_contact_time
         );
         for d in &s.touchdowns {

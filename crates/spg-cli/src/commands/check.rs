@@ -4,10 +4,9 @@ use std::path::PathBuf;
 
 use anyhow::Result;
 
-use crate::scene::Scene;
-use crate::scene::SceneError;
-use crate::scene::surface::SurfaceVerdict;
-use crate::touchdown::{Forecast, TouchdownSummary};
+use spg_workbench::scene::Scene;
+use spg_workbench::scene::surface::SurfaceVerdict;
+use spg_workbench::touchdown::Forecast;
 
 /// Arguments of `spg check`.
 #[derive(Debug, clap::Args)]
@@ -42,8 +41,8 @@ pub fn run(args: &CheckArgs) -> Result<()> {
             None => {}
             Some(Ok(forecast)) => {
                 print!("{}", forecast.describe());
-                if let Some(over) = forecast.over_limit().first() {
-                    return Err(over_limit_error(&scene, over).into());
+                if let Some(e) = forecast.limit_error(&scene) {
+                    return Err(e.into());
                 }
             }
             Some(Err(e)) => println!("  warning: the approach could not be simulated: {e}"),
@@ -51,7 +50,7 @@ pub fn run(args: &CheckArgs) -> Result<()> {
         if let Some(app) = &scene.application {
             print!("{}", app.describe());
         }
-        print!("{}", crate::step_bound::measure(&scene)?.describe());
+        print!("{}", spg_workbench::step_bound::measure(&scene)?.describe());
     }
     Ok(())
 }
@@ -80,29 +79,4 @@ pub fn ifc_report(scene: &Scene) -> String {
         out += &format!("  warning: {warning}\n");
     }
     out
-}
-
-/// The error of a touchdown over its obstacle's `touchdown_limit`.
-fn over_limit_error(scene: &Scene, d: &TouchdownSummary) -> SceneError {
-    let i = scene
-        .file
-        .obstacles
-        .iter()
-        .position(|o| o.name == d.obstacle)
-        .unwrap_or(0);
-    let predicted = d
-        .predicted_peak
-        .map_or_else(String::new, |p| format!("predicted {p:.1} N, "));
-    SceneError::new(
-        &scene.path,
-        format!("obstacles[{i}].touchdown_limit"),
-        format!(
-            "obstacle '{}': the touchdown ({predicted}{:.1} N in simulation, the tool at \
-             {:.1} mm/s) passes the limit of {:.1} N: approach slower or give a softer surface",
-            d.obstacle,
-            d.measured_peak,
-            d.approach.speed * 1e3,
-            d.limit.unwrap_or(f64::NAN)
-        ),
-    )
 }

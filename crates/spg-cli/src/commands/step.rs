@@ -7,8 +7,8 @@ use anyhow::{Result, bail};
 use serde::Serialize;
 
 use crate::commands::model::parse_joint_values;
-use crate::scene::Scene;
-use crate::step_bound::BoundReport;
+use spg_workbench::scene::Scene;
+use spg_workbench::step_bound::BoundReport;
 
 /// Arguments of `spg step`.
 #[derive(Debug, clap::Args)]
@@ -58,7 +58,7 @@ pub struct MonitorExplained {
     pub next: Option<String>,
     /// Whether it is armed at `--t`.
     pub armed: bool,
-    /// How far from firing ([`crate::skill::Condition::distance`]; ≤ 0: it holds).
+    /// How far from firing ([`spg_workbench::skill::Condition::distance`]; ≤ 0: it holds).
     pub distance: f64,
     /// Its tests.
     pub tests: Vec<TestExplained>,
@@ -233,7 +233,7 @@ pub fn explain(args: &StepArgs) -> Result<StepExplained> {
         None => q.clone(),
     };
     let mut spg = scene.spg_generator_at(&q_v)?;
-    let step_bound = crate::step_bound::measure_on(&scene, &mut spg);
+    let step_bound = spg_workbench::step_bound::measure_on(&scene, &mut spg);
     let phase = match (&scene.application, &args.phase) {
         (None, Some(p)) => bail!("--phase {p}: the scene has no phases"),
         (None, None) => None,
@@ -356,13 +356,13 @@ fn explain_phase(
     let values: Vec<f64> = app
         .leaves
         .iter()
-        .map(|l| crate::skill::leaf_value(l, t, 0.0, tip, r))
+        .map(|l| spg_workbench::skill::leaf_value(l, t, 0.0, tip, r))
         .collect();
     let monitor = |name: String,
                    outcome: &str,
                    next: Option<usize>,
                    armed: bool,
-                   condition: &crate::skill::Condition,
+                   condition: &spg_workbench::skill::Condition,
                    leaves: &[usize]| MonitorExplained {
         monitor: name,
         outcome: outcome.to_string(),
