@@ -116,6 +116,12 @@ fn summary(path: &Path) -> serde_json::Value {
     serde_json::from_str(&text).unwrap()
 }
 
+/// The SPG periods a run's summary covers: the steps taken and the periods stepped over after
+/// late states (the SPG's time is the robot's).
+fn periods(s: &serde_json::Value) -> u64 {
+    s["steps"].as_u64().unwrap() + s["stale_periods"].as_u64().unwrap_or(0)
+}
+
 /// The outputs of a waypoints run cut short in `out`: kept under the `.interrupted.*` names
 /// (summary, recording of as many steps as the summary says, layout), none under a complete
 /// run's name. Returns the summary.
@@ -175,7 +181,7 @@ fn a_free_space_scene_runs_over_fci() {
     assert!(rate >= 0.95, "command success rate {rate}");
     assert_eq!(s["fallbacks"], 0, "{s}");
     assert_eq!(s["held"], 0, "{s}");
-    assert_eq!(s["steps"], 5000, "{s}");
+    assert_eq!(periods(&s), 5000, "{s}");
     assert!(s["robot"].as_str().unwrap().starts_with("franka://"), "{s}");
     assert!(s["cycle_p50"].as_f64().unwrap() > 0.0, "{s}");
     // The tool's path: measured RMS 0.2-0.9 mm per axis, max 2 mm (rapier: 0.8 mm, 1.6 mm).
@@ -213,7 +219,10 @@ fn a_free_space_scene_runs_over_fci() {
         );
     }
     let series = spg_record::read_series(&rrd).unwrap();
-    assert_eq!(series["/plots/tau_s"].rows.len(), 5000);
+    assert_eq!(
+        series["/plots/tau_s"].rows.len() as u64,
+        s["steps"].as_u64().unwrap()
+    );
     let tracking = tracking_rms(&series, 400.0);
     assert!(tracking < 0.01, "|q_v − q| RMS {tracking} rad");
     eprintln!("success rate {rate}, |q_v − q| RMS {tracking:.5} rad");
@@ -484,7 +493,7 @@ fn realtime_prepares_the_loop_thread_and_says_what_the_system_refused() {
         );
     }
     let s = summary(&out.join("waypoints.summary.json"));
-    assert_eq!(s["steps"], 500, "{s}");
+    assert_eq!(periods(&s), 500, "{s}");
     drop(server);
     std::fs::remove_dir_all(&dir).unwrap();
 }

@@ -167,6 +167,12 @@ fn summary(path: &Path) -> serde_json::Value {
     serde_json::from_str(&text).unwrap()
 }
 
+/// The SPG periods a run's summary covers: the steps taken and the periods stepped over after
+/// late states (the SPG's time is the robot's).
+fn periods(s: &serde_json::Value) -> u64 {
+    s["steps"].as_u64().unwrap() + s["stale_periods"].as_u64().unwrap_or(0)
+}
+
 fn files_in(dir: &Path) -> Vec<String> {
     match std::fs::read_dir(dir) {
         Ok(entries) => entries
@@ -383,7 +389,7 @@ fn a_free_space_scene_runs_over_ros2_and_the_view_is_published() {
     let (commands, view) = (peer.commands.clone(), peer.view.clone());
     drop(peer);
     let s = summary(&out.join("waypoints.summary.json"));
-    assert_eq!(s["steps"], 5000, "{s}");
+    assert_eq!(periods(&s), 5000, "{s}");
     assert_eq!(s["fallbacks"], 0, "{s}");
     assert_eq!(s["held"], 0, "{s}");
     assert!(s["robot"].as_str().unwrap().starts_with("ros2://12"), "{s}");
@@ -402,7 +408,10 @@ fn a_free_space_scene_runs_over_ros2_and_the_view_is_published() {
     assert!(received >= 4500, "the peer received {received} set-points");
     // The recording reads back.
     let series = spg_record::read_series(&out.join("waypoints.rrd")).unwrap();
-    assert_eq!(series["/plots/tau_s"].rows.len(), 5000);
+    assert_eq!(
+        series["/plots/tau_s"].rows.len() as u64,
+        s["steps"].as_u64().unwrap()
+    );
     // The SPG's view arrived at the peer: h_s in the base frame, the task errors labelled with
     // the stack's tasks, the tank's levels, the set-point, and the phase (the scene's name).
     let view = Peer::lines(&view);
@@ -502,7 +511,7 @@ fn joint_states_in_another_order_and_without_velocities_are_mapped_by_name() {
     let commands = peer.commands.clone();
     drop(peer);
     let s = summary(&out.join("waypoints.summary.json"));
-    assert_eq!(s["steps"], 2000, "{s}");
+    assert_eq!(periods(&s), 2000, "{s}");
     assert_eq!(s["fallbacks"], 0, "{s}");
     for (rms, max) in position_errors(&s) {
         assert!(rms < 0.003, "position RMS error {rms} m");
@@ -551,7 +560,7 @@ fn joint_names_that_differ_from_the_urdfs_are_refused_and_nothing_moves() {
     );
     assert!(o.status.success(), "{}", text(&o));
     let s = summary(&out.join("waypoints.summary.json"));
-    assert_eq!(s["steps"], 1000, "{s}");
+    assert_eq!(periods(&s), 1000, "{s}");
     drop(peer);
     std::fs::remove_dir_all(&dir).unwrap();
 }
@@ -795,10 +804,10 @@ fn a_robot_slower_than_the_spg_is_refused_before_it_moves_or_runs_at_its_own_rat
     let period = s["robot_state_period"].as_f64().unwrap();
     assert!((period - 0.01).abs() < 0.001, "{s}");
     assert_eq!(s["fallbacks"], 0, "{s}");
-    let steps = s["steps"].as_u64().unwrap() as f64;
+    let steps = periods(&s) as f64;
     assert!(
         (steps * period - 4.0).abs() <= period,
-        "{steps} steps of {period} s"
+        "{steps} periods of {period} s"
     );
     std::thread::sleep(Duration::from_millis(300));
     let commands = peer.commands.clone();
@@ -822,8 +831,8 @@ fn late_joint_states_are_counted_and_too_many_in_a_row_stop_the_run_keeping_the_
     let _turn = one_at_a_time();
     let dir = temp_dir("ros2-late");
     // At the SPG's rate, every tenth state 30 ms late: one late state in ten periods, each
-    // letting 15 periods pass. (Each such period is still one SPG period of the scene's time: the
-    // scene's 4 s take about 10 s of the robot's — the SPG's time does not follow the stamps yet.)
+    // letting 15 periods pass, over which the SPG steps (its time the stamps'): the scene's 4 s
+    // take 4 s of the robot's clock, not the 10 s that one SPG period per state would take.
     let peer = Peer::start(&dir, 20, false, &["--late-every", "10"]);
     let out = dir.join("out");
     let o = drive_peer(
@@ -833,18 +842,38 @@ fn late_joint_states_are_counted_and_too_many_in_a_row_stop_the_run_keeping_the_
         &["--duration", "4", "--quiet"],
     );
     assert!(o.status.success(), "{}", text(&o));
+    std::thread::sleep(Duration::from_millis(300));
+    let commands = peer.commands.clone();
     drop(peer);
     let s = summary(&out.join("waypoints.summary.json"));
     let late = s["late_states"].as_u64().unwrap();
     let stale = s["stale_periods"].as_u64().unwrap();
-    let periods = s["steps"].as_u64().unwrap();
-    // Every injected late state is counted (at least a tenth of the periods, less a fiftieth for
+    let steps = s["steps"].as_u64().unwrap();
+    // The scene's periods: the steps taken and those stepped over.
+    let periods = steps + stale;
+    assert!(
+        (periods as f64 * 0.002 - 4.0).abs() <= 0.002 + 0.030,
+        "{steps} steps and {stale} periods stepped over for the scene's 4 s: {s}"
+    );
+    assert_eq!(s["duration"].as_f64().unwrap(), 4.0, "{s}");
+    // On the peer's clock: the move to q0 (half a second), then the scene's 4 s, to within the
+    // last late state's 30 ms and the peer's start-up.
+    let times: Vec<f64> = Peer::lines(&commands)
+        .iter()
+        .map(|l| l.split(',').next().unwrap().parse().unwrap())
+        .collect();
+    let span = times.last().unwrap() - times.first().unwrap();
+    assert!(
+        (4.0..5.0).contains(&span),
+        "the set-points span {span:.3} s of the robot's clock for the scene's 4 s"
+    );
+    // Every injected late state is counted (at least a tenth of the steps, less a fiftieth for
     // the run's first and last); a peer on a loaded machine is also late by itself now and then
     // (278 of 2000 with a build running beside it), so the count may exceed the injected ones,
     // but not double them: counting stale periods as late states would give ten times as many.
     assert!(
-        late + periods / 50 >= periods / 10 && late <= periods / 5,
-        "{late} late states in {periods} periods: {s}"
+        late + steps / 50 >= steps / 10 && late <= steps / 5,
+        "{late} late states in {steps} steps: {s}"
     );
     assert!(
         stale >= 10 * late,

@@ -278,7 +278,7 @@ impl SetPointGenerator {
             self.kinematics(&q);
             self.evaluate_tasks(0.0, &q);
             self.measured.q_prev.copy_from_slice(&q);
-            self.shape_bounds(&q, self.config.dt);
+            self.shape_bounds(&q, self.config.dt, self.config.dt);
             for level in &mut self.levels {
                 level.qp.prepare(&self.rows, self.config.rho, &self.bounds);
             }
@@ -341,7 +341,7 @@ impl SetPointGenerator {
             let clock = Instant::now();
             self.kinematics(&q);
             self.evaluate_tasks(0.0, &q);
-            self.shape_bounds(&q, self.config.dt);
+            self.shape_bounds(&q, self.config.dt, self.config.dt);
             self.fill_report();
             outside_qp = outside_qp.min(clock.elapsed().as_secs_f64());
         }
@@ -449,18 +449,36 @@ impl SetPointGenerator {
     /// Never fails: unusable input holds the set-point, a failing level falls back (see
     /// [`StepOutcome`]).
     pub fn step(&mut self, t: f64, q: &[f64], qdot: Option<&[f64]>) -> &StepReport {
+        self.step_after(t, 1, q, qdot)
+    }
+
+    /// [`SetPointGenerator::step`] `periods` SPG periods after the last step (1: on time): for a
+    /// robot on its own clock whose joint state came late, the set-point held meanwhile. The
+    /// step then runs over the time that passed, `periods · ΔT`: its bounds are shaped for it
+    /// (joint limits, acceleration, the tank's interval) and `q_v` is integrated over it, so
+    /// that the set-point keeps the robot's time instead of falling behind by the periods
+    /// missed; the tank debits what the longer step takes. `periods` of 0 counts as 1.
+    pub fn step_after(
+        &mut self,
+        t: f64,
+        periods: u32,
+        q: &[f64],
+        qdot: Option<&[f64]>,
+    ) -> &StepReport {
         let clock = Instant::now();
+        let periods = periods.max(1);
         self.report.t = t;
         self.report.q_v_start.copy_from_slice(&self.q_v);
         if let Err(reason) = self.check_input(t, q, qdot) {
-            self.hold(reason);
+            self.hold(reason, periods);
         } else {
-            let elapsed = self.measure(q, qdot);
+            let dt = f64::from(periods) * self.config.dt;
+            let elapsed = self.measure(q, qdot, periods);
             self.kinematics(q);
             self.evaluate_tasks(t - self.origin, q);
-            self.shape_bounds(q, elapsed);
+            self.shape_bounds(q, elapsed, dt);
             let outcome = self.solve_levels();
-            self.apply(q, outcome);
+            self.apply(q, outcome, dt);
         }
         self.report.seconds = clock.elapsed().as_secs_f64();
         &self.report
@@ -482,16 +500,16 @@ impl SetPointGenerator {
         Ok(())
     }
 
-    /// Stage 1b: `q̇` (measured, or estimated over the interval since the last usable `q`).
-    /// Returns that interval (s).
-    fn measure(&mut self, q: &[f64], qdot: Option<&[f64]>) -> f64 {
+    /// Stage 1b: `q̇` (measured, or estimated over the interval since the last usable `q`,
+    /// `periods` more SPG periods on). Returns that interval (s).
+    fn measure(&mut self, q: &[f64], qdot: Option<&[f64]>, periods: u32) -> f64 {
         let m = &mut self.measured;
         if !m.has_prev {
             m.q_prev.copy_from_slice(q);
             m.has_prev = true;
         }
         let q_prev = &m.q_prev;
-        let elapsed = f64::from(m.periods) * self.config.dt;
+        let elapsed = f64::from(m.periods.saturating_add(periods - 1)) * self.config.dt;
         for i in 0..q.len() {
             m.qdot[i] = match qdot {
                 Some(v) => v[i],
@@ -549,11 +567,11 @@ impl SetPointGenerator {
         );
     }
 
-    /// Stage 3: the bounds on `q̇_v` per joint — the tank's interval (credited with the damper's
-    /// least dissipation over `elapsed` and the shuffle), then the joint limits.
-    fn shape_bounds(&mut self, q: &[f64], elapsed: f64) {
+    /// Stage 3: the bounds on `q̇_v` per joint over a step of `dt` — the tank's interval
+    /// (credited with the damper's least dissipation over `elapsed` and the shuffle), then the
+    /// joint limits.
+    fn shape_bounds(&mut self, q: &[f64], elapsed: f64, dt: f64) {
         let cfg = &self.config;
-        let dt = cfg.dt;
         let q_prev = &self.measured.q_prev;
         for i in 0..q.len() {
             let credit = tank::min_dissipated(cfg.damping[i], q[i] - q_prev[i], elapsed)
@@ -615,14 +633,14 @@ impl SetPointGenerator {
     }
 
     /// Stage 5: clamps `q̇_v` into its bounds (solver tolerance), debits the tank, integrates
-    /// `q_v`, and fills the report.
-    fn apply(&mut self, q: &[f64], outcome: StepOutcome) {
+    /// `q_v` over `dt`, and fills the report.
+    fn apply(&mut self, q: &[f64], outcome: StepOutcome, dt: f64) {
         let cfg = &self.config;
         for (i, &q_i) in q.iter().enumerate() {
             self.report.tau_s[i] = cfg.stiffness[i] * (self.q_v[i] - q_i);
             let qdot_v = self.bounds[i].clamp(self.qdot_v[i]);
             self.qdot_v[i] = qdot_v;
-            let delta = qdot_v * cfg.dt;
+            let delta = qdot_v * dt;
             self.tank
                 .debit(i, cfg.stiffness[i], self.q_v[i] - q_i, delta);
             self.q_v[i] += delta;
@@ -637,9 +655,9 @@ impl SetPointGenerator {
     /// Holds the set-point. The tank is left alone and `q_prev` kept: the next usable step
     /// credits the damper's dissipation over the whole interval since `q_prev` was measured
     /// (`ΔE_D,min = D Δq²/(k ΔT)` over k periods; crediting `D Δq²/ΔT` would be k times too much).
-    fn hold(&mut self, reason: String) {
+    fn hold(&mut self, reason: String, periods: u32) {
         if self.measured.has_prev {
-            self.measured.periods = self.measured.periods.saturating_add(1);
+            self.measured.periods = self.measured.periods.saturating_add(periods);
         }
         self.qdot_v.fill(0.0);
         self.report.outcome = StepOutcome::Held { reason };

@@ -615,3 +615,66 @@ fn random_stacks_never_panic_stay_in_their_bounds_and_keep_the_tank_ledger() {
         "{steps} steps, {held} held, {crossed} with crossed bounds, {handed} levels handed to Clarabel"
     );
 }
+
+/// A robot on its own clock whose states come late: `step_after` steps over the periods that
+/// passed, so the set-point keeps the trajectory's time. Joints tracking a ramp (0.3 rad in 1 s)
+/// with states every 20 ms instead of every 2 ms end where the on-time run ends; stepping one
+/// period per state (the trajectory's time right, the integration a tenth of it) leaves them
+/// about half way (0.16 of 0.3 rad at 1.2 s, the feedback catching up what it can).
+#[test]
+fn a_step_after_late_states_integrates_over_the_periods_that_passed() {
+    let model = lbr4();
+    let to: Vec<f64> = Q0.iter().map(|q| q + 0.3).collect();
+    let ramp = Trajectory::Ramp {
+        from: Q0.to_vec(),
+        to,
+        t0: 0.0,
+        t1: 1.0,
+    };
+    let stack = || Stack {
+        levels: vec![Level::new(
+            "ramp",
+            vec![joint_task(
+                "ramp",
+                7,
+                &[0, 1, 2, 3, 4, 5, 6],
+                Bounds::Equal(ramp.clone()),
+                10.0,
+            )],
+        )],
+    };
+    // Until 1.2 s, a state every `every` periods, stepped over them or not.
+    let run = |every: usize, over: bool| {
+        let mut spg =
+            SetPointGenerator::new(model.clone(), loose_config(&model), stack(), &Q0).unwrap();
+        for k in (0..600).step_by(every) {
+            let q = spg.q_v().to_vec();
+            let periods = if over { every as u32 } else { 1 };
+            let r = spg.step_after(k as f64 * 0.002, periods, &q, Some(&[0.0; 7]));
+            assert_eq!(r.outcome, StepOutcome::Solved, "period {k}");
+        }
+        spg.q_v()[0] - Q0[0]
+    };
+    let on_time = run(1, true);
+    let stepped_over = run(10, true);
+    let counted = run(10, false);
+    println!(
+        "joint 1 moved {on_time:.4} rad on time, {stepped_over:.4} late, {counted:.4} counted"
+    );
+    assert!((on_time - 0.3).abs() < 0.01, "{on_time}");
+    assert!(
+        (stepped_over - on_time).abs() < 0.01,
+        "{stepped_over} against {on_time}"
+    );
+    assert!(counted < 0.2, "{counted}");
+    // One period is the plain step, bit for bit.
+    let mut a = SetPointGenerator::new(model.clone(), loose_config(&model), stack(), &Q0).unwrap();
+    let mut b = SetPointGenerator::new(model.clone(), loose_config(&model), stack(), &Q0).unwrap();
+    for k in 0..50 {
+        let (qa, qb) = (a.q_v().to_vec(), b.q_v().to_vec());
+        a.step(k as f64 * 0.002, &qa, None);
+        b.step_after(k as f64 * 0.002, 1, &qb, None);
+        assert_eq!(a.q_v(), b.q_v(), "period {k}");
+        assert_eq!(a.tank_energy(), b.tank_energy(), "period {k}");
+    }
+}

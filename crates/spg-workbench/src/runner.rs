@@ -102,6 +102,13 @@ pub struct RunStats {
     pub robot_error: Option<RobotError>,
     /// Whether an outcome of the application's phases ended the run (before its duration).
     pub ended_by_outcome: bool,
+    /// Steps whose joint state came more than a period after the last step's (on the robot's
+    /// clock), and the periods they let pass: the SPG stepped over them
+    /// ([`spg_core::SetPointGenerator::step_after`]), its time the robot's. Zero in a
+    /// simulation.
+    pub late_steps: u64,
+    /// See [`RunStats::late_steps`].
+    pub missed_periods: u64,
 }
 
 /// Runs a scene on its simulated robot for its duration (or `duration` if given), calling
@@ -180,6 +187,7 @@ pub fn run_robot(
         observers,
         progress: &mut progress,
         contact_from: vec![Vector6::zeros(); scene.sim.obstacles.len()],
+        period: None,
         stats: RunStats {
             steps,
             duration: steps as f64 * dt,
@@ -196,6 +204,8 @@ pub fn run_robot(
             robot: LoopReport::default(),
             robot_error: None,
             ended_by_outcome: false,
+            late_steps: 0,
+            missed_periods: 0,
         },
         sequencer: scene
             .application
@@ -210,7 +220,7 @@ pub fn run_robot(
         Ok(report) => stats.robot = report,
         Err(e) => {
             stats.steps = closed.step;
-            stats.duration = closed.step as f64 * dt;
+            stats.duration = closed.period.map_or(0, |p| p + 1) as f64 * dt;
             stats.robot_error = Some(e);
         }
     }
@@ -230,6 +240,8 @@ struct ClosedLoop<'a, 'o, 'p> {
     observers: &'a mut [&'o mut dyn Observer],
     progress: &'p mut dyn FnMut(usize, usize),
     contact_from: Vec<Vector6<f64>>,
+    /// The SPG period the last step ran in, on the robot's clock (its time in periods).
+    period: Option<usize>,
     stats: RunStats,
     /// The application's monitors, for a scene with phases.
     sequencer: Option<Sequencer<'a>>,
@@ -245,20 +257,39 @@ impl Controller for ClosedLoop<'_, '_, '_> {
             self.stats.energy.clear();
             self.stats.energy.extend_from_slice(e);
         }
-        if self.step == self.steps {
+        // The period this state starts, on the robot's clock: its time in SPG periods, at least
+        // the one after the last (a simulation's states come one period apart; a real robot's
+        // that came late let periods pass, over which the SPG then steps).
+        let period = match self.period {
+            None => (state.time / self.dt).round().max(0.0) as usize,
+            Some(last) => ((state.time / self.dt).round().max(0.0) as usize).max(last + 1),
+        };
+        if period >= self.steps {
+            self.stats.steps = self.step;
             return Flow::Finish;
         }
         if self.stop.load(Ordering::SeqCst) {
             self.stats.interrupted = true;
             self.stats.steps = self.step;
-            self.stats.duration = self.step as f64 * self.dt;
+            self.stats.duration = self.period.map_or(0, |p| p + 1) as f64 * self.dt;
             return Flow::Finish;
         }
         if self.step == 0 {
             self.stats.startup_seconds = self.started.elapsed().as_secs_f64();
         }
-        let t = self.step as f64 * self.dt;
-        self.spg.step(t, state.q, Some(state.qdot));
+        let passed = self.period.map_or(1, |last| period - last);
+        if passed > 1 {
+            self.stats.late_steps += 1;
+            self.stats.missed_periods += (passed - 1) as u64;
+        }
+        self.period = Some(period);
+        let t = period as f64 * self.dt;
+        self.spg.step_after(
+            t,
+            u32::try_from(passed).unwrap_or(u32::MAX),
+            state.q,
+            Some(state.qdot),
+        );
         let report = self.spg.report();
         count_outcome(&mut self.stats, report, t);
         let tip_physical = *self.spg.physical_data().frame_pose(self.model.tip_frame());
@@ -309,13 +340,13 @@ impl Controller for ClosedLoop<'_, '_, '_> {
             Some(Transition { to: None, .. }) => {
                 // The application's end: this was the last step.
                 self.stats.ended_by_outcome = true;
-                self.steps = self.step;
+                self.steps = period + 1;
                 self.stats.steps = self.step;
-                self.stats.duration = self.step as f64 * self.dt;
+                self.stats.duration = (period + 1) as f64 * self.dt;
             }
             None => {}
         }
-        (self.progress)(self.step, self.steps);
+        (self.progress)(period + 1, self.steps);
         Flow::Continue
     }
 }

@@ -173,7 +173,8 @@ pub struct Summary {
     /// set-point out`).
     pub cycle_timed: Option<String>,
     /// Control periods no fresh joint state started in time, where the robot's states arrive on
-    /// their own clock (ROS 2).
+    /// their own clock (ROS 2; on other robots where any state came late). The SPG stepped over
+    /// them: its time is the robot's.
     pub stale_periods: Option<u64>,
     /// Joint states that started their period late (more than half a period after it was due),
     /// where the robot's states arrive on their own clock (ROS 2).
@@ -695,8 +696,16 @@ impl SummaryObserver {
             cycle_max: stats.robot.timing.as_ref().map(|t| t.max),
             cycle_overruns: stats.robot.timing.as_ref().map(|t| t.overruns),
             cycle_timed: stats.robot.timing.as_ref().map(|t| t.what.to_string()),
-            stale_periods: stats.robot.stale_periods,
-            late_states: stats.robot.late_states,
+            // The robot's own counts where it keeps them (ROS 2); else the runner's, where a
+            // state came late at all (a Franka whose cycles passed without a call).
+            stale_periods: stats
+                .robot
+                .stale_periods
+                .or((stats.late_steps > 0).then_some(stats.missed_periods)),
+            late_states: stats
+                .robot
+                .late_states
+                .or((stats.late_steps > 0).then_some(stats.late_steps)),
             command_success_rate: stats.robot.command_success_rate,
             dropped_samples: 0,
             robot_state_period: None,

@@ -275,10 +275,13 @@ pub fn format_summary(s: &Summary) -> String {
     if let Some(stale) = s.stale_periods {
         out += &format!(
             "  periods without a fresh joint state: {stale} of {}",
-            s.steps
+            s.steps as u64 + stale
         );
         if let Some(late) = s.late_states {
-            out += &format!(" ({late} late joint states)");
+            out += &format!(
+                " ({late} late joint states; the SPG stepped over the periods they let pass, its \
+                 time the robot's)"
+            );
         }
         out += "\n";
     }
