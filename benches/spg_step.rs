@@ -1,11 +1,10 @@
-//! `spg_step/table1_c`, `spg_step/table1_c_previous_solver` and `spg_step/table1_c_clarabel`: one
-//! SPG step of the paper's Table I, specification c — five levels (torque limits ±50 Nm,
-//! orientation, wrench with x equality and y/z inequality, circular position trajectory, joint
-//! posture) on the 7-joint LBR-IV, in contact (q held by a rigid table while the springs press on
-//! it) — with the default active-set solver, with the active-set solver before the
-//! slack-eliminated factorisation (a bench-only copy, `previous_active_set.rs`, put in its place
-//! by `SetPointGenerator::replace_primary_solvers`), and with Clarabel on every level, side by
-//! side in one binary.
+//! `spg_step/table1_c` and `spg_step/table1_c_clarabel`: one SPG step of the paper's Table I,
+//! specification c — five levels (torque limits ±50 Nm, orientation, wrench with x equality and
+//! y/z inequality, circular position trajectory, joint posture) on the 7-joint LBR-IV, in contact
+//! (q held by a rigid table while the springs press on it) — with the default active-set solver
+//! and with Clarabel on every level, side by side in one binary. An earlier version of the
+//! solver (or of anything else) is compared with `benches/baseline.sh REV spg_step`, which runs
+//! this bench as built at git revision REV and as it stands, interleaved.
 //!
 //! Before measuring, it prints for each solver the median per-level time (over 2000 steps), the
 //! whole step's median, p99 and maximum, and the heap allocations per step.
@@ -20,13 +19,10 @@
 //! `spg_step/fr3_wipe_moving` and `spg_step/fr3_wipe_moving_compensated`: the FR3 wipe's stack
 //! stepping with the joints moving, without and with the estimate's friction compensation.
 
-mod previous_active_set;
-
 use std::hint::black_box;
 
 use criterion::{BatchSize, Criterion, criterion_group, criterion_main};
 use nalgebra::Rotation3;
-use previous_active_set::PreviousActiveSet;
 use spg_alloc_count::{Counting, allocations_during};
 use spg_core::task::spec::{Axis, JointRows};
 use spg_core::task::{cartesian_pose, wrench};
@@ -183,23 +179,11 @@ fn warm_up(name: &str, spg: &mut SetPointGenerator) -> f64 {
 
 fn spg_step(c: &mut Criterion) {
     let mut group = c.benchmark_group("spg_step");
-    for (name, solver, previous) in [
-        ("table1_c", SolverKind::ActiveSet, false),
-        ("table1_c_previous_solver", SolverKind::ActiveSet, true),
-        ("table1_c_clarabel", SolverKind::Clarabel, false),
+    for (name, solver) in [
+        ("table1_c", SolverKind::ActiveSet),
+        ("table1_c_clarabel", SolverKind::Clarabel),
     ] {
         let mut spg = table1_c(solver);
-        if previous {
-            let config = spg.config().solver.clone();
-            spg.replace_primary_solvers(|shape| {
-                Box::new(PreviousActiveSet::new(
-                    shape.joints,
-                    shape.own_rows,
-                    shape.held_rows,
-                    &config,
-                ))
-            });
-        }
         let mut t = warm_up(name, &mut spg);
         group.bench_function(name, |b| {
             b.iter(|| {

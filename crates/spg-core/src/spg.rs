@@ -10,7 +10,7 @@ use crate::config::SpgConfig;
 use crate::environment::Environment;
 use crate::error::SpgError;
 use crate::limits::{self, Interval, JointLimit};
-use crate::qp::{LevelProblem, LevelQp, LevelShape, LevelSolver, Rows};
+use crate::qp::{LevelProblem, LevelQp, Rows};
 use crate::report::{JointBoundReport, LevelReport, StepOutcome, StepReport, TaskReport};
 use crate::tank::{self, Tank};
 use crate::task::wrench::Wrench;
@@ -413,19 +413,6 @@ impl SetPointGenerator {
     /// The kinematics of the last step at the measured `q`.
     pub fn physical_data(&self) -> &RobotData {
         &self.physical_data
-    }
-
-    /// Replaces every level's first solver with the one `make` builds for that level's shape
-    /// (see [`crate::qp::LevelQp::replace_primary`]): for comparing level solvers inside whole
-    /// steps.
-    pub fn replace_primary_solvers(
-        &mut self,
-        mut make: impl FnMut(LevelShape) -> Box<dyn LevelSolver + Send>,
-    ) {
-        for level in &mut self.levels {
-            let solver = make(level.qp.shape());
-            level.qp.replace_primary(solver);
-        }
     }
 
     /// The QP of level `k` as its solvers saw it at the last step: own rows, held rows with

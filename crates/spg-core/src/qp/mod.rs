@@ -28,6 +28,7 @@
 
 pub mod active_set;
 pub mod clarabel;
+pub(crate) mod dense;
 
 use std::ops::Range;
 use std::time::Instant;
@@ -315,9 +316,8 @@ pub struct LevelShape {
 pub struct LevelQp {
     own: Range<usize>,
     config: SolverConfig,
-    /// The solver tried first ([`ActiveSetSolver`] unless replaced, see
-    /// [`LevelQp::replace_primary`]).
-    active_set: Box<dyn LevelSolver + Send>,
+    /// The solver tried first.
+    active_set: ActiveSetSolver,
     clarabel: ClarabelSolver,
     /// The level's `q̇_v`, valid after a successful solve.
     pub solution: Vec<f64>,
@@ -328,7 +328,7 @@ impl LevelQp {
     pub fn new(rows: &Rows, own: Range<usize>, config: &SolverConfig) -> LevelQp {
         let n = rows.a.ncols();
         LevelQp {
-            active_set: Box::new(ActiveSetSolver::new(n, own.len(), own.start, config)),
+            active_set: ActiveSetSolver::new(n, own.len(), own.start, config),
             clarabel: ClarabelSolver::new(&rows.kinds, own.clone(), n, config),
             own,
             config: config.clone(),
@@ -343,15 +343,6 @@ impl LevelQp {
             own_rows: self.own.len(),
             held_rows: self.own.start,
         }
-    }
-
-    /// Puts `solver` in the active set's place: it is tried first on every step (where the
-    /// configuration does not ask for Clarabel on every level), with Clarabel and the relaxed
-    /// retry behind it as before, and the report names it as the active set. For comparing level
-    /// solvers inside whole SPG steps (the `spg_step` bench times the previous active-set method
-    /// so); a solver must be built for [`LevelQp::shape`].
-    pub fn replace_primary(&mut self, solver: Box<dyn LevelSolver + Send>) {
-        self.active_set = solver;
     }
 
     /// The level's problem as its first attempt sees it.
