@@ -24,7 +24,7 @@
 //! such as `communication_constraints_violation` after missed cycles — ends the run with
 //! [`RobotError::Stopped`] naming the robot's errors.
 //!
-//! Depends on the robot interface, franka-rs and hdrhistogram only; it must not depend on the
+//! Depends on the robot interface and franka-rs only; it must not depend on the
 //! SPG, the simulator or the recorder (the workbench couples them).
 
 use std::time::{Duration, Instant};
@@ -32,7 +32,8 @@ use std::time::{Duration, Instant};
 use franka::{
     ControllerMode, FrankaError, JointPositions, RealtimeConfig, Robot, RobotOptions, Torques,
 };
-use spg_ifc::{Controller, CycleTiming, Flow, IfcRobot, LoopReport, RobotError, RobotState};
+use spg_ifc::motion::JointMove;
+use spg_ifc::{Controller, Flow, IfcRobot, LoopReport, RobotError, RobotState};
 
 /// The arm's joint count.
 pub const JOINTS: usize = 7;
@@ -150,31 +151,17 @@ impl Franka {
     /// fastest joint peaks at `max_velocity` (rad/s), then holds still for a moment.
     pub fn move_to(&mut self, q0: &[f64], max_velocity: f64) -> Result<(), RobotError> {
         let target = self.joint_vector("q0", q0)?;
-        if !(max_velocity.is_finite() && max_velocity > 0.0) {
-            return Err(self.command(format!(
-                "the joint move's velocity must be positive, got {max_velocity}"
-            )));
-        }
         let (start, _) = self.read()?;
-        let distance = (0..JOINTS)
-            .map(|i| (target[i] - start[i]).abs())
-            .fold(0.0, f64::max);
-        // q(s) = q_a + (q_b − q_a)(1 − cos πs)/2 peaks at π/2 · Δ/T.
-        let duration = (std::f64::consts::FRAC_PI_2 * distance / max_velocity).max(0.1);
-        let settle = 0.2;
+        let motion = JointMove::new(&start, &target, max_velocity).map_err(|m| self.command(m))?;
         let mut time = 0.0;
         self.robot
             .control_joint_positions(
                 |_state, period| {
                     time += period.as_secs_f64();
-                    let s = (time / duration).min(1.0);
-                    let blend = (1.0 - (std::f64::consts::PI * s).cos()) / 2.0;
                     let mut q = [0.0; JOINTS];
-                    for i in 0..JOINTS {
-                        q[i] = start[i] + (target[i] - start[i]) * blend;
-                    }
+                    motion.at(time, &mut q);
                     let mut out = JointPositions::new(q);
-                    out.motion_finished = time >= duration + settle;
+                    out.motion_finished = motion.finished(time);
                     out
                 },
                 ControllerMode::JointImpedance,
@@ -253,8 +240,7 @@ struct Cycle {
     time: f64,
     finished: bool,
     q_v: [f64; JOINTS],
-    work: hdrhistogram::Histogram<u64>,
-    overruns: u64,
+    work: spg_ifc::latency::Latencies,
     success_rate: f64,
 }
 
@@ -267,9 +253,7 @@ impl Cycle {
             time: 0.0,
             finished: false,
             q_v: q_v0,
-            work: hdrhistogram::Histogram::new_with_bounds(1, 10_000_000_000, 3)
-                .expect("valid histogram bounds"),
-            overruns: 0,
+            work: spg_ifc::latency::Latencies::new(),
             success_rate: 0.0,
         }
     }
@@ -308,24 +292,15 @@ impl Cycle {
 
     fn time_work(&mut self, started: Instant) {
         let ns = started.elapsed().as_nanos().min(u128::from(u64::MAX)) as u64;
-        self.work.saturating_record(ns.max(1));
-        self.overruns += u64::from(ns as f64 > CYCLE * 1e9);
+        self.work.record_cycle(ns, CYCLE);
     }
 
     fn report(&self) -> LoopReport {
-        let s = |ns: u64| ns as f64 * 1e-9;
         LoopReport {
             periods: self.periods,
             robot_time: self.time,
             cycles: self.cycle,
-            timing: Some(CycleTiming {
-                what: "controller + IFC law",
-                period: CYCLE,
-                p50: s(self.work.value_at_quantile(0.5)),
-                p99: s(self.work.value_at_quantile(0.99)),
-                max: s(self.work.max()),
-                overruns: self.overruns,
-            }),
+            timing: Some(self.work.cycle_timing("controller + IFC law", CYCLE)),
             command_success_rate: Some(self.success_rate),
             stale_periods: None,
             late_states: None,

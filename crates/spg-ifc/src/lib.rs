@@ -12,12 +12,15 @@
 //!
 //! [`stability`] says whether a robot's own sampled, delayed joint impedance law is stable on a
 //! joint (before a run, for `spg check`); [`rate`] how often a robot's states come, from their
-//! times.
+//! times. What every real robot's backend shares: the move to the start configuration
+//! ([`motion`]) and the histogram its cycles are timed in ([`latency`]).
 //!
 //! Plain data and one trait: this crate depends on no other crate of the workbench (nor on a
-//! simulator, a recorder or a robot's client library), and the SPG (`spg-core`) does not depend
-//! on it.
+//! simulator, a recorder or a robot's client library; thiserror and hdrhistogram only), and the
+//! SPG (`spg-core`) does not depend on it.
 
+pub mod latency;
+pub mod motion;
 pub mod rate;
 pub mod stability;
 

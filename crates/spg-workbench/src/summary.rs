@@ -565,58 +565,8 @@ pub fn violation(v: f64, lower: f64, upper: f64) -> f64 {
     (v - upper).max(lower - v).max(0.0)
 }
 
-/// Durations in a fixed-size histogram: 3 significant digits from 1 ns to 1000 s (a value
-/// outside is counted at the nearest end).
-pub struct Timing(hdrhistogram::Histogram<u64>);
-
-impl Timing {
-    /// An empty histogram.
-    pub fn new() -> Timing {
-        Timing(
-            hdrhistogram::Histogram::new_with_bounds(1, 1_000_000_000_000, 3)
-                .expect("valid histogram bounds"),
-        )
-    }
-
-    /// Counts a duration (s).
-    pub fn record(&mut self, seconds: f64) {
-        let ns = (seconds * 1e9).round().clamp(1.0, 1e12) as u64;
-        self.0.saturating_record(ns);
-    }
-
-    /// The duration below which the fraction `q` of the counted ones lie (s; 0 for none),
-    /// within 0.1 %.
-    pub fn quantile(&self, q: f64) -> f64 {
-        if self.0.is_empty() {
-            return 0.0;
-        }
-        self.0.value_at_quantile(q) as f64 * 1e-9
-    }
-
-    /// How many durations were counted.
-    pub fn count(&self) -> u64 {
-        self.0.len()
-    }
-
-    /// Median, 99th percentile and maximum (s; 0 for none), each within 0.1 %.
-    pub fn tail(&self) -> (f64, f64, f64) {
-        if self.0.is_empty() {
-            return (0.0, 0.0, 0.0);
-        }
-        let s = |ns: u64| ns as f64 * 1e-9;
-        (
-            s(self.0.value_at_quantile(0.5)),
-            s(self.0.value_at_quantile(0.99)),
-            s(self.0.max()),
-        )
-    }
-}
-
-impl Default for Timing {
-    fn default() -> Timing {
-        Timing::new()
-    }
-}
+/// Durations in a fixed-size histogram (the robot backends' own, [`spg_ifc::latency`]).
+pub type Timing = spg_ifc::latency::Latencies;
 
 impl SummaryObserver {
     /// The summary, with the run's own numbers.
