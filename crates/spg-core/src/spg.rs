@@ -11,10 +11,14 @@ use crate::environment::Environment;
 use crate::error::SpgError;
 use crate::limits::{self, Interval, JointLimit};
 use crate::qp::{LevelProblem, LevelQp, Rows};
-use crate::report::{JointBoundReport, LevelReport, StepOutcome, StepReport, TaskReport};
+use crate::report::{JointBoundReport, StepOutcome, StepReport};
 use crate::tank::{self, Tank};
 use crate::task::wrench::Wrench;
-use crate::task::{BuildContext, Stack, Task, TaskContext, TaskFunction, TaskValue};
+use crate::task::{Stack, Task, TaskContext, TaskFunction, TaskValue};
+
+mod build;
+
+use build::{build_levels, check_start, empty_report};
 
 /// One level at run time: its tasks, where their rows sit in the stacked rows, its QP.
 struct LevelState {
@@ -46,8 +50,9 @@ struct TipWrench {
     value: TaskValue,
 }
 
-/// A stack's runtime levels, rows and report while another stack is active.
-struct Parked {
+/// One stack at run time: its levels (tasks and QPs), their stacked rows, and the report of
+/// its last step. Built with the generator for every stack; the active one steps.
+struct StackState {
     levels: Vec<LevelState>,
     rows: Rows,
     report: StepReport,
@@ -55,25 +60,27 @@ struct Parked {
 
 /// The hierarchical set-point generator for one robot.
 ///
-/// The model, the configuration and the stacks are constant; everything else is per-step data
-/// owned here and reused step after step (a step allocates nothing). Of several stacks (the
-/// phases of an application, [`SetPointGenerator::with_stacks`]) one is active; every one is
-/// built with the generator, and [`SetPointGenerator::switch_stack`] swaps them between steps.
+/// What is constant — the model, the configuration, the stacks as specified and the joint
+/// limits — is apart from what a step changes. Every stack is built with the generator into
+/// its own [`StackState`] (levels, rows, report); the active stack is an index into them, so a
+/// stage runs on the stack it is handed and nothing is swapped
+/// ([`SetPointGenerator::switch_stack`] moves the index, and the hot starts). The per-step data
+/// — kinematics, set-point, measured state, bounds, tank — is owned here and reused step after
+/// step (a step allocates nothing).
 pub struct SetPointGenerator {
+    // The model: constant after construction.
     model: RobotModel,
     config: SpgConfig,
     stacks: Vec<Stack>,
-    /// The active stack (index into `stacks`) and the time its phase began: its bounds are
-    /// functions of the time since then.
+    joint_limits: Vec<JointLimit>,
+    // The stacks at run time, one per stack, and the active one (index) with the time its
+    // phase began: its bounds are functions of the time since then.
+    runtime: Vec<StackState>,
     active: usize,
     origin: f64,
-    /// The other stacks' runtime parts (`None` at the active one's place).
-    parked: Vec<Option<Parked>>,
+    // The per-step data.
     /// Where a switch puts the last measured `q` to evaluate the new stack's `"initial"` bounds.
     q_scratch: Vec<f64>,
-    joint_limits: Vec<JointLimit>,
-    levels: Vec<LevelState>,
-    rows: Rows,
     virtual_data: RobotData,
     physical_data: RobotData,
     q_v: Vec<f64>,
@@ -82,7 +89,6 @@ pub struct SetPointGenerator {
     bounds: Vec<Interval>,
     tank: Tank,
     tip: TipWrench,
-    report: StepReport,
 }
 
 impl SetPointGenerator {
@@ -131,17 +137,13 @@ impl SetPointGenerator {
             let levels = build_levels(&model, &config, stack, environment, &virtual_data);
             built.push(levels.map_err(|e| if stacks.len() > 1 { e.in_stack(k) } else { e })?);
         }
-        let mut built = built.into_iter();
-        let (levels, rows) = built.next().expect("one stack at least");
-        let parked: Vec<Option<Parked>> = std::iter::once(None)
-            .chain(built.map(|(levels, rows)| {
-                let report = empty_report(&model, &levels, &config, q_v0);
-                Some(Parked {
-                    levels,
-                    rows,
-                    report,
-                })
-            }))
+        let runtime: Vec<StackState> = built
+            .into_iter()
+            .map(|(levels, rows)| StackState {
+                report: empty_report(&model, &levels, &config, q_v0),
+                levels,
+                rows,
+            })
             .collect();
         let joint_limits = (0..n)
             .map(|i| JointLimit {
@@ -151,7 +153,6 @@ impl SetPointGenerator {
                 acceleration: config.limits.acceleration[i],
             })
             .collect();
-        let report = empty_report(&model, &levels, &config, q_v0);
         let mut spg = SetPointGenerator {
             tank: Tank::new(&config.tank.initial, &config.tank.max),
             physical_data: virtual_data.clone(),
@@ -168,13 +169,11 @@ impl SetPointGenerator {
             model,
             config,
             stacks,
+            runtime,
             active: 0,
             origin: 0.0,
-            parked,
             q_scratch: vec![0.0; n],
             joint_limits,
-            levels,
-            rows,
             q_v: q_v0.to_vec(),
             qdot_v: vec![0.0; n],
             measured: Measured {
@@ -184,7 +183,6 @@ impl SetPointGenerator {
                 qdot: vec![0.0; n],
             },
             bounds: vec![Interval::unbounded(); n],
-            report,
         };
         spg.prepare();
         Ok(spg)
@@ -224,11 +222,8 @@ impl SetPointGenerator {
             return Err(SpgError::config("t", format!("time {t} is not finite")));
         }
         if k != self.active {
-            // Stack k's parts in place; the outgoing ones in k's slot, then in their own.
-            self.exchange(k);
-            let outgoing = self.parked[k].as_mut().expect("the outgoing stack");
-            hand_over_solvers(outgoing, &mut self.levels, &self.rows);
-            self.parked.swap(k, self.active);
+            let (outgoing, incoming) = pair_mut(&mut self.runtime, self.active, k);
+            hand_over_solvers(outgoing, incoming);
             self.active = k;
         }
         self.origin = t;
@@ -259,7 +254,8 @@ impl SetPointGenerator {
             damping: &self.config.damping,
             friction: &self.config.friction,
         };
-        for task in self.levels.iter_mut().flat_map(|l| l.tasks.iter_mut()) {
+        let levels = &mut self.runtime[self.active].levels;
+        for task in levels.iter_mut().flat_map(|l| l.tasks.iter_mut()) {
             task.anchor_initial(&ctx);
         }
     }
@@ -270,32 +266,21 @@ impl SetPointGenerator {
     /// `q_v0`, at t = 0. Leaves no trace in the steps: the tasks' values and the bounds are
     /// computed afresh by every step, the tank's energy is only read, and no `q` is taken as
     /// measured.
-    /// Every stack's, each in turn made the active one.
+    /// Every stack's.
     fn prepare(&mut self) {
         let q = self.q_v.clone();
         for k in 0..self.stacks.len() {
-            self.exchange(k);
             self.kinematics(&q);
-            self.evaluate_tasks(0.0, &q);
+            self.evaluate_tasks(k, 0.0, &q);
             self.measured.q_prev.copy_from_slice(&q);
             self.shape_bounds(&q, self.config.dt, self.config.dt);
-            for level in &mut self.levels {
-                level.qp.prepare(&self.rows, self.config.rho, &self.bounds);
+            let st = &mut self.runtime[k];
+            for level in &mut st.levels {
+                level.qp.prepare(&st.rows, self.config.rho, &self.bounds);
             }
             // The report still describes no step.
-            self.report.tip_wrench = [0.0; 6];
-            self.report.tip_wrench_band = [0.0; 6];
-            self.exchange(k);
-        }
-    }
-
-    /// Exchanges the active stack's runtime parts with stack k's parked ones (no-op for the
-    /// active stack): twice restores them.
-    fn exchange(&mut self, k: usize) {
-        if let Some(parked) = self.parked[k].as_mut() {
-            std::mem::swap(&mut self.levels, &mut parked.levels);
-            std::mem::swap(&mut self.rows, &mut parked.rows);
-            std::mem::swap(&mut self.report, &mut parked.report);
+            st.report.tip_wrench = [0.0; 6];
+            st.report.tip_wrench_band = [0.0; 6];
         }
     }
 
@@ -322,39 +307,35 @@ impl SetPointGenerator {
     /// [`SetPointGenerator::step_bound`] of every stack, in the stacks' order.
     pub fn stack_bounds(&mut self) -> Vec<StepBound> {
         (0..self.stacks.len())
-            .map(|k| {
-                self.exchange(k);
-                let mut bound = self.active_step_bound();
-                self.exchange(k);
-                bound.stack = k;
-                bound
-            })
+            .map(|k| self.stack_step_bound(k))
             .collect()
     }
 
-    /// [`SetPointGenerator::step_bound`] of the stack in place.
-    fn active_step_bound(&mut self) -> StepBound {
+    /// [`SetPointGenerator::step_bound`] of stack `k`.
+    fn stack_step_bound(&mut self, k: usize) -> StepBound {
         let q = self.q_v.clone();
-        let (tip_wrench, band) = (self.report.tip_wrench, self.report.tip_wrench_band);
+        let report = &self.runtime[k].report;
+        let (tip_wrench, band) = (report.tip_wrench, report.tip_wrench_band);
         let mut outside_qp = f64::INFINITY;
         for _ in 0..20 {
             let clock = Instant::now();
             self.kinematics(&q);
-            self.evaluate_tasks(0.0, &q);
+            self.evaluate_tasks(k, 0.0, &q);
             self.shape_bounds(&q, self.config.dt, self.config.dt);
-            self.fill_report();
+            self.fill_report(k);
             outside_qp = outside_qp.min(clock.elapsed().as_secs_f64());
         }
-        self.report.tip_wrench = tip_wrench;
-        self.report.tip_wrench_band = band;
+        let st = &mut self.runtime[k];
+        st.report.tip_wrench = tip_wrench;
+        st.report.tip_wrench_band = band;
         let n = self.model.dof();
-        let levels = self
+        let levels = st
             .levels
             .iter()
             .map(|l| {
                 bound::measure_level(
                     &l.name,
-                    &self.rows.kinds,
+                    &st.rows.kinds,
                     l.offset..l.offset + l.rows,
                     n,
                     self.config.rho,
@@ -365,8 +346,8 @@ impl SetPointGenerator {
         StepBound {
             outside_qp_seconds: outside_qp,
             levels,
-            stack: self.active,
-            iteration_budget: self.config.solver.step_iteration_budget(self.levels.len()),
+            stack: k,
+            iteration_budget: self.config.solver.step_iteration_budget(st.levels.len()),
         }
     }
 
@@ -402,7 +383,7 @@ impl SetPointGenerator {
 
     /// The report of the last step.
     pub fn report(&self) -> &StepReport {
-        &self.report
+        &self.runtime[self.active].report
     }
 
     /// The kinematics of the last step at the set-point it started from (`report().q_v_start`).
@@ -419,14 +400,18 @@ impl SetPointGenerator {
     /// the hold band of the first attempt, joint bounds. (Held rows of a level above that failed
     /// are meaningless; the level was skipped.)
     pub fn level_problem(&self, k: usize) -> LevelProblem<'_> {
-        self.levels[k]
+        let st = &self.runtime[self.active];
+        st.levels[k]
             .qp
-            .problem(&self.rows, self.config.rho, &self.bounds)
+            .problem(&st.rows, self.config.rho, &self.bounds)
     }
 
     /// The tasks of every level, highest priority first.
     pub fn tasks(&self) -> impl Iterator<Item = &Task> {
-        self.levels.iter().flat_map(|l| l.tasks.iter())
+        self.runtime[self.active]
+            .levels
+            .iter()
+            .flat_map(|l| l.tasks.iter())
     }
 
     /// One SPG step at time `t` with the measured `q` (and `q̇`, or `None` to estimate it from
@@ -453,22 +438,24 @@ impl SetPointGenerator {
         qdot: Option<&[f64]>,
     ) -> &StepReport {
         let clock = Instant::now();
-        let periods = periods.max(1);
-        self.report.t = t;
-        self.report.q_v_start.copy_from_slice(&self.q_v);
+        let (k, periods) = (self.active, periods.max(1));
+        let report = &mut self.runtime[k].report;
+        report.t = t;
+        report.q_v_start.copy_from_slice(&self.q_v);
         if let Err(reason) = self.check_input(t, q, qdot) {
-            self.hold(reason, periods);
+            self.hold(k, reason, periods);
         } else {
             let dt = f64::from(periods) * self.config.dt;
             let elapsed = self.measure(q, qdot, periods);
             self.kinematics(q);
-            self.evaluate_tasks(t - self.origin, q);
+            self.evaluate_tasks(k, t - self.origin, q);
             self.shape_bounds(q, elapsed, dt);
-            let outcome = self.solve_levels();
-            self.apply(q, outcome, dt);
+            let outcome = self.solve_levels(k);
+            self.apply(k, q, outcome, dt);
         }
-        self.report.seconds = clock.elapsed().as_secs_f64();
-        &self.report
+        let report = &mut self.runtime[k].report;
+        report.seconds = clock.elapsed().as_secs_f64();
+        report
     }
 
     /// Stage 1a: refuses a non-finite time, or `q`, `q̇` of the wrong length or not finite.
@@ -513,8 +500,8 @@ impl SetPointGenerator {
         forward_kinematics(&self.model, &mut self.physical_data, q).expect("q is checked");
     }
 
-    /// Stage 2: every task's rows `A` and bounds `[β_m, β_M]`.
-    fn evaluate_tasks(&mut self, t: f64, q: &[f64]) {
+    /// Stage 2: every task's rows `A` and bounds `[β_m, β_M]`, of stack `k`.
+    fn evaluate_tasks(&mut self, k: usize, t: f64, q: &[f64]) {
         let ctx = TaskContext {
             model: &self.model,
             virtual_data: &self.virtual_data,
@@ -526,8 +513,12 @@ impl SetPointGenerator {
             damping: &self.config.damping,
             friction: &self.config.friction,
         };
-        let rows = &mut self.rows;
-        for level in &mut self.levels {
+        let StackState {
+            levels,
+            rows,
+            report,
+        } = &mut self.runtime[k];
+        for level in levels {
             let mut offset = level.offset;
             for task in &mut level.tasks {
                 let m = task.dim();
@@ -544,13 +535,13 @@ impl SetPointGenerator {
         rows.slack.fill(0.0);
         // The tip wrench observers read, at the same state as the tasks.
         self.tip.function.evaluate(&ctx, &mut self.tip.value);
-        self.report
+        report
             .tip_wrench
             .copy_from_slice(self.tip.value.sigma.as_slice());
         self.tip.function.friction_band(
             &self.config.friction,
             ctx.qdot,
-            &mut self.report.tip_wrench_band,
+            &mut report.tip_wrench_band,
         );
     }
 
@@ -587,23 +578,24 @@ impl SetPointGenerator {
     /// The active set's working-set solves of all levels together share the step's budget
     /// ([`crate::SolverConfig::step_iterations_per_level`] per level): each level may spend what
     /// the levels above it left.
-    fn solve_levels(&mut self) -> StepOutcome {
+    fn solve_levels(&mut self, stack: usize) -> StepOutcome {
         let mut outcome = StepOutcome::Solved;
         self.qdot_v.fill(0.0);
-        let mut budget = self.config.solver.step_iteration_budget(self.levels.len());
-        for (k, level) in self.levels.iter_mut().enumerate() {
-            let report = &mut self.report.levels[k];
+        let StackState {
+            levels,
+            rows,
+            report: step_report,
+        } = &mut self.runtime[stack];
+        let mut budget = self.config.solver.step_iteration_budget(levels.len());
+        for (k, level) in levels.iter_mut().enumerate() {
+            let report = &mut step_report.levels[k];
             if outcome != StepOutcome::Solved {
                 report.skip();
                 continue;
             }
-            let result = level.qp.solve(
-                &mut self.rows,
-                self.config.rho,
-                &self.bounds,
-                &self.qdot_v,
-                budget,
-            );
+            let result = level
+                .qp
+                .solve(rows, self.config.rho, &self.bounds, &self.qdot_v, budget);
             budget = budget.saturating_sub(result.active_set_iterations);
             report.record(&result);
             if !result.status.is_solved() {
@@ -611,7 +603,7 @@ impl SetPointGenerator {
                 report.slack_norm = f64::NAN;
                 continue;
             }
-            let slack = &self.rows.slack[level.offset..level.offset + level.rows];
+            let slack = &rows.slack[level.offset..level.offset + level.rows];
             report.slack_norm = slack.iter().map(|s| s * s).sum::<f64>().sqrt();
             self.qdot_v.copy_from_slice(&level.qp.solution);
             report.solution.copy_from_slice(&level.qp.solution);
@@ -621,10 +613,11 @@ impl SetPointGenerator {
 
     /// Stage 5: clamps `q̇_v` into its bounds (solver tolerance), debits the tank, integrates
     /// `q_v` over `dt`, and fills the report.
-    fn apply(&mut self, q: &[f64], outcome: StepOutcome, dt: f64) {
+    fn apply(&mut self, k: usize, q: &[f64], outcome: StepOutcome, dt: f64) {
         let cfg = &self.config;
+        let report = &mut self.runtime[k].report;
         for (i, &q_i) in q.iter().enumerate() {
-            self.report.tau_s[i] = cfg.stiffness[i] * (self.q_v[i] - q_i);
+            report.tau_s[i] = cfg.stiffness[i] * (self.q_v[i] - q_i);
             let qdot_v = self.bounds[i].clamp(self.qdot_v[i]);
             self.qdot_v[i] = qdot_v;
             let delta = qdot_v * dt;
@@ -635,27 +628,33 @@ impl SetPointGenerator {
         let m = &mut self.measured;
         m.q_prev.copy_from_slice(q);
         m.periods = 1;
-        self.report.outcome = outcome;
-        self.fill_report();
+        report.outcome = outcome;
+        self.fill_report(k);
     }
 
     /// Holds the set-point. The tank is left alone and `q_prev` kept: the next usable step
     /// credits the damper's dissipation over the whole interval since `q_prev` was measured
     /// (`ΔE_D,min = D Δq²/(k ΔT)` over k periods; crediting `D Δq²/ΔT` would be k times too much).
-    fn hold(&mut self, reason: String, periods: u32) {
+    fn hold(&mut self, k: usize, reason: String, periods: u32) {
         if self.measured.has_prev {
             self.measured.periods = self.measured.periods.saturating_add(periods);
         }
         self.qdot_v.fill(0.0);
-        self.report.outcome = StepOutcome::Held { reason };
-        for level in &mut self.report.levels {
+        let report = &mut self.runtime[k].report;
+        report.outcome = StepOutcome::Held { reason };
+        for level in &mut report.levels {
             level.skip();
         }
-        self.fill_report();
+        self.fill_report(k);
     }
 
-    fn fill_report(&mut self) {
-        let r = &mut self.report;
+    /// The report of stack `k`'s step: what the stages computed.
+    fn fill_report(&mut self, k: usize) {
+        let StackState {
+            levels,
+            rows,
+            report: r,
+        } = &mut self.runtime[k];
         r.qdot_v.copy_from_slice(&self.qdot_v);
         r.q_v.copy_from_slice(&self.q_v);
         r.tank_energy.copy_from_slice(self.tank.energy());
@@ -668,7 +667,7 @@ impl SetPointGenerator {
             };
         }
         let mut k = 0;
-        for level in &self.levels {
+        for level in levels.iter() {
             let mut offset = level.offset;
             for task in &level.tasks {
                 let m = task.dim();
@@ -677,8 +676,7 @@ impl SetPointGenerator {
                 out.lower.copy_from_slice(&task.lower);
                 out.upper.copy_from_slice(&task.upper);
                 out.crossed.copy_from_slice(&task.crossed);
-                out.slack
-                    .copy_from_slice(&self.rows.slack[offset..offset + m]);
+                out.slack.copy_from_slice(&rows.slack[offset..offset + m]);
                 offset += m;
                 k += 1;
             }
@@ -686,16 +684,16 @@ impl SetPointGenerator {
     }
 }
 
-/// After a switch from the `outgoing` stack to `levels` (whose stacked rows are `rows`): each
-/// level whose QP has the shape and row kinds of the outgoing level at its place, with the same
-/// rows above, takes that level's solvers (their hot starts); the outgoing level keeps the
+/// After a switch from the `outgoing` stack to the `incoming` one: each incoming level whose QP
+/// has the shape and row kinds of the outgoing level at its place, with the same rows above,
+/// takes that level's solvers (their hot starts); the outgoing level keeps the
 /// incoming one's, for its next turn. Moves, no allocation.
-fn hand_over_solvers(outgoing: &mut Parked, levels: &mut [LevelState], rows: &Rows) {
-    for (old, new) in outgoing.levels.iter_mut().zip(levels.iter_mut()) {
+fn hand_over_solvers(outgoing: &mut StackState, incoming: &mut StackState) {
+    for (old, new) in outgoing.levels.iter_mut().zip(incoming.levels.iter_mut()) {
         let end = new.offset + new.rows;
         if old.qp.shape() != new.qp.shape()
             || old.offset != new.offset
-            || outgoing.rows.kinds[..end] != rows.kinds[..end]
+            || outgoing.rows.kinds[..end] != incoming.rows.kinds[..end]
         {
             // The levels below hold different rows: their working sets mean something else.
             break;
@@ -704,135 +702,14 @@ fn hand_over_solvers(outgoing: &mut Parked, levels: &mut [LevelState], rows: &Ro
     }
 }
 
-/// `q_v0` has the model's length, is finite and within the joint limits.
-fn check_start(model: &RobotModel, config: &SpgConfig, q_v0: &[f64]) -> Result<(), SpgError> {
-    model.check_joint_vector("initial set-point q_v0", q_v0)?;
-    for (i, &q) in q_v0.iter().enumerate() {
-        if q < config.limits.lower[i] || q > config.limits.upper[i] {
-            return Err(SpgError::config_at(
-                "q_v0",
-                i,
-                format!(
-                    "{q} is outside the joint limits [{}, {}]",
-                    config.limits.lower[i], config.limits.upper[i]
-                ),
-            ));
-        }
-    }
-    Ok(())
-}
-
-/// The runtime levels and their stacked rows; `start` holds the kinematics at `q_v0`, where
-/// `"initial"` bounds take their tasks' values (with `q = q_v0`, `q̇ = 0`).
-fn build_levels(
-    model: &RobotModel,
-    config: &SpgConfig,
-    stack: &Stack,
-    environment: &Environment,
-    start: &RobotData,
-) -> Result<(Vec<LevelState>, Rows), SpgError> {
-    if stack.levels.is_empty() {
-        return Err(SpgError::config("stack", "has no levels"));
-    }
-    let n = model.dof();
-    let cx = BuildContext { model, environment };
-    let zeros = vec![0.0; n];
-    let start = TaskContext {
-        model,
-        virtual_data: start,
-        physical_data: start,
-        q: start.q(),
-        qdot: &zeros,
-        q_v: start.q(),
-        stiffness: &config.stiffness,
-        damping: &config.damping,
-        friction: &config.friction,
-    };
-    let mut names = std::collections::HashSet::new();
-    let mut kinds = Vec::new();
-    let mut built = Vec::new();
-    for (k, level) in stack.levels.iter().enumerate() {
-        if level.tasks.is_empty() {
-            return Err(SpgError::config(
-                "stack",
-                format!("level {k} ('{}') has no tasks", level.name),
-            ));
-        }
-        let offset = kinds.len();
-        let mut tasks = Vec::new();
-        for spec in &level.tasks {
-            if !names.insert(spec.name.as_str()) {
-                return Err(SpgError::task(
-                    &spec.name,
-                    "the name is used twice in the stack",
-                ));
-            }
-            let task = Task::build(spec, &cx, &start)?;
-            kinds.extend(std::iter::repeat_n(task.row_kind(), task.dim()));
-            tasks.push(task);
-        }
-        built.push((level.name.clone(), tasks, offset, kinds.len() - offset));
-    }
-    let rows = Rows::new(kinds, n);
-    let levels = built
-        .into_iter()
-        .map(|(name, tasks, offset, m)| LevelState {
-            qp: LevelQp::new(&rows, offset..offset + m, &config.solver),
-            name,
-            tasks,
-            offset,
-            rows: m,
-        })
-        .collect();
-    Ok((levels, rows))
-}
-
-/// The report's buffers, sized for the levels and tasks.
-fn empty_report(
-    model: &RobotModel,
-    levels: &[LevelState],
-    config: &SpgConfig,
-    q_v0: &[f64],
-) -> StepReport {
-    let n = q_v0.len();
-    StepReport {
-        t: 0.0,
-        outcome: StepOutcome::Solved,
-        levels: levels
-            .iter()
-            .map(|l| LevelReport {
-                name: l.name.clone(),
-                solution: vec![0.0; n],
-                ..LevelReport::default()
-            })
-            .collect(),
-        tasks: levels
-            .iter()
-            .enumerate()
-            .flat_map(|(k, l)| {
-                l.tasks.iter().map(move |t| TaskReport {
-                    name: t.name().to_string(),
-                    kind: t.kind(),
-                    level: k,
-                    subspace: t.subspace().clone(),
-                    frame: t.frame().map(|f| model.frame(f).name.clone()),
-                    sigma: vec![0.0; t.dim()],
-                    lower: vec![0.0; t.dim()],
-                    upper: vec![0.0; t.dim()],
-                    slack: vec![0.0; t.dim()],
-                    crossed: vec![false; t.dim()],
-                    active: t.is_active(),
-                })
-            })
-            .collect(),
-        joint_bounds: vec![JointBoundReport::default(); n],
-        qdot_v: vec![0.0; n],
-        q_v_start: q_v0.to_vec(),
-        q_v: q_v0.to_vec(),
-        tau_s: vec![0.0; n],
-        tip_wrench: [0.0; 6],
-        tip_wrench_band: [0.0; 6],
-        tank_energy: config.tank.initial.clone(),
-        seconds: 0.0,
+/// Elements `a` and `b` (different) of `v`, both mutable.
+fn pair_mut<T>(v: &mut [T], a: usize, b: usize) -> (&mut T, &mut T) {
+    assert_ne!(a, b, "two different elements");
+    if a < b {
+        let (left, right) = v.split_at_mut(b);
+        (&mut left[a], &mut right[0])
+    } else {
+        let (left, right) = v.split_at_mut(a);
+        (&mut right[0], &mut left[b])
     }
 }
