@@ -60,6 +60,19 @@ pub struct ContactMeasure {
     pub from: Vec<[f64; 6]>,
     /// The deepest penetration of any contact during the period (m), where it means something.
     pub max_penetration: f64,
+    /// Where the robot steps a physics engine (a simulation): its steps so far and those after
+    /// which the tool touched something — contact that comes and goes between the engine's
+    /// steps, which the period's mean hides.
+    pub engine_steps: Option<EngineSteps>,
+}
+
+/// A physics engine's step counts since the start ([`ContactMeasure::engine_steps`]).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct EngineSteps {
+    /// Steps taken.
+    pub steps: u64,
+    /// Of them, those after which the tool touched something.
+    pub touching: u64,
 }
 
 impl Clone for ContactMeasure {
@@ -68,6 +81,7 @@ impl Clone for ContactMeasure {
             tool: self.tool,
             from: self.from.clone(),
             max_penetration: self.max_penetration,
+            engine_steps: self.engine_steps,
         }
     }
 
@@ -76,6 +90,7 @@ impl Clone for ContactMeasure {
         self.tool = s.tool;
         self.from.clone_from(&s.from);
         self.max_penetration = s.max_penetration;
+        self.engine_steps = s.engine_steps;
     }
 }
 

@@ -128,6 +128,7 @@ impl SimRobot {
                 tool: [0.0; 6],
                 from: vec![[0.0; 6]; obstacles],
                 max_penetration: 0.0,
+                engine_steps: None,
             },
             sim,
             events,
@@ -186,6 +187,10 @@ impl SimRobot {
             let w = -r.mean_tool_wrench_from_since(k, self.mark_time, &self.mark_from[k]);
             f.copy_from_slice(w.as_slice());
         }
+        self.contact.engine_steps = Some(spg_ifc::EngineSteps {
+            steps: r.steps,
+            touching: r.tool_contact_steps,
+        });
         self.mark_time = r.time;
         self.mark_tool = r.tool_wrench_impulse;
         self.mark_from.copy_from_slice(&r.tool_wrench_impulse_from);

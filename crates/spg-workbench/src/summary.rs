@@ -4,9 +4,11 @@ use std::collections::BTreeMap;
 
 use serde::Serialize;
 
-use spg_core::{BoundSource, LevelStatus, SolverKind};
+use spg_core::{BoundSource, SolverKind};
 
 use crate::runner::{Observer, RunStats, Sample};
+
+mod sections;
 
 /// Error of one task against its bounds over a run (0 inside the bounds).
 #[derive(Debug, Clone, Serialize)]
@@ -223,73 +225,20 @@ pub const CONTACT_FORCE: f64 = 0.5;
 /// the tracking (10 ms = 5 SPG steps at 500 Hz).
 pub const CONTACT_WINDOW: f64 = 0.01;
 
-/// The running phase's numbers: which, since when, its steps, and per task row the sum of
-/// squared and the largest bound errors.
-struct OpenPhase {
-    phase: usize,
-    start: f64,
-    steps: usize,
-    rows: Vec<Vec<(f64, f64)>>,
-}
-
 /// How long after a contact begins its estimate is held to its friction band
 /// ([`Summary::estimate_beyond_band_max`]), and after a phase begins: a touchdown's transient
 /// (s).
 pub const BAND_SETTLE: f64 = 0.5;
 
-/// Accumulates a [`Summary`] step by step.
+/// Accumulates a [`Summary`] step by step: one observer per section, each filling its own
+/// fields ([`sections`]), joined into one `summary.json`.
 pub struct SummaryObserver {
-    dt: f64,
-    /// Steps in contact, and the sum of squared estimate errors over them.
-    contact_steps: usize,
-    estimate_error: f64,
-    /// [`Summary::max_h_s_band`] and [`Summary::estimate_beyond_band_max`] so far.
-    h_s_band: [f64; 6],
-    beyond_band: [f64; 3],
-    /// When the current contact began.
-    contact_since: Option<f64>,
-    /// When the running phase began (−∞: the first phase, or none).
-    phase_since: f64,
-    /// The simulator's physics-step counts at the last sample (all steps, those after which the
-    /// tool touched something) and whether the tool was then in contact.
-    physics_last: Option<(u64, u64, bool)>,
-    /// [`Summary::contact_held_steps`], [`Summary::contact_lost_steps`] so far.
-    contact_held: Option<u64>,
-    contact_lost: u64,
-    /// `(t, tool impulse)` of the last [`CONTACT_WINDOW`], and the largest change over it.
-    impulses: std::collections::VecDeque<(f64, nalgebra::Vector3<f64>)>,
-    peak_impulse: f64,
-    peak_time: f64,
-    /// The tool's contact impulse since the start (N·s).
-    impulse: nalgebra::Vector3<f64>,
-    contact_measured: bool,
-    tank_low: Vec<f64>,
-    tank_limited: Vec<usize>,
-    tank_low_steps: Vec<usize>,
-    /// Per task; `rms_error` holds the sum of squares until [`SummaryObserver::finish`].
-    tasks: Vec<TaskSummary>,
-    samples: usize,
-    tau: Vec<f64>,
-    h_s: [f64; 6],
-    contact: [f64; 6],
-    tank: Vec<f64>,
-    /// QP and whole-step wall times (ns) of the steps after the first: fixed-size histograms, so
-    /// a run of hours keeps the memory of a run of seconds.
-    qp: Timing,
-    step: Timing,
-    /// The first step's wall time (s).
-    first_step: f64,
-    fallback_reasons: BTreeMap<String, usize>,
-    active_set_solves: usize,
-    hot_starts: usize,
-    max_iterations: u32,
-    /// The scene's phase names (empty without phases), the phases ended so far, the running one.
-    phase_names: Vec<String>,
-    phases: Vec<PhaseSummary>,
-    open_phase: Option<OpenPhase>,
-    /// Which tasks took part in the last step.
-    phase_active: Vec<bool>,
-    outcome: Option<String>,
+    tasks: sections::Tasks,
+    wrenches: sections::Wrenches,
+    contact: sections::Contact,
+    tanks: sections::Tanks,
+    solving: sections::Solving,
+    application: sections::Application,
     /// The touchdown section (a scene's run: its obstacles).
     touchdown: Option<crate::touchdown::TouchdownObserver>,
 }
@@ -297,138 +246,26 @@ pub struct SummaryObserver {
 impl SummaryObserver {
     /// An observer of SPG steps `dt` apart whose tanks start with `tank_initial` (J per joint).
     pub fn new(dt: f64, tank_initial: &[f64]) -> SummaryObserver {
-        let n = tank_initial.len();
         SummaryObserver {
-            dt,
-            contact_steps: 0,
-            estimate_error: 0.0,
-            h_s_band: [0.0; 6],
-            beyond_band: [f64::NEG_INFINITY; 3],
-            contact_since: None,
-            phase_since: f64::NEG_INFINITY,
-            physics_last: None,
-            contact_held: None,
-            contact_lost: 0,
-            impulses: Default::default(),
-            peak_impulse: 0.0,
-            peak_time: 0.0,
-            impulse: nalgebra::Vector3::zeros(),
-            contact_measured: false,
-            tank_low: tank_initial.iter().map(|e| TANK_LOW_FRACTION * e).collect(),
-            tank_limited: vec![0; n],
-            tank_low_steps: vec![0; n],
-            tasks: Vec::new(),
-            samples: 0,
-            tau: Vec::new(),
-            h_s: [0.0; 6],
-            contact: [0.0; 6],
-            tank: Vec::new(),
-            qp: Timing::new(),
-            step: Timing::new(),
-            first_step: 0.0,
-            fallback_reasons: BTreeMap::new(),
-            active_set_solves: 0,
-            hot_starts: 0,
-            max_iterations: 0,
-            phase_names: Vec::new(),
-            phases: Vec::new(),
-            open_phase: None,
-            phase_active: Vec::new(),
-            outcome: None,
+            tasks: Default::default(),
+            wrenches: Default::default(),
+            contact: sections::Contact::new(dt),
+            tanks: sections::Tanks::new(dt, tank_initial),
+            solving: Default::default(),
+            application: sections::Application::new(dt, Vec::new()),
             touchdown: None,
         }
     }
 
-    /// The observer of a run of `scene`, with its phases' names.
+    /// The observer of a run of `scene`, with its phases' names and its obstacles' touchdowns.
     pub fn for_scene(scene: &crate::scene::Scene) -> SummaryObserver {
         let mut s = SummaryObserver::new(scene.spg.dt, &scene.spg.tank.initial);
         if let Some(app) = &scene.application {
-            s.phase_names = app.phases.iter().map(|p| p.name.clone()).collect();
+            let names = app.phases.iter().map(|p| p.name.clone()).collect();
+            s.application = sections::Application::new(scene.spg.dt, names);
         }
         s.touchdown = Some(crate::touchdown::TouchdownObserver::for_scene(scene));
         s
-    }
-
-    /// Per-phase errors of the step, and the phase's end at a transition.
-    fn observe_phase(&mut self, s: &Sample<'_>) {
-        if self.phase_names.is_empty() {
-            return;
-        }
-        let r = s.report;
-        let open = self.open_phase.get_or_insert_with(|| {
-            let rows = r
-                .tasks
-                .iter()
-                .map(|t| vec![(0.0, 0.0); t.sigma.len()])
-                .collect();
-            OpenPhase {
-                phase: s.phase,
-                start: s.t,
-                steps: 0,
-                rows,
-            }
-        });
-        open.steps += 1;
-        self.phase_active.clear();
-        self.phase_active.extend(r.tasks.iter().map(|t| t.active));
-        for (acc, t) in open.rows.iter_mut().zip(&r.tasks) {
-            for (i, a) in acc.iter_mut().enumerate() {
-                let e = violation(t.sigma[i], t.lower[i], t.upper[i]);
-                a.0 += e * e;
-                a.1 = a.1.max(e);
-            }
-        }
-        if let Some(sw) = &s.transition {
-            let outcome = sw.outcome().to_string();
-            let ended_by = sw.describe();
-            self.close_phase(s.t + self.dt, Some(outcome.clone()), Some(ended_by));
-            if sw.transition.to.is_none() {
-                self.outcome = Some(outcome);
-            }
-        }
-    }
-
-    fn close_phase(&mut self, end: f64, outcome: Option<String>, ended_by: Option<String>) {
-        if let Some(open) = self.open_phase.take() {
-            let phase = self.phase_summary(&open, end, outcome, ended_by);
-            self.phases.push(phase);
-        }
-    }
-
-    /// The summary of a phase from its running numbers, the tasks that took part in its last
-    /// step (an inactive task's bounds read ±∞).
-    fn phase_summary(
-        &self,
-        open: &OpenPhase,
-        end: f64,
-        outcome: Option<String>,
-        ended_by: Option<String>,
-    ) -> PhaseSummary {
-        let n = open.steps.max(1) as f64;
-        let tasks = open
-            .rows
-            .iter()
-            .zip(&self.tasks)
-            .zip(&self.phase_active)
-            .filter(|(_, active)| **active)
-            .map(|((acc, t), _)| PhaseTaskError {
-                name: t.name.clone(),
-                rms_error: acc.iter().map(|a| (a.0 / n).sqrt()).collect(),
-                max_error: acc.iter().map(|a| a.1).collect(),
-            })
-            .collect();
-        PhaseSummary {
-            name: self
-                .phase_names
-                .get(open.phase)
-                .cloned()
-                .unwrap_or_default(),
-            start: open.start,
-            end,
-            outcome,
-            ended_by,
-            tasks,
-        }
     }
 }
 
@@ -444,119 +281,12 @@ impl Observer for SummaryObserver {
         if let Some(t) = &mut self.touchdown {
             t.observe(s);
         }
-        let r = s.report;
-        if self.tasks.is_empty() {
-            self.tasks = r
-                .tasks
-                .iter()
-                .map(|t| TaskSummary {
-                    name: t.name.clone(),
-                    kind: t.kind.name().to_string(),
-                    level: t.level,
-                    rms_error: vec![0.0; t.sigma.len()],
-                    max_error: vec![0.0; t.sigma.len()],
-                    crossed_steps: 0,
-                })
-                .collect();
-            self.tau = vec![0.0; r.tau_s.len()];
-            self.tank = vec![f64::INFINITY; r.tank_energy.len()];
-        }
-        self.samples += 1;
-        self.contact_measured |= s.contact_measured;
-        for (acc, t) in self.tasks.iter_mut().zip(&r.tasks) {
-            for i in 0..t.sigma.len() {
-                let e = violation(t.sigma[i], t.lower[i], t.upper[i]);
-                acc.rms_error[i] += e * e;
-                acc.max_error[i] = acc.max_error[i].max(e);
-            }
-            acc.crossed_steps += usize::from(t.crossed_rows() > 0);
-        }
-        for (i, (v, b)) in r.qdot_v.iter().zip(&r.joint_bounds).enumerate() {
-            self.tank_limited[i] += usize::from(on_tank_bound(*v, b));
-            self.tank_low_steps[i] += usize::from(r.tank_energy[i] < self.tank_low[i]);
-        }
-        for (m, v) in self.tau.iter_mut().zip(&r.tau_s) {
-            *m = m.max(v.abs());
-        }
-        for i in 0..6 {
-            self.h_s[i] = self.h_s[i].max(s.h_s[i].abs());
-            self.contact[i] = self.contact[i].max(s.contact[i].abs());
-        }
-        for (m, e) in self.tank.iter_mut().zip(&r.tank_energy) {
-            *m = m.min(*e);
-        }
-        // The tool's accumulated contact impulse: the sum of the period means times the period
-        // (each mean is the period's impulse over its length).
-        self.impulse += s.contact.fixed_rows::<3>(0) * self.dt;
-        let impulse = self.impulse;
-        while self
-            .impulses
-            .front()
-            .is_some_and(|(t0, _)| s.t - t0 > CONTACT_WINDOW + 1e-9)
-        {
-            self.impulses.pop_front();
-        }
-        if let Some((t0, i0)) = self.impulses.front()
-            && s.t - t0 > CONTACT_WINDOW - 1e-9
-        {
-            let window = (impulse - i0).norm();
-            if window > self.peak_impulse {
-                self.peak_impulse = window;
-                self.peak_time = s.t;
-            }
-        }
-        self.impulses.push_back((s.t, impulse));
-        let force = s.contact.fixed_rows::<3>(0);
-        let in_contact = force.norm() > CONTACT_FORCE;
-        let band = &s.report.tip_wrench_band;
-        for (m, b) in self.h_s_band.iter_mut().zip(band) {
-            *m = m.max(*b);
-        }
-        if in_contact {
-            self.contact_steps += 1;
-            self.estimate_error += (s.h_s.fixed_rows::<3>(0) - force).norm_squared();
-            let since = *self.contact_since.get_or_insert(s.t);
-            if s.t - since >= BAND_SETTLE && s.t - self.phase_since >= BAND_SETTLE {
-                for (i, beyond) in self.beyond_band.iter_mut().enumerate() {
-                    *beyond = beyond.max((s.h_s[i] - force[i]).abs() - band[i]);
-                }
-            }
-        } else {
-            self.contact_since = None;
-        }
-        if s.transition.is_some() {
-            self.phase_since = s.t;
-        }
-        if let Some(readout) = s.details::<spg_sim::Readout>() {
-            let now = (readout.steps, readout.tool_contact_steps);
-            let held = self.contact_held.get_or_insert(0);
-            if let Some((steps, touching, was_in_contact)) = self.physics_last
-                && was_in_contact
-                && in_contact
-            {
-                let period = now.0 - steps;
-                *held += period;
-                self.contact_lost += period - (now.1 - touching);
-            }
-            self.physics_last = Some((now.0, now.1, in_contact));
-        }
-        if s.step == 0 {
-            self.first_step = r.seconds;
-        } else {
-            self.qp.record(r.qp_seconds());
-            self.step.record(r.seconds);
-        }
-        self.observe_phase(s);
-        for l in &r.levels {
-            if let Some(why) = l.active_set_failure {
-                *self.fallback_reasons.entry(format!("{why:?}")).or_default() += 1;
-            }
-            if l.solver == SolverKind::ActiveSet && l.status != LevelStatus::Skipped {
-                self.active_set_solves += 1;
-                self.hot_starts += usize::from(l.hot_started);
-                self.max_iterations = self.max_iterations.max(l.iterations);
-            }
-        }
+        self.tasks.observe(s);
+        self.wrenches.observe(s);
+        self.contact.observe(s);
+        self.tanks.observe(s);
+        self.solving.observe(s);
+        self.application.observe(s, &self.tasks.tasks);
     }
 }
 
@@ -569,7 +299,8 @@ pub fn violation(v: f64, lower: f64, upper: f64) -> f64 {
 pub type Timing = spg_ifc::latency::Latencies;
 
 impl SummaryObserver {
-    /// The summary, with the run's own numbers.
+    /// The summary, with the run's own numbers: the run's and the robot's, then each
+    /// section's.
     pub fn finish(
         &self,
         scene: &str,
@@ -577,48 +308,16 @@ impl SummaryObserver {
         stats: &RunStats,
         output_bytes: u64,
     ) -> Summary {
-        let n = self.samples.max(1) as f64;
-        let (qp_p50, qp_p99, qp_max) = self.qp.tail();
-        let (step_p50, step_p99, step_max) = self.step.tail();
-        Summary {
+        let timing = stats.robot.timing.as_ref();
+        let mut out = Summary {
             scene: scene.to_string(),
             duration: stats.duration,
             interrupted: stats.interrupted,
             steps: stats.steps,
-            tasks: self
-                .tasks
-                .iter()
-                .map(|t| TaskSummary {
-                    rms_error: t.rms_error.iter().map(|sq| (sq / n).sqrt()).collect(),
-                    ..t.clone()
-                })
-                .collect(),
-            max_abs_tau_s: self.tau.clone(),
-            max_abs_h_s: self.h_s.to_vec(),
-            max_h_s_band: self.h_s_band.to_vec(),
-            max_abs_contact: self.contact.to_vec(),
-            min_tank_energy: self.tank.clone(),
-            tank_limited_steps: self.tank_limited.clone(),
-            tank_low_seconds: self
-                .tank_low_steps
-                .iter()
-                .map(|&k| k as f64 * self.dt)
-                .collect(),
             ifc_energy: stats.energy.clone(),
             max_penetration: stats.max_penetration,
             solver: solver.name().to_string(),
             startup_seconds: stats.startup_seconds,
-            first_step: self.first_step,
-            step_p50,
-            step_p99,
-            step_max,
-            qp_p50,
-            qp_p99,
-            qp_max,
-            clarabel_fallbacks: self.fallback_reasons.values().sum(),
-            clarabel_fallback_reasons: self.fallback_reasons.clone(),
-            hot_start_fraction: self.hot_starts as f64 / self.active_set_solves.max(1) as f64,
-            active_set_max_iterations: self.max_iterations,
             fallbacks: stats.fallbacks,
             held: stats.held,
             relaxed: stats.relaxed,
@@ -626,26 +325,13 @@ impl SummaryObserver {
             real_time_factor: stats.duration / stats.wall_seconds.max(1e-9),
             wall_seconds: stats.wall_seconds,
             output_bytes,
-            contact_seconds: self.contact_steps as f64 * self.dt,
-            estimate_error_rms: (self.estimate_error / self.contact_steps.max(1) as f64).sqrt(),
-            estimate_beyond_band_max: self
-                .beyond_band
-                .iter()
-                .map(|b| if b.is_finite() { *b } else { 0.0 })
-                .collect(),
-            contact_held_steps: self.contact_held,
-            contact_lost_steps: self.contact_held.map(|_| self.contact_lost),
-            peak_contact_force: self.peak_impulse / CONTACT_WINDOW,
-            peak_contact_impulse: self.peak_impulse,
-            peak_contact_time: self.peak_time,
             robot: stats.robot_name.clone(),
-            contact_measured: self.contact_measured,
             robot_error: stats.robot_error.as_ref().map(|e| e.to_string()),
-            cycle_p50: stats.robot.timing.as_ref().map(|t| t.p50),
-            cycle_p99: stats.robot.timing.as_ref().map(|t| t.p99),
-            cycle_max: stats.robot.timing.as_ref().map(|t| t.max),
-            cycle_overruns: stats.robot.timing.as_ref().map(|t| t.overruns),
-            cycle_timed: stats.robot.timing.as_ref().map(|t| t.what.to_string()),
+            cycle_p50: timing.map(|t| t.p50),
+            cycle_p99: timing.map(|t| t.p99),
+            cycle_max: timing.map(|t| t.max),
+            cycle_overruns: timing.map(|t| t.overruns),
+            cycle_timed: timing.map(|t| t.what.to_string()),
             // The robot's own counts where it keeps them (ROS 2); else the runner's, where a
             // state came late at all (a Franka whose cycles passed without a call).
             stale_periods: stats
@@ -657,25 +343,20 @@ impl SummaryObserver {
                 .late_states
                 .or((stats.late_steps > 0).then_some(stats.late_steps)),
             command_success_rate: stats.robot.command_success_rate,
-            dropped_samples: 0,
-            robot_state_period: None,
-            at_robot_rate: false,
-            application_outcome: self.outcome.clone(),
-            phases: self
-                .phases
-                .iter()
-                .cloned()
-                .chain(
-                    self.open_phase
-                        .as_ref()
-                        .map(|open| self.phase_summary(open, stats.duration, None, None)),
-                )
-                .collect(),
             touchdowns: self
                 .touchdown
                 .as_ref()
                 .map_or_else(Vec::new, |t| t.touchdowns()),
-        }
+            ..Summary::default()
+        };
+        self.tasks.fill(&mut out);
+        self.wrenches.fill(&mut out);
+        self.contact.fill(&mut out);
+        self.tanks.fill(&mut out);
+        self.solving.fill(&mut out);
+        self.application
+            .fill(&mut out, &self.tasks.tasks, stats.duration);
+        out
     }
 }
 
