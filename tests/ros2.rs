@@ -167,6 +167,15 @@ fn summary(path: &Path) -> serde_json::Value {
     serde_json::from_str(&text).unwrap()
 }
 
+/// How long the set-points the peer logged in `commands` span on its clock (s).
+fn command_span(commands: &Path) -> f64 {
+    let times: Vec<f64> = Peer::lines(commands)
+        .iter()
+        .map(|l| l.split(',').next().unwrap().parse().unwrap())
+        .collect();
+    times.last().unwrap() - times.first().unwrap()
+}
+
 /// The SPG periods a run's summary covers: the steps taken and the periods stepped over after
 /// late states (the SPG's time is the robot's).
 fn periods(s: &serde_json::Value) -> u64 {
@@ -813,11 +822,7 @@ fn a_robot_slower_than_the_spg_is_refused_before_it_moves_or_runs_at_its_own_rat
     let commands = peer.commands.clone();
     drop(peer);
     // The set-points on the peer's clock: the move to q0 (half a second here), then the run.
-    let times: Vec<f64> = Peer::lines(&commands)
-        .iter()
-        .map(|l| l.split(',').next().unwrap().parse().unwrap())
-        .collect();
-    let span = times.last().unwrap() - times.first().unwrap();
+    let span = command_span(&commands);
     assert!(
         (4.0..6.0).contains(&span),
         "the set-points span {span:.3} s of the robot's clock for the scene's 4 s"
@@ -858,11 +863,7 @@ fn late_joint_states_are_counted_and_too_many_in_a_row_stop_the_run_keeping_the_
     assert_eq!(s["duration"].as_f64().unwrap(), 4.0, "{s}");
     // On the peer's clock: the move to q0 (half a second), then the scene's 4 s, to within the
     // last late state's 30 ms and the peer's start-up.
-    let times: Vec<f64> = Peer::lines(&commands)
-        .iter()
-        .map(|l| l.split(',').next().unwrap().parse().unwrap())
-        .collect();
-    let span = times.last().unwrap() - times.first().unwrap();
+    let span = command_span(&commands);
     assert!(
         (4.0..5.0).contains(&span),
         "the set-points span {span:.3} s of the robot's clock for the scene's 4 s"

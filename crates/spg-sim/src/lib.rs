@@ -155,6 +155,7 @@
 //! in contact the narrow phase is about 7 % of a step.
 
 mod config;
+mod convert;
 pub mod drop;
 mod environment;
 mod error;

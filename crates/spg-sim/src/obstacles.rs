@@ -5,8 +5,8 @@
 use nalgebra::{Isometry3, Translation3, UnitQuaternion, Vector3};
 use rapier3d::prelude::*;
 
+use crate::convert::{to_iso, to_pose};
 use crate::environment::{Obstacle, Shape};
-use crate::sim::{to_iso, to_pose};
 use crate::surface::Surface;
 
 /// One obstacle in the engine.

@@ -7,6 +7,7 @@ use rapier3d_urdf::{UrdfLoaderOptions, UrdfMultibodyOptions, UrdfRobot};
 use spg_robot::{FrameParent, JointKind, RobotModel};
 
 use crate::config::{JointDrive, SimConfig};
+use crate::convert::{to_iso, to_na, to_pose};
 use crate::error::SimError;
 use crate::ifc::{ControllerState, Law, RobotIfc, RobotStop};
 use crate::obstacles::{EngineObstacle, insert_obstacles};
@@ -59,29 +60,6 @@ pub struct Simulation {
     /// Set when the robot stopped itself (lost packets, a runaway joint).
     stop: Option<RobotStop>,
     readout: Readout,
-}
-
-fn to_na(v: Vector) -> Vector3<f64> {
-    Vector3::new(v.x as f64, v.y as f64, v.z as f64)
-}
-
-pub(crate) fn to_iso(p: &Pose) -> Isometry3<f64> {
-    let q = p.rotation;
-    Isometry3::from_parts(
-        Translation3::from(to_na(p.translation)),
-        UnitQuaternion::new_normalize(nalgebra::Quaternion::new(
-            q.w as f64, q.x as f64, q.y as f64, q.z as f64,
-        )),
-    )
-}
-
-pub(crate) fn to_pose(iso: &Isometry3<f64>) -> Pose {
-    let t = iso.translation.vector;
-    let q = iso.rotation;
-    Pose::from_parts(
-        Vector::new(t.x as f32, t.y as f32, t.z as f32),
-        Rotation::from_xyzw(q.i as f32, q.j as f32, q.k as f32, q.w as f32).normalize(),
-    )
 }
 
 impl Simulation {

@@ -59,6 +59,10 @@ impl Sample<'_> {
     }
 }
 
+/// The tool counts as in contact above this contact force (N): the summary's contact time and
+/// its touchdowns read it.
+pub const CONTACT_FORCE: f64 = 0.5;
+
 /// Something that watches a run step by step.
 pub trait Observer {
     /// Called after every SPG step, before the robot holds the new set-point.

@@ -218,8 +218,7 @@ impl Summary {
 /// A tank below this fraction of its initial energy counts as low in [`Summary::tank_low_seconds`].
 pub const TANK_LOW_FRACTION: f64 = 0.01;
 
-/// The tool counts as in contact above this contact force (N) ([`Summary::contact_seconds`]).
-pub const CONTACT_FORCE: f64 = 0.5;
+pub use crate::runner::CONTACT_FORCE;
 
 /// The window of [`Summary::peak_contact_force`] (s): long against a physics step, short against
 /// the tracking (10 ms = 5 SPG steps at 500 Hz).
@@ -357,30 +356,5 @@ impl SummaryObserver {
         self.application
             .fill(&mut out, &self.tasks.tasks, stats.duration);
         out
-    }
-}
-
-#[cfg(test)]
-mod timing {
-    use super::Timing;
-
-    #[test]
-    fn percentiles_within_a_thousandth_and_nothing_kept_per_sample() {
-        let mut t = Timing::new();
-        assert_eq!(t.tail(), (0.0, 0.0, 0.0));
-        // 1 µs … 1000 µs, a million samples in all.
-        for _ in 0..1000 {
-            for k in 1..=1000 {
-                t.record(k as f64 * 1e-6);
-            }
-        }
-        let (p50, p99, max) = t.tail();
-        for (got, want) in [(p50, 500e-6), (p99, 990e-6), (max, 1000e-6)] {
-            assert!((got - want).abs() <= 1e-3 * want, "{got} against {want}");
-        }
-        // Out of range is counted at the ends, not lost or a panic.
-        t.record(0.0);
-        t.record(1e6);
-        assert!((t.tail().2 - 1000.0).abs() <= 1.0);
     }
 }

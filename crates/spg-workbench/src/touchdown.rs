@@ -29,7 +29,7 @@ use crate::scene::{Scene, SceneError};
 pub const TOUCHDOWN_WINDOW: f64 = 1.0;
 
 /// The normal force above which the tool touches an obstacle (N): the summary's contact force.
-pub const TOUCH_FORCE: f64 = crate::summary::CONTACT_FORCE;
+pub const TOUCH_FORCE: f64 = crate::runner::CONTACT_FORCE;
 
 /// The arm as a surface meets it along the normal (the module's one-line model).
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
