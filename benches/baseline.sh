@@ -3,7 +3,8 @@
 # REV against the working tree's, interleaved: both are built (REV in a temporary git worktree,
 # sharing the target folder and so the dependency build), then run ROUNDS times each (default 3),
 # old and new in turn, each run saved as a criterion baseline (`rev`, `now`). Prints, per
-# benchmark id matching FILTER, the median of every run and the ratio now / REV of the medians.
+# benchmark id matching FILTER (criterion's regular expression), the median of every run and the
+# ratio now / REV of the medians. The benches' own output goes to a log, named at the end.
 # Machines here are noisy: read the ratio beside the spread of the rounds.
 set -euo pipefail
 if [[ $# -lt 2 ]]; then
@@ -38,11 +39,13 @@ new=$(binary "$root")
 echo "bench $bench: ${commit:0:10} ($old) against the working tree ($new), $rounds rounds"
 
 results="$work/medians.csv"
+log="$root/target/baseline-$bench.log"
+: >"$log"
 for round in $(seq 1 "$rounds"); do
     for side in rev now; do
         exe=$old
         [[ $side == now ]] && exe=$new
-        (cd "$root" && "$exe" --bench --save-baseline "$side" ${filter:+"$filter"} >/dev/null)
+        (cd "$root" && "$exe" --bench --save-baseline "$side" ${filter:+"$filter"} >>"$log" 2>&1)
         # Every benchmark's median of this run, from criterion's estimates.
         find "$CARGO_TARGET_DIR/criterion" -path "*/$side/estimates.json" | while read -r f; do
             id=${f#"$CARGO_TARGET_DIR/criterion/"}
@@ -53,13 +56,13 @@ for round in $(seq 1 "$rounds"); do
     done
 done
 python3 - "$results" "$filter" <<'PY'
-import collections, statistics, sys
+import collections, re, statistics, sys
 runs = collections.defaultdict(lambda: collections.defaultdict(dict))
 for line in open(sys.argv[1]):
     rnd, side, bench_id, ns = line.split()
     runs[bench_id][side][rnd] = float(ns)
 for bench_id in sorted(runs):
-    if sys.argv[2] and sys.argv[2] not in bench_id:
+    if sys.argv[2] and not re.search(sys.argv[2], bench_id):
         continue
     r, n = runs[bench_id]["rev"], runs[bench_id]["now"]
     if not r or not n:
@@ -68,3 +71,4 @@ for bench_id in sorted(runs):
     ratio = statistics.median(n.values()) / statistics.median(r.values())
     print(f"{bench_id}: rev {fmt(r)} µs, now {fmt(n)} µs: now / rev = {ratio:.3f}")
 PY
+echo "the benches' output: $log"

@@ -14,8 +14,10 @@
 //! count and the compensation takes out, is then in the estimate. Along the wipe the tangential
 //! estimate is off by up to 2.9 N on the ideal robot too (no friction, no band): the tool's
 //! inertia at each reversal of the zig-zag, which no static estimate sees. On the press the
-//! tangential component along the slide leaves its band by 4.0 N, which neither the friction nor
-//! the damper at the slide's speed explains (not yet understood).
+//! tangential component along the slide leaves its band by 4.0 N: the IFC's damper `D q̇` again
+//! (the franka preset has no viscous friction) — with `spg.friction_compensation`, which takes
+//! it out, 1.8 N, against 2.6 N on the ideal robot (no friction, no band: the arm's dynamics as
+//! the circle starts from rest); the tangential axes are not held to a tolerance here.
 
 mod common;
 

@@ -714,13 +714,32 @@ pub fn write_blueprint(
         path: path.display().to_string(),
         message: e.to_string(),
     };
-    let rec = re_sdk::RecordingStreamBuilder::new(application)
+    // The messages are taken from memory and encoded here, on the calling thread: a file sink
+    // writes from a thread of its own, and a file read right after the call could miss its
+    // last chunk.
+    let (rec, storage) = re_sdk::RecordingStreamBuilder::new(application)
         .recording_id(recording.to_string())
-        .save(path)
-        .map_err(|e| io(&e))?;
+        .memory()
+        .map_err(data_err)?;
     rec.set_log_time_enabled(false);
     blueprint().send(&rec, ACTIVATE).map_err(data_err)?;
     rec.flush_blocking().map_err(data_err)?;
+    let file = std::fs::File::create(path).map_err(|e| io(&e))?;
+    let mut encoder = re_log_encoding::Encoder::new_eager(
+        re_build_info::CrateVersion::LOCAL,
+        re_log_encoding::EncodingOptions::PROTOBUF_COMPRESSED,
+        std::io::BufWriter::new(file),
+    )
+    .map_err(data_err)?;
+    for message in storage.take() {
+        encoder.append(&message).map_err(|e| io(&e))?;
+    }
+    encoder.finish().map_err(data_err)?;
+    encoder
+        .into_inner()
+        .map_err(data_err)?
+        .flush()
+        .map_err(|e| io(&e))?;
     Ok(())
 }
 

@@ -4,11 +4,13 @@ use nalgebra::{Isometry3, Translation3, UnitQuaternion, Vector3};
 use rapier3d::prelude::{Pose, Rotation, Vector};
 
 /// An engine vector in f64.
+#[inline]
 pub(crate) fn to_na(v: Vector) -> Vector3<f64> {
     Vector3::new(v.x as f64, v.y as f64, v.z as f64)
 }
 
 /// An engine pose as an isometry in f64.
+#[inline]
 pub(crate) fn to_iso(p: &Pose) -> Isometry3<f64> {
     let q = p.rotation;
     Isometry3::from_parts(
@@ -20,6 +22,7 @@ pub(crate) fn to_iso(p: &Pose) -> Isometry3<f64> {
 }
 
 /// An isometry as an engine pose (f32).
+#[inline]
 pub(crate) fn to_pose(iso: &Isometry3<f64>) -> Pose {
     let t = iso.translation.vector;
     let q = iso.rotation;

@@ -62,6 +62,167 @@ pub struct Simulation {
     readout: Readout,
 }
 
+/// The robot as inserted into the engine: its links' names and bodies, which link each
+/// collider belongs to, its joints' names and handles.
+struct RobotInEngine {
+    link_names: Vec<String>,
+    link_bodies: Vec<RigidBodyHandle>,
+    collider_link: std::collections::HashMap<ColliderHandle, usize>,
+    joint_names: Vec<String>,
+    joint_handles: Vec<Option<MultibodyJointHandle>>,
+}
+
+/// Stage 1: the URDF's links and joints into the engine as one multibody (fixed links merged
+/// where the configuration asks), without gravity on its links and without self-contacts.
+fn insert_robot(
+    world: &mut PhysicsWorld,
+    robot: rapier3d_urdf::urdf_rs::Robot,
+    config: &SimConfig,
+) -> RobotInEngine {
+    let options = UrdfLoaderOptions {
+        make_roots_fixed: true,
+        // Robot contacts: friction 1 and restitution 1, which the obstacles' `Multiply`
+        // rule turns into exactly the obstacle's coefficients.
+        collider_blueprint: ColliderBuilder::default()
+            .density(0.0)
+            .friction(1.0)
+            .restitution(1.0),
+        rigid_body_blueprint: RigidBodyBuilder::dynamic()
+            .gravity_scale(0.0)
+            .can_sleep(false),
+        ..UrdfLoaderOptions::default()
+    };
+    // The engine's robot: links fixed to their parent are part of its body.
+    let robot = if config.merge_fixed_links {
+        crate::merge::merge_fixed_links(&robot, &config.base_link)
+    } else {
+        robot
+    };
+    let urdf_robot = UrdfRobot::from_robot(&robot, options, std::path::Path::new("."));
+    let link_names: Vec<String> = urdf_robot
+        .links
+        .iter()
+        .map(|l| robot.links[l.urdf_link_index].name.clone())
+        .collect();
+    let joint_names: Vec<String> = urdf_robot
+        .joints
+        .iter()
+        .map(|j| robot.joints[j.source_urdf_joint_index()].name.clone())
+        .collect();
+    // All self-contacts off: neighbouring links overlap by construction, and the wrist's
+    // primitives overlap across one link too; self-collision is not simulated.
+    let handles = urdf_robot.insert_using_multibody_joints(
+        &mut world.bodies,
+        &mut world.colliders,
+        &mut world.multibody_joints,
+        UrdfMultibodyOptions::DISABLE_SELF_CONTACTS,
+    );
+    let link_bodies: Vec<RigidBodyHandle> = handles.links.iter().map(|l| l.body).collect();
+    let mut collider_link = std::collections::HashMap::new();
+    for (i, l) in handles.links.iter().enumerate() {
+        for c in &l.colliders {
+            collider_link.insert(c.handle, i);
+        }
+    }
+    RobotInEngine {
+        link_names,
+        link_bodies,
+        collider_link,
+        joint_names,
+        joint_handles: handles.joints.iter().map(|j| j.joint).collect(),
+    }
+}
+
+/// Stage 2: the engine joints of the model's chain, in chain order.
+fn engine_joints(
+    world: &PhysicsWorld,
+    model: &RobotModel,
+    engine: &RobotInEngine,
+) -> Result<Vec<EngineJoint>, SimError> {
+    let mut joints = Vec::with_capacity(model.dof());
+    for joint in model.joints() {
+        let k = engine
+            .joint_names
+            .iter()
+            .position(|name| *name == joint.name);
+        let handle =
+            k.and_then(|k| engine.joint_handles[k])
+                .ok_or_else(|| SimError::MissingJoint {
+                    joint: joint.name.clone(),
+                })?;
+        let (axis, coordinate) = match joint.kind {
+            JointKind::Prismatic => (JointAxis::LinX, 0),
+            _ => (JointAxis::AngX, 3),
+        };
+        let (mb, link_id) = world.multibody_joints.get(handle).expect("inserted above");
+        let link = mb.link(link_id).expect("inserted above");
+        let limited = link
+            .joint
+            .data
+            .limit_axes
+            .contains(JointAxesMask::from(axis));
+        let child_body = link.rigid_body_handle();
+        let parent_body = link
+            .parent_id()
+            .and_then(|p| mb.link(p))
+            .map_or(child_body, |p| p.rigid_body_handle());
+        let velocity = joint.limits.velocity;
+        joints.push(EngineJoint {
+            handle,
+            link_id,
+            axis,
+            coordinate,
+            effort: joint.limits.effort,
+            limited,
+            parent_body,
+            child_body,
+            runaway_velocity: if velocity.is_finite() && velocity > 0.0 {
+                RUNAWAY_VELOCITY_FACTOR * velocity
+            } else {
+                RUNAWAY_VELOCITY_DEFAULT
+            },
+        });
+    }
+    Ok(joints)
+}
+
+/// Stage 3: the tool (every link of the body that carries the task frame) and the task frame
+/// in the frame of an engine body it is rigidly attached to.
+#[allow(clippy::type_complexity)]
+fn tool_and_tip(
+    model: &RobotModel,
+    config: &SimConfig,
+    engine: &RobotInEngine,
+) -> Result<(Vec<bool>, (RigidBodyHandle, Isometry3<f64>)), SimError> {
+    let tip_frame = model.frame(model.tip_frame());
+    let tool_names: Vec<&String> = match tip_frame.parent {
+        FrameParent::Body(b) => model.bodies()[b].links.iter().collect(),
+        FrameParent::Base => Vec::new(),
+    };
+    let tool_links: Vec<bool> = engine
+        .link_names
+        .iter()
+        .map(|name| tool_names.contains(&name))
+        .collect();
+    let (b, offset) = match tip_frame.parent {
+        FrameParent::Body(b) => (b, tip_frame.offset),
+        FrameParent::Base => (usize::MAX, tip_frame.offset),
+    };
+    let carrier = if b == usize::MAX {
+        &config.base_link
+    } else {
+        &model.bodies()[b].links[0]
+    };
+    let i = engine
+        .link_names
+        .iter()
+        .position(|name| name == carrier)
+        .ok_or_else(|| SimError::MissingJoint {
+            joint: format!("(body of link {carrier})"),
+        })?;
+    Ok((tool_links, (engine.link_bodies[i], offset)))
+}
+
 impl Simulation {
     /// Loads the URDF into the engine, attaches the IFC motors, builds the environment and sets
     /// `q0` exactly.
@@ -98,124 +259,15 @@ impl Simulation {
         );
         world.gravity = Vector::new(0.0, 0.0, -9.81);
 
-        let options = UrdfLoaderOptions {
-            make_roots_fixed: true,
-            // Robot contacts: friction 1 and restitution 1, which the obstacles' `Multiply`
-            // rule turns into exactly the obstacle's coefficients.
-            collider_blueprint: ColliderBuilder::default()
-                .density(0.0)
-                .friction(1.0)
-                .restitution(1.0),
-            rigid_body_blueprint: RigidBodyBuilder::dynamic()
-                .gravity_scale(0.0)
-                .can_sleep(false),
-            ..UrdfLoaderOptions::default()
-        };
-        // The engine's robot: links fixed to their parent are part of its body.
-        let robot = if config.merge_fixed_links {
-            crate::merge::merge_fixed_links(&robot, &config.base_link)
-        } else {
-            robot
-        };
-        let urdf_robot = UrdfRobot::from_robot(&robot, options, std::path::Path::new("."));
-        let link_names: Vec<String> = urdf_robot
-            .links
-            .iter()
-            .map(|l| robot.links[l.urdf_link_index].name.clone())
-            .collect();
-        let joint_names: Vec<String> = urdf_robot
-            .joints
-            .iter()
-            .map(|j| robot.joints[j.source_urdf_joint_index()].name.clone())
-            .collect();
-        // All self-contacts off: neighbouring links overlap by construction, and the wrist's
-        // primitives overlap across one link too; self-collision is not simulated.
-        let handles = urdf_robot.insert_using_multibody_joints(
-            &mut world.bodies,
-            &mut world.colliders,
-            &mut world.multibody_joints,
-            UrdfMultibodyOptions::DISABLE_SELF_CONTACTS,
-        );
-        let link_bodies: Vec<RigidBodyHandle> = handles.links.iter().map(|l| l.body).collect();
-        let mut collider_link = std::collections::HashMap::new();
-        for (i, l) in handles.links.iter().enumerate() {
-            for c in &l.colliders {
-                collider_link.insert(c.handle, i);
-            }
-        }
-
-        // The engine joints of the chain, in chain order.
-        let mut joints = Vec::with_capacity(n);
-        for joint in model.joints() {
-            let k = joint_names.iter().position(|name| *name == joint.name);
-            let handle =
-                k.and_then(|k| handles.joints[k].joint)
-                    .ok_or_else(|| SimError::MissingJoint {
-                        joint: joint.name.clone(),
-                    })?;
-            let (axis, coordinate) = match joint.kind {
-                JointKind::Prismatic => (JointAxis::LinX, 0),
-                _ => (JointAxis::AngX, 3),
-            };
-            let (mb, link_id) = world.multibody_joints.get(handle).expect("inserted above");
-            let link = mb.link(link_id).expect("inserted above");
-            let limited = link
-                .joint
-                .data
-                .limit_axes
-                .contains(JointAxesMask::from(axis));
-            let child_body = link.rigid_body_handle();
-            let parent_body = link
-                .parent_id()
-                .and_then(|p| mb.link(p))
-                .map_or(child_body, |p| p.rigid_body_handle());
-            let velocity = joint.limits.velocity;
-            joints.push(EngineJoint {
-                handle,
-                link_id,
-                axis,
-                coordinate,
-                effort: joint.limits.effort,
-                limited,
-                parent_body,
-                child_body,
-                runaway_velocity: if velocity.is_finite() && velocity > 0.0 {
-                    RUNAWAY_VELOCITY_FACTOR * velocity
-                } else {
-                    RUNAWAY_VELOCITY_DEFAULT
-                },
-            });
-        }
-
-        // The tool: every link of the body that carries the task frame.
-        let tip_frame = model.frame(model.tip_frame());
-        let tool_names: Vec<&String> = match tip_frame.parent {
-            FrameParent::Body(b) => model.bodies()[b].links.iter().collect(),
-            FrameParent::Base => Vec::new(),
-        };
-        let tool_links: Vec<bool> = link_names
-            .iter()
-            .map(|name| tool_names.contains(&name))
-            .collect();
-        // The task frame in the frame of an engine body it is rigidly attached to.
-        let tip = {
-            let (b, offset) = match tip_frame.parent {
-                FrameParent::Body(b) => (b, tip_frame.offset),
-                FrameParent::Base => (usize::MAX, tip_frame.offset),
-            };
-            let carrier = if b == usize::MAX {
-                &config.base_link
-            } else {
-                &model.bodies()[b].links[0]
-            };
-            let i = link_names
-                .iter()
-                .position(|name| name == carrier)
-                .ok_or_else(|| SimError::MissingJoint {
-                    joint: format!("(body of link {carrier})"),
-                })?;
-            (link_bodies[i], offset)
-        };
+        let engine = insert_robot(&mut world, robot, &config);
+        let joints = engine_joints(&world, &model, &engine)?;
+        let (tool_links, tip) = tool_and_tip(&model, &config, &engine)?;
+        let RobotInEngine {
+            link_names,
+            link_bodies,
+            collider_link,
+            ..
+        } = engine;
 
         let substep = config.dt / config.substeps as f64;
         let obstacles = insert_obstacles(&mut world, &config.obstacles, substep);
