@@ -818,6 +818,15 @@ fn a_robot_slower_than_the_spg_is_refused_before_it_moves_or_runs_at_its_own_rat
         (steps * period - 4.0).abs() <= period,
         "{steps} periods of {period} s"
     );
+    // On time: the SPG's time is the robot's (above), and at the robot's rate the waypoints are
+    // tracked within the bounds of the run at the SPG's own 500 Hz.
+    for (rms, max) in position_errors(&s) {
+        assert!(
+            rms < 0.003,
+            "position RMS error {rms} m at the robot's rate"
+        );
+        assert!(max < 0.01, "position max error {max} m at the robot's rate");
+    }
     std::thread::sleep(Duration::from_millis(300));
     let commands = peer.commands.clone();
     drop(peer);
