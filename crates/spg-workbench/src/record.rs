@@ -85,17 +85,16 @@ fn log_obstacle(
         .zip(moves)
         .filter(|(e, _)| e.obstacle == o.name)
     {
-        match (e.position, m) {
-            (Some(p), Some(m)) => {
-                let to = Vector3::from(p);
+        match m {
+            Some(m) => {
                 let samples = (m.duration / MOVE_SAMPLE_SECONDS - 1e-9).ceil().max(1.0) as usize;
                 for k in 1..=samples {
                     let s = k as f64 / samples as f64;
-                    let at = m.from.lerp(&to, s);
-                    recorder.log_at(&entity, e.t + s * m.duration, &pose(&at))?;
+                    let at = m.from.lerp(&m.to, s);
+                    recorder.log_at(&entity, m.start + s * m.duration, &pose(&at))?;
                 }
             }
-            _ => recorder.log_at(&entity, e.t, &re_sdk_types::archetypes::Clear::recursive())?,
+            None => recorder.log_at(&entity, e.t, &re_sdk_types::archetypes::Clear::recursive())?,
         }
     }
     Ok(())

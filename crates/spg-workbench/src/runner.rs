@@ -218,13 +218,14 @@ pub fn run_robot(
     };
     let start = Instant::now();
     let ended = robot.run(dt, &q_v0, &mut closed);
+    let time_run = closed.time_run();
     let mut stats = closed.stats;
     stats.wall_seconds = start.elapsed().as_secs_f64();
     match ended {
         Ok(report) => stats.robot = report,
         Err(e) => {
             stats.steps = closed.step;
-            stats.duration = closed.period.map_or(0, |p| p + 1) as f64 * dt;
+            stats.duration = time_run;
             stats.robot_error = Some(e);
         }
     }
@@ -251,6 +252,13 @@ struct ClosedLoop<'a, 'o, 'p> {
     sequencer: Option<Sequencer<'a>>,
 }
 
+impl ClosedLoop<'_, '_, '_> {
+    /// The robot's time the steps so far covered (s): up to the end of the last step's period.
+    fn time_run(&self) -> f64 {
+        self.period.map_or(0, |p| p + 1) as f64 * self.dt
+    }
+}
+
 impl Controller for ClosedLoop<'_, '_, '_> {
     fn control(&mut self, state: &RobotState<'_>, q_v: &mut [f64]) -> Flow {
         // What the robot saw over the period that just ended.
@@ -264,10 +272,8 @@ impl Controller for ClosedLoop<'_, '_, '_> {
         // The period this state starts, on the robot's clock: its time in SPG periods, at least
         // the one after the last (a simulation's states come one period apart; a real robot's
         // that came late let periods pass, over which the SPG then steps).
-        let period = match self.period {
-            None => (state.time / self.dt).round().max(0.0) as usize,
-            Some(last) => ((state.time / self.dt).round().max(0.0) as usize).max(last + 1),
-        };
+        let now = (state.time / self.dt).round().max(0.0) as usize;
+        let period = self.period.map_or(now, |last| now.max(last + 1));
         if period >= self.steps {
             self.stats.steps = self.step;
             return Flow::Finish;
@@ -275,7 +281,7 @@ impl Controller for ClosedLoop<'_, '_, '_> {
         if self.stop.load(Ordering::SeqCst) {
             self.stats.interrupted = true;
             self.stats.steps = self.step;
-            self.stats.duration = self.period.map_or(0, |p| p + 1) as f64 * self.dt;
+            self.stats.duration = self.time_run();
             return Flow::Finish;
         }
         if self.step == 0 {

@@ -23,7 +23,7 @@ use spg_robot::RobotModel;
 use spg_sim::Surface;
 
 use crate::runner::{Observer, Sample};
-use crate::scene::{Scene, SceneError};
+use crate::scene::{EventMove, Scene, SceneError};
 
 /// How long after the touch its peak is looked for (s): the fidelity matrix's window.
 pub const TOUCHDOWN_WINDOW: f64 = 1.0;
@@ -147,18 +147,20 @@ struct Watched {
     normal: Vector3<f64>,
     surface: Option<Surface>,
     limit: Option<f64>,
-    /// Its scheduled moves: `(start, end, velocity)`.
-    moves: Vec<(f64, f64, Vector3<f64>)>,
+    /// Its scheduled moves, in time order.
+    moves: Vec<EventMove>,
     touchdown: Option<TouchdownSummary>,
 }
 
 impl Watched {
+    /// The obstacle's velocity at `t`: the latest move under way's, as the simulated robot has a
+    /// new move replace the one before.
     fn velocity(&self, t: f64) -> Vector3<f64> {
         self.moves
             .iter()
-            .filter(|(a, b, _)| t > *a && t <= *b)
-            .map(|m| m.2)
-            .sum()
+            .rev()
+            .find(|m| m.moving_at(t))
+            .map_or_else(Vector3::zeros, EventMove::velocity)
     }
 }
 
@@ -204,17 +206,18 @@ impl TouchdownObserver {
                     .obstacles
                     .get(i)
                     .and_then(|spec| spec.touchdown_limit),
-                moves: scene
-                    .file
-                    .events
-                    .iter()
-                    .zip(&moves)
-                    .filter(|(e, m)| e.obstacle == o.name && m.is_some_and(|m| m.duration > 0.0))
-                    .filter_map(|(e, m)| {
-                        let (to, m) = (Vector3::from(e.position?), (*m)?);
-                        Some((e.t, e.t + m.duration, (to - m.from) / m.duration))
-                    })
-                    .collect(),
+                moves: {
+                    let mut mine: Vec<EventMove> = scene
+                        .file
+                        .events
+                        .iter()
+                        .zip(&moves)
+                        .filter(|(e, _)| e.obstacle == o.name)
+                        .filter_map(|(_, m)| *m)
+                        .collect();
+                    mine.sort_by(|a, b| a.start.total_cmp(&b.start));
+                    mine
+                },
                 touchdown: None,
             })
             .collect();
@@ -543,6 +546,38 @@ mod tests {
         };
         let peak = approach.peak(&stiff, 1.0);
         assert!((19.0..20.0).contains(&peak), "{peak} N");
+    }
+
+    /// Moves that overlap: the later one replaces the earlier (as the simulated robot has it),
+    /// the velocities are not added.
+    #[test]
+    fn the_latest_move_under_way_gives_the_obstacles_velocity() {
+        let z = |v: f64| Vector3::new(0.0, 0.0, v);
+        let watched = Watched {
+            name: "table".into(),
+            normal: Vector3::z(),
+            surface: None,
+            limit: None,
+            moves: vec![
+                EventMove {
+                    start: 1.0,
+                    from: z(0.0),
+                    to: z(0.02),
+                    duration: 2.0,
+                },
+                EventMove {
+                    start: 2.0,
+                    from: z(0.02),
+                    to: z(0.0),
+                    duration: 1.0,
+                },
+            ],
+            touchdown: None,
+        };
+        assert_eq!(watched.velocity(0.5), Vector3::zeros());
+        assert_eq!(watched.velocity(1.5), z(0.01));
+        assert_eq!(watched.velocity(2.5), z(-0.02));
+        assert_eq!(watched.velocity(3.5), Vector3::zeros());
     }
 
     /// A tool moving away, or one that cannot move along the normal, only pushes.

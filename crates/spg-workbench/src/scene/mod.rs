@@ -11,10 +11,30 @@ pub mod surface;
 /// An obstacle's move as a scene's event asks for it ([`Scene::event_moves`]).
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct EventMove {
+    /// When the move begins (s): the event's time.
+    pub start: f64,
     /// Where the obstacle's centre is when the move begins (m).
     pub from: nalgebra::Vector3<f64>,
+    /// Where it ends (m): the event's position.
+    pub to: nalgebra::Vector3<f64>,
     /// How long the move takes (s).
     pub duration: f64,
+}
+
+impl EventMove {
+    /// The obstacle's velocity while it moves (m/s; zero for a move at once).
+    pub fn velocity(&self) -> nalgebra::Vector3<f64> {
+        if self.duration > 0.0 {
+            (self.to - self.from) / self.duration
+        } else {
+            nalgebra::Vector3::zeros()
+        }
+    }
+
+    /// Whether the obstacle is moving at time `t` (in `(start, start + duration]`).
+    pub fn moving_at(&self, t: f64) -> bool {
+        t > self.start && t <= self.start + self.duration
+    }
 }
 
 use std::path::{Path, PathBuf};
@@ -217,7 +237,12 @@ impl Scene {
                 (None, Some(v)) => (to - from).norm() / v,
                 (None, None) => 0.0,
             };
-            moves[i] = Some(EventMove { from, duration });
+            moves[i] = Some(EventMove {
+                start: e.t,
+                from,
+                to,
+                duration,
+            });
             at[k] = to;
         }
         moves
