@@ -127,21 +127,45 @@ def surface_contact(surface):
     force is continuous in the depth)."""
     d = f"{SURFACE_IMPEDANCE:g}"
     return {"priority": "1", "margin": "0", "solimp": f"{d} {d} 0.001 0.5 2",
-            # A placeholder until `surface_solref`: the layer's numbers per unit Â.
-            "solref": f"{-surface['stiffness']:.6g} {-surface['damping']:.6g}"}
+            # A placeholder until `surface_solref` (a stiffness per unit Â, undamped).
+            "solref": f"{-surface['stiffness']:.6g} 0"}
 
 
 def surface_solref(surface, model, tool_body):
     """The direct `solref` (-k Â, -c Â) that makes an obstacle's contact with the body
     `tool_body` (a name or an id) of the compiled `model` the Kelvin–Voigt layer `surface`
-    (`stiffness` N/m, `damping` N s/m): Â is the body's translational `body_invweight0`, as MuJoCo
-    regularises an elliptic contact's normal with it."""
+    (`stiffness` N/m and either `damping` N s/m or `damping_ratio`, as a scene's obstacle gives
+    them): Â is the body's translational `body_invweight0`, as MuJoCo regularises an elliptic
+    contact's normal with it. A `damping_ratio` ζ refers to the mass 1/Â the body shows
+    (`surface_damping`)."""
     import mujoco  # noqa: F401 (the model's module; only its arrays are read)
     body = model.body(tool_body).id if isinstance(tool_body, str) else int(tool_body)
     a_hat = float(model.body_invweight0[body, 0])
     if not a_hat > 0.0:
         raise ValueError(f"body {tool_body}: no translational inverse weight (is it fixed?)")
-    return (-surface["stiffness"] * a_hat, -surface["damping"] * a_hat)
+    return (-surface["stiffness"] * a_hat, -surface_damping(surface, 1.0 / a_hat) * a_hat)
+
+
+def surface_damping(surface, mass):
+    """A surface's damping c (N s/m): its `damping`, or from its `damping_ratio` ζ for a body of
+    mass `mass` (kg) along the normal, c = 2 ζ √(k m) — the rule the workbench's scenes use
+    (there the mass is the tool's along the obstacle's normal at q0). Errors name the key and
+    the reason, as the scenes' do."""
+    k = surface.get("stiffness")
+    if not (isinstance(k, (int, float)) and math.isfinite(k) and k > 0):
+        raise ValueError(f"surface.stiffness: must be positive and finite (N/m), got {k!r}")
+    has_c, has_zeta = "damping" in surface, "damping_ratio" in surface
+    if has_c and has_zeta:
+        raise ValueError("surface.damping_ratio: give `damping` (N s/m) or `damping_ratio`, not both")
+    if has_zeta:
+        zeta = surface["damping_ratio"]
+        if not (isinstance(zeta, (int, float)) and 0.0 <= zeta <= 1.0):
+            raise ValueError(f"surface.damping_ratio: must be in [0, 1], got {zeta!r}")
+        return 2.0 * zeta * math.sqrt(k * mass)
+    c = surface.get("damping", 0.0)
+    if not (isinstance(c, (int, float)) and math.isfinite(c) and c >= 0):
+        raise ValueError(f"surface.damping: must be non-negative and finite (N s/m), got {c!r}")
+    return float(c)
 
 
 def materials():

@@ -344,7 +344,7 @@ fn a_table_raised_into_the_tip_is_met_with_bounded_force() {
     let (scene, inv, stats) = run(&dir, "raised_surface", &surfaced);
     check("table raised, its surface", &scene, &inv, &stats, 5.5e-3);
     // The blow is the law's: the tool (its mass along the normal, `spg check`'s) met at
-    // 0.1 m/s by the 5·10⁴ N/m layer, on top of the 10 N the stack presses with — 53.96 N
+    // 0.1 m/s by the 5·10⁴ N/m layer, on top of the 10 N the stack presses with — 54.32 N
     // measured (10 ms means) against 53.86 N predicted.
     let verdict = &SurfaceVerdict::of(&scene.model, &scene.sim)[0];
     let predicted = 10.0 + verdict.peak_per_speed * 0.1;

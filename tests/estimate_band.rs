@@ -16,8 +16,9 @@
 //! inertia at each reversal of the zig-zag, which no static estimate sees. On the press the
 //! tangential component along the slide leaves its band by 4.0 N: the IFC's damper `D q̇` again
 //! (the franka preset has no viscous friction) — with `spg.friction_compensation`, which takes
-//! it out, 1.8 N, against 2.6 N on the ideal robot (no friction, no band: the arm's dynamics as
-//! the circle starts from rest); the tangential axes are not held to a tolerance here.
+//! it out, 1.8 N. With the compensation every axis is held (the last test): to its band plus
+//! what the ideal robot's estimate misses on that axis (the arm's dynamics; measured there,
+//! press fx 1.13 N, wipe fy 2.93 N) and 1 N.
 
 mod common;
 
@@ -30,7 +31,11 @@ use spg_workbench::summary::{Summary, SummaryObserver};
 const DYNAMICS_TOLERANCE_N: f64 = 1.0;
 
 fn run(scene_file: &str, duration: Option<f64>, friction_known: bool) -> Summary {
-    let mut scene = Scene::load(root().join("scenes").join(scene_file)).unwrap();
+    let scene = Scene::load(root().join("scenes").join(scene_file)).unwrap();
+    run_scene(scene, duration, friction_known)
+}
+
+fn run_scene(mut scene: Scene, duration: Option<f64>, friction_known: bool) -> Summary {
     if let Some(d) = duration {
         scene.file.run.duration = d;
     }
@@ -129,4 +134,64 @@ fn with_compensation_the_free_space_estimate_reads_under_a_newton() {
     println!("free-space estimate: {with:.3} N with compensation, {without:.3} N without");
     assert!(with <= 1.0, "{with} N");
     assert!(without > 3.0, "{without} N");
+}
+
+/// Every axis, the tangential ones too, with `spg.friction_compensation` (which takes the IFC's
+/// damper `D q̇` out of the estimate; without it the paper's estimate carries the damper, which
+/// no friction band counts): on the press and the wipe each axis of h_s is off the true force by
+/// at most its band plus what the same scene on the ideal robot misses on that axis — the arm's
+/// dynamics as the tool starts, turns and stops, which no static estimate sees, measured here on
+/// the frictionless robot (no friction, so no band) — and [`DYNAMICS_TOLERANCE_N`] more for the
+/// franka's drives (their rotor inertia, which the ideal robot lacks). With the band computed
+/// without the friction, some axis leaves that bound.
+#[test]
+fn with_compensation_every_axis_keeps_to_its_band_and_the_arms_dynamics() {
+    const THRESHOLD: f64 = 0.005;
+    // The scene on `preset` (its own without), compensating; `friction_known = false`: the
+    // damper still taken out, the friction neither compensated nor in the band.
+    let load = |scene_file: &str, preset: Option<&str>, friction_known: bool| {
+        let path = root().join("scenes").join(scene_file);
+        let text = std::fs::read_to_string(&path).unwrap();
+        let text = preset.map_or(text.clone(), |p| with_preset(&text, p));
+        let mut scene = Scene::from_text(&path, &text).unwrap();
+        if !friction_known {
+            scene.spg.friction = Default::default();
+        }
+        scene.spg.friction.compensate_above = Some(THRESHOLD);
+        scene
+    };
+    for (scene, duration) in [
+        ("fr3/press_circle.toml", Some(12.0)),
+        ("skills/fr3_wipe.toml", None),
+    ] {
+        let ideal = run_scene(load(scene, Some("ideal"), true), duration, true);
+        assert!(
+            ideal.max_h_s_band.iter().all(|b| *b == 0.0),
+            "{scene}: the ideal robot has no friction: {:?}",
+            ideal.max_h_s_band
+        );
+        let franka = run_scene(load(scene, None, true), duration, true);
+        let blind = run_scene(load(scene, None, false), duration, true);
+        println!(
+            "{scene}, compensated: beyond the band (fx fy fz) {:?} N; the ideal robot's gap {:?} N; \
+             without the friction in the band {:?} N",
+            franka.estimate_beyond_band_max,
+            ideal.estimate_beyond_band_max,
+            blind.estimate_beyond_band_max
+        );
+        let bound = |axis: usize| ideal.estimate_beyond_band_max[axis] + DYNAMICS_TOLERANCE_N;
+        for (axis, name) in ["fx", "fy", "fz"].iter().enumerate() {
+            assert!(
+                franka.estimate_beyond_band_max[axis] <= bound(axis),
+                "{scene}: {name} beyond its band by {:.3} N, the ideal robot's gap {:.3} N",
+                franka.estimate_beyond_band_max[axis],
+                ideal.estimate_beyond_band_max[axis]
+            );
+        }
+        assert!(
+            (0..3).any(|axis| blind.estimate_beyond_band_max[axis] > bound(axis)),
+            "{scene}: without the friction in the band the bound still holds: {:?}",
+            blind.estimate_beyond_band_max
+        );
+    }
 }

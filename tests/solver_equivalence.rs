@@ -73,8 +73,12 @@ fn compare(name: &str, duration: Option<f64>) {
         assert_eq!(a.name, b.name);
         for (row, (x, y)) in a.rms_error.iter().zip(&b.rms_error).enumerate() {
             let diff = (x - y).abs();
+            // 1 % of the row's RMS error, or 10⁻⁴ of its unit (0.1 mm, 0.1 mrad, 0.1 mN): an
+            // inequality row's error is its crossing of its bounds, zero on most steps, and the
+            // two closed loops, apart by the solvers' round-off, cross on slightly different
+            // steps (Table I c's tangential force row: 1.07 against 1.05 mN RMS).
             assert!(
-                diff <= 1e-5 || diff <= 0.01 * y.abs(),
+                diff <= 1e-4 || diff <= 0.01 * y.abs(),
                 "{name}: task {} row {row}: RMS error {x} (active set) vs {y} (Clarabel)",
                 a.name
             );

@@ -9,9 +9,9 @@ use spg_workbench::scene::Scene;
 use spg_workbench::touchdown::Forecast;
 
 /// How far the one-line model may be from rapier's touchdown. Measured: FR3 press on the table
-/// 19.6 N predicted against 17.7 N (+11 %: the model's set-point is held, the SPG's is not, and
+/// 19.9 N predicted against 17.8 N (+12 %: the model's set-point is held, the SPG's is not, and
 /// the FR3's friction holds the arm before the model's full dry friction does), on the foam pad
-/// 8.1 against 7.7 N, Table I c 20.9 against 22.0 N.
+/// 8.1 against 7.7 N, Table I c 20.9 against 22.1 N.
 const PREDICTION_TOLERANCE: f64 = 0.15;
 
 #[test]
@@ -67,7 +67,7 @@ fn a_touchdown_limit_is_enforced_by_the_check_and_flagged_by_the_run() {
             &format!("material = \"table\"\ntouchdown_limit = {limit}"),
         )
     };
-    // 19.6 N predicted, 17.7 N measured: a limit of 15 N is passed.
+    // 19.9 N predicted, 17.8 N measured: a limit of 15 N is passed.
     let strict = write_scene(&dir, "strict.toml", &limited(15.0));
     let out = spg(&["check", &strict]);
     let err = String::from_utf8_lossy(&out.stderr);

@@ -13,7 +13,7 @@ import pytest
 from conftest import ROOT
 
 sys.path.insert(0, str(ROOT / "assets"))
-from ifc_preset import materials, surface_contact, surface_solref  # noqa: E402
+from ifc_preset import materials, surface_contact, surface_damping, surface_solref  # noqa: E402
 
 MASS = 2.0
 STEP = 0.001
@@ -91,3 +91,24 @@ def test_every_material_is_a_layer():
     for name, m in materials().items():
         assert m["stiffness"] > 0 and m["damping"] >= 0 and m["friction"] >= 0, name
         assert m["source"], name
+
+
+def test_a_damping_ratio_refers_to_the_mass_the_tool_shows():
+    """A surface given by its damping ratio (as a scene's obstacle may give it) is damped for
+    the mass the contact's body shows (1/Â): the drop of a 2 kg ball with ζ = 0.1 is the drop
+    with c = 2 ζ √(k m), and bad numbers are refused naming the key."""
+    k, zeta = 1e4, 0.1
+    by_ratio = drop({"stiffness": k, "damping_ratio": zeta}, 0.2)
+    c = 2.0 * zeta * math.sqrt(k * MASS)
+    by_damping = drop({"stiffness": k, "damping": c}, 0.2)
+    for m, e in zip(by_ratio, by_damping):
+        assert abs(m - e) <= 1e-3 * max(abs(e), 1e-9), (by_ratio, by_damping)
+    assert surface_damping({"stiffness": k, "damping_ratio": 0.0}, MASS) == 0.0
+    for bad, key in [
+        ({"stiffness": k, "damping_ratio": 1.5}, "damping_ratio"),
+        ({"stiffness": k, "damping_ratio": 0.1, "damping": 5.0}, "damping_ratio"),
+        ({"stiffness": k, "damping": -1.0}, "damping"),
+        ({"stiffness": 0.0, "damping": 1.0}, "stiffness"),
+    ]:
+        with pytest.raises(ValueError, match=f"surface.{key}:"):
+            surface_damping(bad, MASS)

@@ -35,10 +35,13 @@
 //! an oscillation (backward Euler's amplitude falls by `1/√(1 + (ωh)²)` a step: about 15 % by a
 //! touchdown's peak at ten steps per contact, by that estimate). So the simulator gives the law an element of its own: the obstacle's
 //! collider rides on a plate free to move along the normal (a one-joint multibody from a fixed
-//! anchor at the obstacle's pose); the layer's damping is the joint's (implicit in the
-//! multibody's dynamics, so a tool on the plate is damped with it) and its stiffness a force on
-//! the plate from the deflection at each step's start (explicit: symplectic Euler, which keeps
-//! the oscillation's energy). Contacts between moving bodies — the robot's links and the plates,
+//! anchor at the obstacle's pose); the layer's stiffness is a force on the plate from the
+//! deflection at each step's start (explicit: symplectic Euler, which keeps the oscillation's
+//! energy), and its damping is split in halves, one the joint's (implicit in the multibody's
+//! dynamics, so a tool on the plate is damped with it), the other a force from the plate's
+//! velocity at the step's start: together the trapezoidal rule, second order and stable at
+//! any damping (the implicit damper alone, first order, held a 10⁵ N/m touchdown's peak 5–8 %
+//! low at ζ = 0.1–0.2). Contacts between moving bodies — the robot's links and the plates,
 //! the only such contacts, self-contacts being off — are made rigid where any obstacle has a
 //! surface, so the layer is the contact's only compliance. The plate's mass is `k h²/3` for a
 //! substep h ([`Surface::plate_mass`]: the free plate oscillates at `ω h = √3`, inside the
@@ -55,10 +58,10 @@
 //!
 //! Checked against the closed form ([`Surface::touchdown`]; `tests/surface_drop.rs`, a 2 kg mass
 //! on the robot's kind of body dropped at 0.05 and 0.2 m/s at 1 ms steps): peak force, contact
-//! duration and rebound speed within 5 % from 10³ to 3·10⁴ N/m at ζ ≤ 0.2; at 10⁵ N/m (a
-//! contact of 14 steps) within 7 % at ζ ≤ 0.1, the peak 2–6 % low (the plate's mass and the
-//! damper's implicit step). A contact shorter than [`surface::RESOLVED_CONTACT_STEPS`] steps is
-//! not resolved: `spg check` says so for a scene's surfaces, with the tool's mass along the
+//! duration and rebound speed within 5 % from 10³ to 10⁵ N/m (a contact of 140 down to 14
+//! steps) at ζ ≤ 0.2, the largest error the duration at 10⁵ N/m (4.7 %: the plate's mass and
+//! the step's resolution); the peak there 1.9–2.9 % low. A contact shorter than
+//! [`surface::RESOLVED_CONTACT_STEPS`] steps is not resolved: `spg check` says so for a scene's surfaces, with the tool's mass along the
 //! normal and the touchdown the law predicts. An obstacle without a surface keeps the engine's
 //! own contact, near-rigid: a touchdown stops the tool within about a step
 //! ([`drop::drop_on`] with `None`). A physics step with a surface under the tool costs about

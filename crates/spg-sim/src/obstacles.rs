@@ -92,14 +92,17 @@ const RIGID_CONTACT: SpringCoefficients<Real> = SpringCoefficients {
 
 /// An obstacle with a surface in the engine: its collider on a plate of mass
 /// [`Surface::plate_mass`], free to move along the obstacle's normal on a one-joint multibody
-/// from a fixed anchor at the obstacle's pose. The layer's damping is the joint's (implicit in
-/// the multibody's dynamics, so a tool on the plate is damped with it); its stiffness is a force
-/// on the plate from the displacement at each step's start, explicit, which keeps the layer's
-/// oscillation undamped by the integration (the crate documentation, "Surfaces").
+/// from a fixed anchor at the obstacle's pose. The layer's stiffness is a force on the plate from
+/// the displacement at each step's start, explicit, which keeps the layer's oscillation undamped
+/// by the integration; half its damping is the joint's (implicit in the multibody's dynamics, so
+/// a tool on the plate is damped with it), half a force from the plate's velocity at the step's
+/// start: the trapezoidal rule (the crate documentation, "Surfaces").
 struct Plate {
     joint: MultibodyJointHandle,
     body: RigidBodyHandle,
     stiffness: f64,
+    /// The layer's damping c (N s/m): half of it the joint's, half [`Plate::apply_layer_force`]'s.
+    damping: f64,
 }
 
 impl Plate {
@@ -131,11 +134,12 @@ impl Plate {
             .get_mut(joint)
             .expect("inserted above");
         let dof = mb.link(link).expect("inserted above").assembly_id();
-        mb.damping_mut()[dof] = surface.damping as f32;
+        mb.damping_mut()[dof] = (surface.damping / 2.0) as f32;
         Plate {
             joint,
             body,
             stiffness: surface.stiffness,
+            damping: surface.damping,
         }
     }
 
@@ -148,14 +152,22 @@ impl Plate {
         -(mb.link(link).expect("valid link").joint().coords()[0] as f64)
     }
 
-    /// The layer's spring on the plate for the coming step: `k δ` back out along the normal
-    /// (the anchor's z axis).
+    /// The layer's explicit part on the plate for the coming step: `k δ + (c/2) δ̇` back out
+    /// along the normal (the anchor's z axis); the joint's damper adds the implicit `c/2`.
     fn apply_layer_force(&self, world: &mut PhysicsWorld, anchor: RigidBodyHandle) {
         let depth = self.depth(world);
+        let rate = {
+            let (mb, link) = world
+                .multibody_joints
+                .get(self.joint)
+                .expect("valid handle");
+            -(mb.joint_velocity(mb.link(link).expect("valid link"))[0] as f64)
+        };
         let normal = world.bodies[anchor].position().rotation * Vector::Z;
         let rb = &mut world.bodies[self.body];
         rb.reset_forces(false);
-        rb.add_force(normal * (self.stiffness * depth) as f32, false);
+        let force = self.stiffness * depth + 0.5 * self.damping * rate;
+        rb.add_force(normal * force as f32, false);
     }
 
     /// Places the plate where its anchor now is (after the anchor moved).

@@ -42,43 +42,30 @@ fn errors(k: f64, zeta: f64, speed: f64) -> [f64; 3] {
     ]
 }
 
-/// Within 5 % from 10³ to 3·10⁴ N/m (a contact of 26 steps or more), lightly damped to ζ = 0.2,
-/// at a slow and a fast approach.
+/// Within 5 % from 10³ to 10⁵ N/m (a contact of 140 down to 14 steps), lightly damped to
+/// ζ = 0.2, at a slow and a fast approach.
 #[test]
 fn a_dropped_mass_touches_down_as_the_closed_form_says() {
-    for k in [1e3, 1e4, 3e4] {
+    let mut worst = (0.0f64, String::new());
+    for k in [1e3, 1e4, 3e4, 1e5] {
         for zeta in [0.0, 0.1, 0.2] {
             for speed in [0.05, 0.2] {
                 let e = errors(k, zeta, speed);
                 for (what, e) in ["peak force", "duration", "rebound speed"].iter().zip(e) {
-                    assert!(
-                        e < 0.05,
-                        "k {k}, ζ {zeta}, v {speed}: {what} off by {:.1} %",
-                        e * 100.0
-                    );
+                    if e > worst.0 {
+                        worst = (e, format!("k {k}, ζ {zeta}, v {speed}: {what}"));
+                    }
                 }
             }
         }
     }
-}
-
-/// At 10⁵ N/m the contact lasts 14 steps: the plate's mass (k h²/3, 1.7 % of the ball's) and
-/// the damper's implicit integration (c h / m = 0.03 at ζ = 0.1) take the peak 2–6 % low and
-/// stretch the contact by 3–6 %, measured; the bound here is 7 %, and ζ = 0.2 (8 %) is left out.
-#[test]
-fn at_the_stiffest_resolvable_surface_the_law_holds_to_seven_percent() {
-    for zeta in [0.0, 0.1] {
-        for speed in [0.05, 0.2] {
-            let e = errors(1e5, zeta, speed);
-            for (what, e) in ["peak force", "duration", "rebound speed"].iter().zip(e) {
-                assert!(
-                    e < 0.07,
-                    "ζ {zeta}, v {speed}: {what} off by {:.1} %",
-                    e * 100.0
-                );
-            }
-        }
-    }
+    println!("largest error {:.2} % ({})", worst.0 * 100.0, worst.1);
+    assert!(
+        worst.0 < 0.05,
+        "{} off by {:.1} %",
+        worst.1,
+        worst.0 * 100.0
+    );
 }
 
 /// Without a surface the engine's own contact stops the mass in about a step: a force a
