@@ -6,6 +6,7 @@ use anyhow::Result;
 use clap::{Parser, Subcommand};
 mod commands;
 mod interrupt;
+mod summary_table;
 
 /// Hierarchical set-point generation for a simulated joint-impedance LBR-IV.
 #[derive(Debug, Parser)]

@@ -15,8 +15,8 @@ use spg_franka::{CYCLE, Franka, FrankaOptions, JOINTS, Mode, Stall};
 use spg_ifc::{IfcRobot, RobotError};
 use spg_ros2::{Ros2Options, Ros2Robot};
 
-use super::run::format_summary;
 use crate::interrupt::{INTERRUPTED_EXIT_CODE, STOP};
+use crate::summary_table::format_summary;
 use spg_workbench::deferred;
 use spg_workbench::output::{Staged, final_path, finish_recording, write_summary};
 use spg_workbench::record::RunRecorder;
