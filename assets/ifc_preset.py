@@ -65,8 +65,9 @@ def obstacle_contact(timestep):
 
 
 def preset(name):
-    """The preset's keys as the scene format has them."""
-    path = PRESETS / f"{name}.toml"
+    """The preset's keys as the scene format has them: a shipped preset by name, or a preset file
+    (a path ending in `.toml`, e.g. what `spg identify` writes)."""
+    path = pathlib.Path(name) if str(name).endswith(".toml") else PRESETS / f"{name}.toml"
     with open(path, "rb") as f:
         return tomllib.load(f)
 

@@ -227,6 +227,44 @@ fn a_free_space_scene_runs_over_fci() {
     assert!(tracking < 0.01, "|q_v − q| RMS {tracking} rad");
     eprintln!("success rate {rate}, |q_v − q| RMS {tracking:.5} rad");
     drop(server);
+
+    // The run replayed open loop on the workbench's FR3: with the scene's `franka` preset (the
+    // drives franka-sim's model has) the joints follow the robot's within 0.16–0.31 mrad RMS
+    // (two runs: franka-sim runs in wall-clock time), with the ideal robot (no rotor inertia,
+    // no friction) 2.1–2.3 mrad: the replay sees the drives.
+    let replay_rms = |scene: Option<&str>, folder: &str| {
+        let folder = dir.join(folder);
+        let mut args = vec!["replay", rrd.to_str().unwrap(), "--no-record", "--out"];
+        args.push(folder.to_str().unwrap());
+        if let Some(scene) = scene {
+            args.extend(["--scene", scene]);
+        }
+        let o = spg(&args);
+        assert!(o.status.success(), "{}", text(&o));
+        let name = Path::new(scene.unwrap_or("waypoints.toml"))
+            .file_stem()
+            .unwrap()
+            .to_string_lossy()
+            .into_owned();
+        let c = summary(&folder.join(format!("{name}.replay.json")));
+        assert_eq!(c["steps"], s["steps"], "every step compared: {c}");
+        c["q_rms"].as_f64().unwrap()
+    };
+    let own = replay_rms(None, "replay");
+    let ideal_scene = write_scene(
+        &dir,
+        "waypoints_ideal.toml",
+        &with_preset(&scene_text("fr3/waypoints.toml"), "ideal"),
+    );
+    let ideal = replay_rms(Some(&ideal_scene), "replay_ideal");
+    eprintln!(
+        "replayed: q RMS {own:.5} rad on the franka preset, {ideal:.5} rad on the ideal robot"
+    );
+    assert!(own < 1e-3, "q RMS {own} rad on the scene's preset");
+    assert!(
+        own < ideal / 3.0,
+        "{own} rad against {ideal} rad on the ideal robot"
+    );
     std::fs::remove_dir_all(&dir).unwrap();
 }
 

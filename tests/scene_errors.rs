@@ -479,6 +479,30 @@ fn robot_ifc_mistakes_name_their_key() {
         |s| with_preset(&s, "kuka"),
         &["robot.ifc.preset", "no preset 'kuka'", "ideal, franka, lbr"],
     );
+    // A preset file (what `spg identify` writes) that is not there, or that names a preset
+    // itself instead of giving every key.
+    fails(
+        "ifc_missing_preset_file",
+        |t| t.edit("preset = \"lbr\"", "preset = \"no_such_robot.toml\""),
+        &[
+            "robot.ifc.preset",
+            "no_such_robot.toml: cannot read the preset file",
+        ],
+    );
+    let dir = temp_dir("ifc-preset-file");
+    let chained = dir.join("chained.toml");
+    std::fs::write(&chained, "preset = \"lbr\"\ncoulomb = 0.5\n").unwrap();
+    let chained = chained.display().to_string();
+    fails(
+        "ifc_chained_preset_file",
+        |t| t.edit("preset = \"lbr\"", &format!("preset = \"{chained}\"")),
+        &[
+            "robot.ifc.preset",
+            "chained.toml",
+            "it names no preset ('lbr')",
+        ],
+    );
+    std::fs::remove_dir_all(&dir).unwrap();
     fails(
         "ifc_unknown_key",
         |s| s.edit(preset, &format!("{preset}\nrotor_inertia = 0.1")),

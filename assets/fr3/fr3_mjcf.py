@@ -16,10 +16,11 @@ Kelvin–Voigt layer of stiffness K (N/m) and damping C (N s/m) a scene's surfac
 which carries the tool: `surface_solref`); without, as the engine contact (`obstacle_contact`:
 MuJoCo's `solref` at the time constant over which rapier's contact pulls a penetration out,
 54 ms, and a force that sets in continuously over the last 0.1 mm before the surfaces touch). The joints'
-armature, dry friction and viscous damping are the `franka` IFC preset's, and contacts use the
-elliptic friction cone (`assets/ifc_preset.py`): the robot the rapier scenes simulate.
+armature, dry friction and viscous damping are the `franka` IFC preset's (or, with `--preset
+FILE.toml`, a preset file's: a robot whose drives the workbench does not know), and contacts use
+the elliptic friction cone (`assets/ifc_preset.py`): the robot the rapier scenes simulate.
 
-Usage: fr3_mjcf.py OUT.xml [--table X Y Z SX SY SZ [--friction MU] [--surface K C]]
+Usage: fr3_mjcf.py OUT.xml [--table X Y Z SX SY SZ [--friction MU] [--surface K C]] [--preset FILE]
        (box centre and size, m; the table's stiffness N/m and damping N s/m)
 """
 
@@ -39,6 +40,7 @@ URDF = os.path.join(os.path.dirname(os.path.abspath(__file__)), "fr3.urdf")
 FLANGE = 0.107
 # The FR3's drives and residual joint friction: the `franka` preset the rapier scenes use
 # (assets/ifc/franka.toml), so that both engines simulate the same robot.
+# The drives: the `franka` preset's, or a preset file's (`--preset FILE.toml`).
 JOINTS = joint_parameters("franka", 7)
 # franka-sim steps its model at 1 kHz, the FCI's rate.
 TIMESTEP = 0.001
@@ -129,8 +131,12 @@ def main():
     parser.add_argument("--table", type=float, nargs=6, metavar=("X", "Y", "Z", "SX", "SY", "SZ"))
     parser.add_argument("--friction", type=float, default=0.3)
     parser.add_argument("--surface", type=float, nargs=2, metavar=("K", "C"))
+    parser.add_argument("--preset", help="the drives' preset file (default: the franka preset)")
     args = parser.parse_args()
     surface = {"stiffness": args.surface[0], "damping": args.surface[1]} if args.surface else None
+    global JOINTS
+    if args.preset:
+        JOINTS = joint_parameters(args.preset, 7)
 
     robot = ET.parse(URDF).getroot()
     links = {l.get("name"): l for l in robot.findall("link")}

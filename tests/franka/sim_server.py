@@ -29,6 +29,7 @@ def main():
     parser.add_argument("--table", type=float, nargs=6)
     parser.add_argument("--friction", type=float, default=0.3)
     parser.add_argument("--surface", type=float, nargs=2, metavar=("K", "C"))
+    parser.add_argument("--preset", help="the arm's drives: a preset file (default: franka)")
     args = parser.parse_args()
 
     work = tempfile.mkdtemp(prefix="spg-franka-sim-")
@@ -38,6 +39,8 @@ def main():
         cmd += ["--table", *map(str, args.table), "--friction", str(args.friction)]
         if args.surface:
             cmd += ["--surface", *map(str, args.surface)]
+    if args.preset:
+        cmd += ["--preset", args.preset]
     subprocess.run(cmd, check=True)
     os.environ["FR3_MJCF"] = mjcf
 

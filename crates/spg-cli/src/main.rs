@@ -31,6 +31,11 @@ enum Command {
     /// Drive a real robot (a Franka arm over FCI, or any ROS 2 robot over DDS) through a scene,
     /// recorded like a run.
     Drive(commands::drive::DriveArgs),
+    /// Replay a robot's run (`spg drive`) on the scene's simulated robot and compare them.
+    Replay(commands::replay::ReplayArgs),
+    /// Fit the simulated robot's drives (rotor inertia, friction) to runs of a robot, and write
+    /// them as a preset file.
+    Identify(commands::identify::IdentifyArgs),
     /// Receive a live recording: a headless rerun gRPC server saving what arrives to a file.
     Serve(commands::serve::ServeArgs),
     /// Look at a recording (or a live run) in the browser: rerun's web viewer, built in.
@@ -57,6 +62,8 @@ fn run(cli: Cli) -> Result<()> {
         Some(Command::Sweep(args)) => commands::sweep::run(&args),
         Some(Command::Serve(args)) => commands::serve::run(&args),
         Some(Command::Drive(args)) => commands::drive::run(&args),
+        Some(Command::Replay(args)) => commands::replay::run(&args),
+        Some(Command::Identify(args)) => commands::identify::run(&args),
         Some(Command::View(args)) => commands::view::run(&args),
         // Without a subcommand: the paper's experiment, specification c, recorded.
         None => commands::run::run(&commands::run::RunArgs {

@@ -75,8 +75,8 @@ fn run(s: &Summary, out: &mut String) {
 fn tasks(s: &Summary, out: &mut String) {
     let _ = writeln!(
         out,
-        "  {:<14} {:<15} {:>5}  {:<34} {}",
-        "task", "type", "level", "rms error per row", "max error per row"
+        "  {:<14} {:<15} {:>5}  {:<34} max error per row",
+        "task", "type", "level", "rms error per row"
     );
     for t in &s.tasks {
         let _ = writeln!(

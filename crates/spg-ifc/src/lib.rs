@@ -128,6 +128,12 @@ pub trait IfcRobot {
     /// Number of joints.
     fn dof(&self) -> usize;
 
+    /// Whether the robot is a simulation: a run of it records no real robot (a replay of it
+    /// compares the simulator with itself). Real robots keep the default, `false`.
+    fn simulated(&self) -> bool {
+        false
+    }
+
     /// Runs the closed loop: holding `q_v0` first, every `period` seconds of robot time
     /// calls `controller` with the state and holds the set-point it writes, until the
     /// controller returns [`Flow::Finish`] or the robot fails. On a failure the robot is left

@@ -7,6 +7,8 @@
 //!   out, the GIL released while it steps, so it sits inside someone else's simulator or loop;
 //! - `spg.read_summary`, `spg.read_series` (`results.rs`): summaries and recorded series read
 //!   back as dicts and arrays;
+//! - `spg.replay` (`replay.rs`): a robot's run replayed on its scene's simulated robot, the two
+//!   sides as arrays; `spg.identify` (`identify.rs`): its drives fitted to such runs;
 //! - `errors.rs`: `spg.SceneError` and `spg.SpgError` (both `ValueError`s), carrying the CLI's
 //!   messages.
 //!
@@ -16,6 +18,8 @@
 mod convert;
 mod errors;
 mod generator;
+mod identify;
+mod replay;
 mod results;
 mod scene;
 
@@ -35,5 +39,7 @@ fn spg(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<generator::SetPointGenerator>()?;
     m.add_function(wrap_pyfunction!(results::read_summary, m)?)?;
     m.add_function(wrap_pyfunction!(results::read_series, m)?)?;
+    m.add_function(wrap_pyfunction!(replay::replay, m)?)?;
+    m.add_function(wrap_pyfunction!(identify::identify, m)?)?;
     Ok(())
 }

@@ -224,6 +224,10 @@ impl IfcRobot for SimRobot {
         format!("rapier simulation of {}", self.sim.config().urdf.display())
     }
 
+    fn simulated(&self) -> bool {
+        true
+    }
+
     fn dof(&self) -> usize {
         self.sim.model().dof()
     }

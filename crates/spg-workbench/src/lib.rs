@@ -15,6 +15,7 @@ pub mod output;
 pub mod plot;
 pub mod realtime;
 pub mod record;
+pub mod replay;
 #[cfg(feature = "ros2")]
 pub mod ros2_view;
 pub mod runner;

@@ -106,6 +106,13 @@ const MOVE_SAMPLE_SECONDS: f64 = 0.01;
 /// Poses are logged every this many SPG steps.
 pub const POSE_EVERY: usize = 5;
 
+/// The joint positions the robot reported at each SPG step (rad; instances `j1` … `jn`).
+pub const JOINT_Q: &str = "joints/q";
+/// The joint velocities it reported (rad/s).
+pub const JOINT_QDOT: &str = "joints/qdot";
+/// The set-point the step sent it, `q_v` (rad): held by the robot until the next step.
+pub const JOINT_Q_V: &str = "joints/q_v";
+
 /// RGBA of the physical robot (solid orange), the virtual one (translucent blue ghost) and the
 /// environment (grey).
 const PHYSICAL: [u8; 4] = [255, 128, 0, 255];
@@ -163,6 +170,118 @@ fn p3(v: &Vector3<f64>) -> [f32; 3] {
     [v.x as f32, v.y as f32, v.z as f32]
 }
 
+/// Logs the scene's obstacles ([`log_obstacle`]).
+pub(crate) fn log_obstacles(recorder: &mut Recorder, scene: &Scene) -> Result<(), RecordError> {
+    let moves = scene.event_moves();
+    for o in &scene.sim.obstacles {
+        log_obstacle(recorder, o, &scene.file.events, &moves)?;
+    }
+    Ok(())
+}
+
+/// Logs the robot's link shapes (the URDF's primitive visuals; meshes are not drawn) once for
+/// each `(prefix, colour)`, on `<prefix>/<link>/cylinders` … in the links' frames, and returns
+/// the links that have shapes (their model frame index and name), whose poses a step logs on
+/// `<prefix>/<link>`.
+pub(crate) fn log_robot<W: std::io::Write>(
+    recorder: &mut Recorder<W>,
+    scene: &Scene,
+    robots: &[(&str, [u8; 4])],
+) -> Result<Vec<(usize, String)>, RecordError> {
+    let robot = &scene.urdf;
+    let model = &scene.model;
+    let mut links = Vec::new();
+    for link in &robot.links {
+        let Some(frame) = model.frame_id(&link.name) else {
+            continue;
+        };
+        let (mut cyl_len, mut cyl_r, mut cyl_c, mut cyl_q) =
+            (Vec::new(), Vec::new(), Vec::new(), Vec::new());
+        let (mut sph_r, mut sph_c) = (Vec::new(), Vec::new());
+        let (mut box_h, mut box_c, mut box_q) = (Vec::new(), Vec::new(), Vec::new());
+        let (mut cap_len, mut cap_r, mut cap_t, mut cap_q) =
+            (Vec::new(), Vec::new(), Vec::new(), Vec::new());
+        for v in &link.visual {
+            let [x, y, z] = v.origin.xyz.0;
+            let [r, p, yw] = v.origin.rpy.0;
+            let q = nalgebra::UnitQuaternion::from_euler_angles(r, p, yw);
+            let c = [x as f32, y as f32, z as f32];
+            let rq = re_sdk_types::datatypes::Quaternion::from_xyzw([
+                q.i as f32, q.j as f32, q.k as f32, q.w as f32,
+            ]);
+            match v.geometry {
+                urdf_rs::Geometry::Cylinder { radius, length } => {
+                    cyl_len.push(length as f32);
+                    cyl_r.push(radius as f32);
+                    cyl_c.push(c);
+                    cyl_q.push(rq);
+                }
+                urdf_rs::Geometry::Sphere { radius } => {
+                    sph_r.push(radius as f32);
+                    sph_c.push(c);
+                }
+                urdf_rs::Geometry::Box { ref size } => {
+                    box_h.push([
+                        size[0] as f32 / 2.0,
+                        size[1] as f32 / 2.0,
+                        size[2] as f32 / 2.0,
+                    ]);
+                    box_c.push(c);
+                    box_q.push(rq);
+                }
+                urdf_rs::Geometry::Capsule { radius, length } => {
+                    // A rerun capsule starts at its translation and runs along its +z; the
+                    // URDF's is centred on its origin.
+                    let start = nalgebra::Vector3::new(x, y, z)
+                        - q * nalgebra::Vector3::new(0.0, 0.0, length / 2.0);
+                    cap_len.push(length as f32);
+                    cap_r.push(radius as f32);
+                    cap_t.push([start.x as f32, start.y as f32, start.z as f32]);
+                    cap_q.push(rq);
+                }
+                _ => {} // meshes are not drawn
+            }
+        }
+        if cyl_len.is_empty() && sph_r.is_empty() && box_h.is_empty() && cap_len.is_empty() {
+            continue;
+        }
+        for &(prefix, rgba) in robots {
+            let base = format!("{prefix}/{}", link.name);
+            let fill = FillMode::Solid;
+            if !cyl_len.is_empty() {
+                let a = Cylinders3D::from_lengths_and_radii(cyl_len.clone(), cyl_r.clone())
+                    .with_centers(cyl_c.clone())
+                    .with_quaternions(cyl_q.clone())
+                    .with_colors([color(rgba)])
+                    .with_fill_mode(fill);
+                recorder.log_static(&format!("{base}/cylinders"), &a)?;
+            }
+            if !sph_r.is_empty() {
+                let a = Ellipsoids3D::from_centers_and_radii(sph_c.clone(), sph_r.clone())
+                    .with_colors([color(rgba)])
+                    .with_fill_mode(fill);
+                recorder.log_static(&format!("{base}/spheres"), &a)?;
+            }
+            if !box_h.is_empty() {
+                let a = Boxes3D::from_centers_and_half_sizes(box_c.clone(), box_h.clone())
+                    .with_quaternions(box_q.clone())
+                    .with_colors([color(rgba)])
+                    .with_fill_mode(fill);
+                recorder.log_static(&format!("{base}/boxes"), &a)?;
+            }
+            if !cap_len.is_empty() {
+                let a = Capsules3D::from_lengths_and_radii(cap_len.clone(), cap_r.clone())
+                    .with_translations(cap_t.clone())
+                    .with_quaternions(cap_q.clone())
+                    .with_colors([color(rgba)]);
+                recorder.log_static(&format!("{base}/capsules"), &a)?;
+            }
+        }
+        links.push((frame.index(), link.name.clone()));
+    }
+    Ok(links)
+}
+
 impl RunRecorder {
     /// Opens the file at `file` (if any) and the `live` viewer stream (if any), and logs the
     /// static parts: robot geometry, obstacles (and, live, the viewer layout).
@@ -187,101 +306,15 @@ impl RunRecorder {
             }
         };
         recorder.send_live(spg_record::blueprint_messages(APPLICATION, &scene.name)?);
-        let robot = &scene.urdf;
-        let model = &scene.model;
-        let mut links = Vec::new();
-        for link in &robot.links {
-            let Some(frame) = model.frame_id(&link.name) else {
-                continue;
-            };
-            let (mut cyl_len, mut cyl_r, mut cyl_c, mut cyl_q) =
-                (Vec::new(), Vec::new(), Vec::new(), Vec::new());
-            let (mut sph_r, mut sph_c) = (Vec::new(), Vec::new());
-            let (mut box_h, mut box_c, mut box_q) = (Vec::new(), Vec::new(), Vec::new());
-            let (mut cap_len, mut cap_r, mut cap_t, mut cap_q) =
-                (Vec::new(), Vec::new(), Vec::new(), Vec::new());
-            for v in &link.visual {
-                let [x, y, z] = v.origin.xyz.0;
-                let [r, p, yw] = v.origin.rpy.0;
-                let q = nalgebra::UnitQuaternion::from_euler_angles(r, p, yw);
-                let c = [x as f32, y as f32, z as f32];
-                let rq = re_sdk_types::datatypes::Quaternion::from_xyzw([
-                    q.i as f32, q.j as f32, q.k as f32, q.w as f32,
-                ]);
-                match v.geometry {
-                    urdf_rs::Geometry::Cylinder { radius, length } => {
-                        cyl_len.push(length as f32);
-                        cyl_r.push(radius as f32);
-                        cyl_c.push(c);
-                        cyl_q.push(rq);
-                    }
-                    urdf_rs::Geometry::Sphere { radius } => {
-                        sph_r.push(radius as f32);
-                        sph_c.push(c);
-                    }
-                    urdf_rs::Geometry::Box { ref size } => {
-                        box_h.push([
-                            size[0] as f32 / 2.0,
-                            size[1] as f32 / 2.0,
-                            size[2] as f32 / 2.0,
-                        ]);
-                        box_c.push(c);
-                        box_q.push(rq);
-                    }
-                    urdf_rs::Geometry::Capsule { radius, length } => {
-                        // A rerun capsule starts at its translation and runs along its +z; the
-                        // URDF's is centred on its origin.
-                        let start = nalgebra::Vector3::new(x, y, z)
-                            - q * nalgebra::Vector3::new(0.0, 0.0, length / 2.0);
-                        cap_len.push(length as f32);
-                        cap_r.push(radius as f32);
-                        cap_t.push([start.x as f32, start.y as f32, start.z as f32]);
-                        cap_q.push(rq);
-                    }
-                    _ => {} // meshes are not drawn
-                }
-            }
-            if cyl_len.is_empty() && sph_r.is_empty() && box_h.is_empty() && cap_len.is_empty() {
-                continue;
-            }
-            for (robot_kind, rgba) in [("physical", PHYSICAL), ("virtual", VIRTUAL)] {
-                let base = format!("world/robot/{robot_kind}/{}", link.name);
-                let fill = FillMode::Solid;
-                if !cyl_len.is_empty() {
-                    let a = Cylinders3D::from_lengths_and_radii(cyl_len.clone(), cyl_r.clone())
-                        .with_centers(cyl_c.clone())
-                        .with_quaternions(cyl_q.clone())
-                        .with_colors([color(rgba)])
-                        .with_fill_mode(fill);
-                    recorder.log_static(&format!("{base}/cylinders"), &a)?;
-                }
-                if !sph_r.is_empty() {
-                    let a = Ellipsoids3D::from_centers_and_radii(sph_c.clone(), sph_r.clone())
-                        .with_colors([color(rgba)])
-                        .with_fill_mode(fill);
-                    recorder.log_static(&format!("{base}/spheres"), &a)?;
-                }
-                if !box_h.is_empty() {
-                    let a = Boxes3D::from_centers_and_half_sizes(box_c.clone(), box_h.clone())
-                        .with_quaternions(box_q.clone())
-                        .with_colors([color(rgba)])
-                        .with_fill_mode(fill);
-                    recorder.log_static(&format!("{base}/boxes"), &a)?;
-                }
-                if !cap_len.is_empty() {
-                    let a = Capsules3D::from_lengths_and_radii(cap_len.clone(), cap_r.clone())
-                        .with_translations(cap_t.clone())
-                        .with_quaternions(cap_q.clone())
-                        .with_colors([color(rgba)]);
-                    recorder.log_static(&format!("{base}/capsules"), &a)?;
-                }
-            }
-            links.push((frame.index(), link.name.clone()));
-        }
-        let moves = scene.event_moves();
-        for o in &scene.sim.obstacles {
-            log_obstacle(&mut recorder, o, &scene.file.events, &moves)?;
-        }
+        let links = log_robot(
+            &mut recorder,
+            scene,
+            &[
+                ("world/robot/physical", PHYSICAL),
+                ("world/robot/virtual", VIRTUAL),
+            ],
+        )?;
+        log_obstacles(&mut recorder, scene)?;
         let desired = DesiredPath::of(scene);
         Ok(RunRecorder {
             recorder,
@@ -353,6 +386,11 @@ impl RunRecorder {
         let joints = || (1..=n).map(|i| format!("j{i}")).collect();
         self.series("plots/tank", t, &r.tank_energy, joints);
         self.series("plots/tau_s", t, &r.tau_s, joints);
+        // The joint state the SPG read and the set-point it sent: what a replay applies to a
+        // simulated robot and compares it with (`crate::replay`).
+        self.series(JOINT_Q, t, s.state.q, joints);
+        self.series(JOINT_QDOT, t, s.state.qdot, joints);
+        self.series(JOINT_Q_V, t, &r.q_v, joints);
         let bounds_now = s.step.is_multiple_of(POSE_EVERY);
         for (k, task) in r.tasks.iter().enumerate() {
             // The position task is plotted in base axes (`plots/position`), not twice.

@@ -99,6 +99,8 @@ pub struct RunStats {
     pub interrupted: bool,
     /// The robot driven ([`IfcRobot::describe`]).
     pub robot_name: String,
+    /// Whether it is a simulation ([`IfcRobot::simulated`]).
+    pub robot_simulated: bool,
     /// What the robot's loop reported at its end.
     pub robot: LoopReport,
     /// The robot's error that ended the run early, if one did: the observers have seen every
@@ -205,6 +207,7 @@ pub fn run_robot(
             max_penetration: 0.0,
             interrupted: false,
             robot_name: robot.describe(),
+            robot_simulated: robot.simulated(),
             robot: LoopReport::default(),
             robot_error: None,
             ended_by_outcome: false,

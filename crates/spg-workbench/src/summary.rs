@@ -203,6 +203,14 @@ pub struct Summary {
     /// predicts beside the one measured (`crate::touchdown`); empty where the robot does not
     /// measure its contact.
     pub touchdowns: Vec<crate::touchdown::TouchdownSummary>,
+    /// Whether the robot was a simulation (a replay refuses such a run as a robot's).
+    pub simulated: bool,
+    /// The scene file the run started from (absolute where it could be resolved).
+    pub scene_file: String,
+    /// The robot's joints, in order.
+    pub joints: Vec<String>,
+    /// The SPG's period ΔT (s).
+    pub spg_dt: f64,
 }
 
 impl Summary {
@@ -240,6 +248,10 @@ pub struct SummaryObserver {
     application: sections::Application,
     /// The touchdown section (a scene's run: its obstacles).
     touchdown: Option<crate::touchdown::TouchdownObserver>,
+    /// The scene's file and joints (a scene's run).
+    scene: Option<(String, Vec<String>)>,
+    /// The SPG's period (s).
+    dt: f64,
 }
 
 impl SummaryObserver {
@@ -253,6 +265,8 @@ impl SummaryObserver {
             solving: Default::default(),
             application: sections::Application::new(dt, Vec::new()),
             touchdown: None,
+            scene: None,
+            dt,
         }
     }
 
@@ -264,6 +278,11 @@ impl SummaryObserver {
             s.application = sections::Application::new(scene.spg.dt, names);
         }
         s.touchdown = Some(crate::touchdown::TouchdownObserver::for_scene(scene));
+        let file = std::fs::canonicalize(&scene.path).unwrap_or_else(|_| scene.path.clone());
+        s.scene = Some((
+            file.display().to_string(),
+            crate::replay::joint_names(&scene.model),
+        ));
         s
     }
 }
@@ -346,6 +365,13 @@ impl SummaryObserver {
                 .touchdown
                 .as_ref()
                 .map_or_else(Vec::new, |t| t.touchdowns()),
+            simulated: stats.robot_simulated,
+            scene_file: self
+                .scene
+                .as_ref()
+                .map_or_else(String::new, |s| s.0.clone()),
+            joints: self.scene.as_ref().map_or_else(Vec::new, |s| s.1.clone()),
+            spg_dt: self.dt,
             ..Summary::default()
         };
         self.tasks.fill(&mut out);

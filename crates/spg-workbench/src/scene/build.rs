@@ -159,20 +159,47 @@ pub fn ifc_preset(name: &str, n: usize) -> Result<RobotIfc, SceneError> {
     robot_ifc(Path::new(&format!("assets/ifc/{name}.toml")), &spec, n)
 }
 
+/// A preset's file (for messages) and text: a shipped one by name, or a preset file of the
+/// user's (a path ending in `.toml`, relative to the scene's folder; what `spg identify`
+/// writes), which names no preset of its own.
+fn preset_text(path: &Path, name: &str) -> Result<(String, String), SceneError> {
+    let err = |reason: String| SceneError::new(path, "robot.ifc.preset", reason);
+    if name.ends_with(".toml") {
+        let file = path.parent().unwrap_or(Path::new(".")).join(name);
+        let text = std::fs::read_to_string(&file).map_err(|e| {
+            err(format!(
+                "{}: cannot read the preset file: {e}",
+                file.display()
+            ))
+        })?;
+        return Ok((file.display().to_string(), text));
+    }
+    match IFC_PRESETS.iter().find(|(p, _, _)| *p == name) {
+        Some(&(_, file, text)) => Ok((file.to_string(), text.to_string())),
+        None => {
+            let names: Vec<&str> = IFC_PRESETS.iter().map(|(p, _, _)| *p).collect();
+            Err(err(format!(
+                "no preset '{name}' (there are: {}; or a preset file, `<path>.toml`)",
+                names.join(", ")
+            )))
+        }
+    }
+}
+
 /// `[robot.ifc]` over its preset: the robot's controller, drives and sensors.
 fn robot_ifc(path: &Path, spec: &IfcSpec, n: usize) -> Result<RobotIfc, SceneError> {
     let name = spec.preset.as_deref().unwrap_or(DEFAULT_IFC_PRESET);
-    let Some(&(_, file, text)) = IFC_PRESETS.iter().find(|(p, _, _)| *p == name) else {
-        let names: Vec<&str> = IFC_PRESETS.iter().map(|(p, _, _)| *p).collect();
+    let (file, text) = preset_text(path, name)?;
+    let preset: IfcSpec = toml::from_str(&text).map_err(|e| {
+        SceneError::new(path, "robot.ifc.preset", format!("{file}: {}", e.message()))
+    })?;
+    if let Some(inner) = &preset.preset {
         return Err(SceneError::new(
             path,
             "robot.ifc.preset",
-            format!("no preset '{name}' (there are: {})", names.join(", ")),
+            format!("{file}: a preset file gives every key itself; it names no preset ('{inner}')"),
         ));
-    };
-    let preset: IfcSpec = toml::from_str(text).map_err(|e| {
-        SceneError::new(path, "robot.ifc.preset", format!("{file}: {}", e.message()))
-    })?;
+    }
     let given = spec.clone();
     let merged = spec.clone().or(preset);
     // A per-joint value of the scene's, or the preset's (named so in an error).

@@ -186,7 +186,13 @@ impl Scene {
 
     /// The scene's simulated robot, at `q0`, with the scene's obstacle events.
     pub fn sim_robot(&self) -> Result<SimRobot, SceneError> {
-        let sim = Simulation::from_robot(self.sim.clone(), &self.urdf)
+        self.sim_robot_with(self.sim.clone())
+    }
+
+    /// The scene's simulated robot and obstacle events with the simulator's settings `sim`
+    /// instead of the scene's (a replay's start, an identification's drives).
+    pub fn sim_robot_with(&self, sim: SimConfig) -> Result<SimRobot, SceneError> {
+        let sim = Simulation::from_robot(sim, &self.urdf)
             .map_err(|e| SceneError::new(&self.path, "robot", e.to_string()))?;
         let moves = self.event_moves();
         let events = self
