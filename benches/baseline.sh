@@ -34,6 +34,13 @@ for line in sys.stdin:
         print(m["executable"])' | tail -1
 }
 old=$(binary "$work/tree")
+# The two trees' crates share their names and places, so their artifacts share their names in the
+# one target folder, and cargo, comparing times, would take the revision's build for the working
+# tree's: the working tree's sources are touched to be built again (and after the run, as well,
+# so that the next build of the working tree is its own).
+touch_tree() { find "$root/crates" "$root/benches" "$root/tests" -name '*.rs' -exec touch {} +; }
+touch_tree
+trap 'touch_tree; git worktree remove --force "$work/tree" >/dev/null 2>&1 || true; rm -rf "$work"' EXIT
 new=$(binary "$root")
 [[ -x "$old" && -x "$new" ]] || { echo "baseline.sh: could not build bench '$bench' at both revisions" >&2; exit 1; }
 echo "bench $bench: ${commit:0:10} ($old) against the working tree ($new), $rounds rounds"
