@@ -4,7 +4,9 @@
 //!
 //! The server runs in wall-clock real time, not in lock-step with the client: the numbers vary
 //! from run to run, and every bound below is several times what a run on the project's loaded
-//! 2-core machine showed (each says so). The tests take turns, so that one server and one client
+//! 2-core machine showed (each says so). The tests that replay a run start it in lockstep
+//! (`--lockstep`: a physics step per state sent), so that its physics keeps to the clock it
+//! reports on a loaded machine too; the client's answers still race the server's cycles. The tests take turns, so that one server and one client
 //! share the machine at a time.
 //!
 //! Needs franka-sim 1.1.7 in the Python named by `SPG_FRANKA_SIM_PYTHON` (default `python3`),
@@ -48,6 +50,16 @@ impl Server {
     /// A server whose scene has the table `table` (centre and size, m), if any, with the
     /// surface `surface` (stiffness N/m, damping N s/m; `None`: the engine contact).
     fn with_table(dir: &Path, table: Option<[f64; 6]>, surface: Option<[f64; 2]>) -> Server {
+        Server::with_args(dir, table, surface, &[])
+    }
+
+    /// A server as [`Server::with_table`] gives it, with more of `sim_server.py`'s arguments.
+    fn with_args(
+        dir: &Path,
+        table: Option<[f64; 6]>,
+        surface: Option<[f64; 2]>,
+        extra: &[&str],
+    ) -> Server {
         let python = std::env::var("SPG_FRANKA_SIM_PYTHON").unwrap_or_else(|_| "python3".into());
         let port = free_port();
         let contacts = dir.join(format!("contacts-{port}.csv"));
@@ -55,6 +67,7 @@ impl Server {
         cmd.arg(root().join("tests/franka/sim_server.py"))
             .args(["--port", &port.to_string(), "--contacts"])
             .arg(&contacts)
+            .args(extra)
             .stdout(Stdio::null())
             .stderr(Stdio::null());
         if let Some(table) = table {
@@ -164,7 +177,8 @@ fn tracking_rms(series: &BTreeMap<String, spg_record::Series>, stiffness: f64) -
 fn a_free_space_scene_runs_over_fci() {
     let _turn = one_at_a_time();
     let dir = temp_dir("franka-free");
-    let server = Server::start(&dir, false);
+    // In lockstep: the replay below compares the physics with the run's clock.
+    let server = Server::with_args(&dir, None, None, &["--lockstep"]);
     let out = dir.join("out");
     let o = drive(&[
         "scenes/fr3/waypoints.toml",
@@ -229,9 +243,9 @@ fn a_free_space_scene_runs_over_fci() {
     drop(server);
 
     // The run replayed open loop on the workbench's FR3: with the scene's `franka` preset (the
-    // drives franka-sim's model has) the joints follow the robot's within 0.16–0.31 mrad RMS
-    // (two runs: franka-sim runs in wall-clock time), with the ideal robot (no rotor inertia,
-    // no friction) 2.1–2.3 mrad: the replay sees the drives.
+    // drives franka-sim's model has) the joints follow the robot's within 0.13 mrad RMS
+    // (measured), with the ideal robot (no rotor inertia, no friction) 2.3 mrad: the replay sees
+    // the drives.
     let replay_rms = |scene: Option<&str>, folder: &str| {
         let folder = dir.join(folder);
         let mut args = vec!["replay", rrd.to_str().unwrap(), "--no-record", "--out"];
@@ -698,5 +712,59 @@ fn ctrl_c_ends_the_motion_keeps_the_outputs_and_exits_130() {
     ]);
     assert!(o.status.success(), "{}", text(&o));
     drop(server);
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
+/// The identification over FCI, against the other engine: franka-sim's FR3 written with drives
+/// the workbench does not know (`hidden_fr3_preset`: rotor inertia ×0.7, dry friction ×1.5 and
+/// ×0.6 on alternate joints), driven through the identification motion and identified from the
+/// stock `franka` preset. The server runs in lockstep (`sim_server.py --lockstep`: one physics
+/// step per state sent), the time franka-sim reports being then its physics' own, as a robot's
+/// is. The motion excites every joint at three speeds each way, so each joint's rotor inertia
+/// (the starts and stops) and dry friction (the lag at constant speed) are identifiable; the
+/// fit runs on the workbench's engine, whose joint friction and integrator are not MuJoCo's, so
+/// the bounds are the engines' difference, not the fit's round-off (the same engine recovers
+/// every number to 1e-4: `identify.rs`).
+/// The identification over FCI, against the other engine: franka-sim's FR3 written with drives
+/// the workbench does not know (`hidden_fr3_preset`: rotor inertia ×0.7, dry friction ×1.5 and
+/// ×0.6 on alternate joints), driven through the identification motion and identified from the
+/// stock `franka` preset. The server runs in lockstep (`sim_server.py --lockstep`: one physics
+/// step per state sent), the time franka-sim reports being then its physics' own, as a robot's
+/// is. The motion excites every joint at three speeds each way, so each joint's rotor inertia
+/// (the starts and stops) and dry friction (the lag at constant speed) are identifiable; the
+/// fit runs on the workbench's engine, whose joint friction and integrator are not MuJoCo's, so
+/// the bounds are the engines' difference, not the fit's round-off (the same engine recovers
+/// every number to 1e-4: `identify.rs`).
+#[test]
+#[ignore = "needs franka-sim 1.1.7 (SPG_FRANKA_SIM_PYTHON): cargo test --release --test franka_sim -- --ignored"]
+fn identify_recovers_a_hidden_fr3s_drives_over_fci() {
+    let _turn = one_at_a_time();
+    let dir = temp_dir("franka-identify");
+    let hidden = hidden_fr3_preset(&dir);
+    let server = Server::with_args(
+        &dir,
+        None,
+        None,
+        &["--preset", hidden.to_str().unwrap(), "--lockstep"],
+    );
+    let out = dir.join("out");
+    let o = drive(&[
+        "scenes/fr3/identify.toml",
+        "--robot",
+        &server.url(),
+        "--out",
+        out.to_str().unwrap(),
+        "--quiet",
+    ]);
+    drop(server);
+    assert!(o.status.success(), "{}", text(&o));
+    let s = summary(&out.join("identify.summary.json"));
+    assert_eq!(s["fallbacks"], 0, "{s}");
+    // Measured in two runs: rotor inertia within 7.6-7.8 % (joint 7, the lightest drive; the
+    // others within 2 %), dry friction within 1.4 %; the replay's joint RMS 0.58 mrad on the
+    // stock preset, 0.054-0.061 mrad identified (9.4-10.8× less).
+    let rrd = out.join("identify.rrd");
+    identify_hidden_fr3(&dir, &rrd, "scenes/fr3/identify.toml", "armature,coulomb")
+        .assert_within((0.15, 0.0), (0.05, 0.0));
     std::fs::remove_dir_all(&dir).unwrap();
 }

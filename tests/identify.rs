@@ -12,52 +12,6 @@ use std::path::Path;
 
 use common::*;
 
-const ARMATURE: [f64; 7] = [
-    0.605721456,
-    0.605721456,
-    0.462474144,
-    0.462474144,
-    0.205544064,
-    0.205544064,
-    0.205544064,
-];
-const COULOMB: [f64; 7] = [0.273, 0.436, 0.320, 0.640, 0.420, 0.152, 0.282];
-const COULOMB_FACTOR: [f64; 7] = [1.5, 0.6, 1.5, 0.6, 1.5, 0.6, 1.5];
-const ARMATURE_FACTOR: f64 = 0.7;
-
-/// The hidden robot's preset file (the franka preset's keys, its drives perturbed).
-fn hidden_preset(dir: &Path) -> std::path::PathBuf {
-    let text = std::fs::read_to_string(root().join("assets/ifc/franka.toml")).unwrap();
-    let list = |v: Vec<f64>| {
-        let items: Vec<String> = v.iter().map(|x| format!("{x:?}")).collect();
-        format!("[{}]", items.join(", "))
-    };
-    let armature = list(ARMATURE.iter().map(|a| a * ARMATURE_FACTOR).collect());
-    let coulomb = list(
-        COULOMB
-            .iter()
-            .zip(COULOMB_FACTOR)
-            .map(|(c, f)| c * f)
-            .collect(),
-    );
-    let text: String = text
-        .lines()
-        .map(|l| {
-            if l.starts_with("armature =") {
-                format!("armature = {armature}")
-            } else if l.starts_with("coulomb =") {
-                format!("coulomb = {coulomb}")
-            } else {
-                l.to_string()
-            }
-        })
-        .collect::<Vec<_>>()
-        .join("\n");
-    let path = dir.join("hidden_fr3.toml");
-    std::fs::write(&path, text).unwrap();
-    path
-}
-
 /// The identification scene on the preset `preset` (a file path), written into `dir`.
 fn scene_on(dir: &Path, name: &str, preset: &Path) -> String {
     let text = scene_text("fr3/identify.toml").edit(
@@ -97,14 +51,19 @@ fn replay_rms(dir: &Path, rrd: &Path, scene: &str) -> f64 {
     c["q_rms"].as_f64().unwrap()
 }
 
-#[test]
-fn the_hidden_robots_drives_are_recovered_and_its_replay_follows_it() {
-    let dir = temp_dir("identify-hidden");
-    let hidden = scene_on(&dir, "hidden.toml", &hidden_preset(&dir));
+/// Runs the identification scene on the preset file `preset` in simulation (`dir/<name>.toml`),
+/// then `spg identify --self-check --params PARAMS` on its recording from the stock `franka`
+/// preset, writing `dir/fitted.toml`. Returns the recording and what `spg identify` printed.
+fn run_and_identify(
+    dir: &Path,
+    name: &str,
+    preset: &Path,
+    params: &str,
+) -> (std::path::PathBuf, String) {
+    let hidden = scene_on(dir, &format!("{name}.toml"), preset);
     let o = spg(&["run", &hidden, "--out", dir.to_str().unwrap(), "--quiet"]);
     assert!(o.status.success(), "{}", stderr(&o));
-    let rrd = dir.join("hidden.rrd");
-    let fitted = dir.join("fitted.toml");
+    let rrd = dir.join(format!("{name}.rrd"));
     let o = spg(&[
         "identify",
         rrd.to_str().unwrap(),
@@ -112,13 +71,22 @@ fn the_hidden_robots_drives_are_recovered_and_its_replay_follows_it() {
         "--scene",
         "scenes/fr3/identify.toml",
         "--params",
-        "armature,coulomb",
+        params,
         "--out",
-        fitted.to_str().unwrap(),
+        dir.join("fitted.toml").to_str().unwrap(),
     ]);
     assert!(o.status.success(), "{}", stderr(&o));
     let printed = String::from_utf8_lossy(&o.stdout).into_owned();
     eprintln!("{printed}");
+    (rrd, printed)
+}
+
+#[test]
+fn the_hidden_robots_drives_are_recovered_and_its_replay_follows_it() {
+    let dir = temp_dir("identify-hidden");
+    let hidden = hidden_fr3_preset(&dir);
+    let (rrd, printed) = run_and_identify(&dir, "hidden", &hidden, "armature,coulomb");
+    let fitted = dir.join("fitted.toml");
     assert!(printed.contains("from the 'franka' preset"), "{printed}");
     // The preset file as a scene reads it.
     let identified = scene_on(&dir, "identified.toml", &fitted);
@@ -177,7 +145,7 @@ fn the_hidden_robots_drives_are_recovered_and_its_replay_follows_it() {
 #[test]
 fn a_fit_that_does_not_converge_says_so_and_writes_nothing() {
     let dir = temp_dir("identify-refused");
-    let hidden = scene_on(&dir, "hidden.toml", &hidden_preset(&dir));
+    let hidden = scene_on(&dir, "hidden.toml", &hidden_fr3_preset(&dir));
     let o = spg(&[
         "run",
         &hidden,
@@ -221,6 +189,24 @@ fn a_fit_that_does_not_converge_says_so_and_writes_nothing() {
     assert!(e.contains("a run of the simulation"), "{e}");
     let e = stderr(&identify(&["--self-check", "--params", "armature,payload"]));
     assert!(e.contains("params: no parameter 'payload'"), "{e}");
+    // A latency on a robot without a controller of its own (the ideal robot's implicit law).
+    let ideal = write_scene(
+        &dir,
+        "ideal.toml",
+        &with_preset(&scene_text("fr3/identify.toml"), "ideal"),
+    );
+    let e = stderr(&spg(&[
+        "identify",
+        rrd_arg,
+        "--self-check",
+        "--scene",
+        &ideal,
+        "--params",
+        "latency",
+        "--out",
+        out.to_str().unwrap(),
+    ]));
+    assert!(e.contains("latency:") && e.contains("implicit"), "{e}");
     // Recordings of other robots together.
     let o = spg(&[
         "run",
@@ -246,5 +232,36 @@ fn a_fit_that_does_not_converge_says_so_and_writes_nothing() {
         std::fs::read_to_string(&out).unwrap(),
         "# an earlier preset\n"
     );
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
+/// The controller's set-point latency, fitted by profile: a robot whose set-points reach its
+/// controller 2 ms late (the `franka` preset otherwise), identified from the stock preset (no
+/// latency). On the same engine the profile finds it exactly: the replay at 2 ms is the run, to
+/// round-off.
+#[test]
+fn a_hidden_set_point_latency_is_found_by_its_profile() {
+    let dir = temp_dir("identify-latency");
+    let text = std::fs::read_to_string(root().join("assets/ifc/franka.toml")).unwrap();
+    let late = dir.join("late_fr3.toml");
+    std::fs::write(
+        &late,
+        text.edit("setpoint_latency = 0.0", "setpoint_latency = 0.002"),
+    )
+    .unwrap();
+    let (rrd, printed) = run_and_identify(&dir, "late", &late, "latency");
+    let fitted = dir.join("fitted.toml");
+    assert!(printed.contains("set-point latency 2.0 ms"), "{printed}");
+    let identified = scene_on(&dir, "identified.toml", &fitted);
+    let scene = spg_workbench::scene::Scene::load(&identified).unwrap();
+    match &scene.sim.ifc.law {
+        spg_sim::Law::Discrete(l) => assert_eq!(l.setpoint_latency, 0.002),
+        other => panic!("the identified law is {other:?}"),
+    }
+    let text = std::fs::read_to_string(&fitted).unwrap();
+    assert!(text.contains("by profile"), "{text}");
+    // Round-off only (measured 3e-17 rad).
+    let rms = replay_rms(&dir, &rrd, &identified);
+    assert!(rms < 1e-12, "{rms} rad");
     std::fs::remove_dir_all(&dir).unwrap();
 }

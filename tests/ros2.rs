@@ -909,3 +909,65 @@ fn late_joint_states_are_counted_and_too_many_in_a_row_stop_the_run_keeping_the_
     );
     std::fs::remove_dir_all(&dir).unwrap();
 }
+
+/// The identification over ROS 2: the peer's FR3 written with drives the workbench does not know
+/// (`hidden_fr3_preset`, as over FCI in `franka_sim.rs`), driven through the identification
+/// motion and identified from the `franka` preset's drives, the set-point latency with them. The
+/// peer's clock is its physics' (its states are stamped with its simulated time), and its
+/// controller is not the FCI's: it computes its law at every 1 ms physics step from that step's
+/// state and the last set-point received (no delay, no torque rate limit), as the scene's
+/// preset says (`delay_cycles = 0`, `torque_rate_limit = 0`, as a user's scene for their robot
+/// would); a set-point reaches it after the DDS round trip and its loop's next step, a latency
+/// the scene does not know (`setpoint_latency = 0`) and the fit finds by its profile. The
+/// latency varies from one set-point to the next: the bounds are that, not the fit's.
+#[test]
+#[ignore = "needs cyclonedds, mujoco (SPG_ROS2_PYTHON): cargo test --release --test ros2 -- --ignored"]
+fn identify_recovers_a_hidden_fr3s_drives_over_ros2() {
+    let _turn = one_at_a_time();
+    let dir = temp_dir("ros2-identify");
+    let hidden = hidden_fr3_preset(&dir);
+    let law = std::fs::read_to_string(root().join("assets/ifc/franka.toml"))
+        .unwrap()
+        .lines()
+        .map(|l| match l.split(" =").next().unwrap() {
+            "delay_cycles" => "delay_cycles = 0".to_string(),
+            "torque_rate_limit" => "torque_rate_limit = 0.0".to_string(),
+            _ => l.to_string(),
+        })
+        .collect::<Vec<_>>()
+        .join("\n");
+    let preset = dir.join("ros2_peer.toml");
+    std::fs::write(&preset, law).unwrap();
+    let scene = write_scene(
+        &dir,
+        "identify.toml",
+        &scene_text("fr3/identify.toml").edit(
+            "preset = \"franka\"",
+            &format!("preset = \"{}\"", preset.display()),
+        ),
+    );
+    let peer = Peer::start(&dir, 21, false, &["--preset", hidden.to_str().unwrap()]);
+    let out = dir.join("out");
+    let o = drive_peer(&scene, &peer.url(""), &out, &["--quiet"]);
+    drop(peer);
+    assert!(o.status.success(), "{}", text(&o));
+    let s = summary(&out.join("identify.summary.json"));
+    assert_eq!(s["fallbacks"], 0, "{s}");
+    // Measured in two runs: latency 1 ms in both (the profiles 0.28, 0.11, 0.16, 0.36, 0.59
+    // mrad and 0.22, 0.058, 0.20, 0.42, 0.65 mrad at 0-4 ms); rotor inertia within 8.9 % and
+    // 7.3 %, dry friction within 8.9 % but for joint 6's, the smallest, in the run on the more
+    // loaded machine (+0.028 N m, 31 %), and within 5.8 %; the replay 6.6× and 11.6× closer.
+    let fit = identify_hidden_fr3(
+        &dir,
+        &out.join("identify.rrd"),
+        &scene,
+        "armature,coulomb,latency",
+    );
+    assert!(
+        (0.001..=0.002).contains(&fit.latency),
+        "set-point latency {} s",
+        fit.latency
+    );
+    fit.assert_within((0.2, 0.0), (0.2, 0.05));
+    std::fs::remove_dir_all(&dir).unwrap();
+}

@@ -416,3 +416,196 @@ pub fn touchdown_peak(times: &[f64], values: &[f64], width: f64) -> f64 {
         .map(|(sum, n)| sum / *n as f64)
         .fold(0.0, f64::max)
 }
+
+/// The `franka` preset's rotor inertia per joint (kg m²), `assets/ifc/franka.toml`.
+pub const ARMATURE: [f64; 7] = [
+    0.605721456,
+    0.605721456,
+    0.462474144,
+    0.462474144,
+    0.205544064,
+    0.205544064,
+    0.205544064,
+];
+/// Its dry friction per joint (N m).
+pub const COULOMB: [f64; 7] = [0.273, 0.436, 0.320, 0.640, 0.420, 0.152, 0.282];
+/// The hidden FR3's dry friction against the preset's, per joint.
+pub const COULOMB_FACTOR: [f64; 7] = [1.5, 0.6, 1.5, 0.6, 1.5, 0.6, 1.5];
+/// The hidden FR3's rotor inertia against the preset's.
+pub const ARMATURE_FACTOR: f64 = 0.7;
+
+/// A preset file of an FR3 whose drives the tests know and the workbench does not: the `franka`
+/// preset's keys, its rotor inertia ×0.7 and its dry friction ×1.5 on joints 1, 3, 5, 7 and ×0.6
+/// on 2, 4, 6 (`hidden_fr3.toml` in `dir`).
+pub fn hidden_fr3_preset(dir: &Path) -> std::path::PathBuf {
+    let text = std::fs::read_to_string(root().join("assets/ifc/franka.toml")).unwrap();
+    let list = |v: Vec<f64>| {
+        let items: Vec<String> = v.iter().map(|x| format!("{x:?}")).collect();
+        format!("[{}]", items.join(", "))
+    };
+    let armature = list(ARMATURE.iter().map(|a| a * ARMATURE_FACTOR).collect());
+    let coulomb = list(
+        COULOMB
+            .iter()
+            .zip(COULOMB_FACTOR)
+            .map(|(c, f)| c * f)
+            .collect(),
+    );
+    let text: String = text
+        .lines()
+        .map(|l| {
+            if l.starts_with("armature =") {
+                format!("armature = {armature}")
+            } else if l.starts_with("coulomb =") {
+                format!("coulomb = {coulomb}")
+            } else {
+                l.to_string()
+            }
+        })
+        .collect::<Vec<_>>()
+        .join("\n");
+    let path = dir.join("hidden_fr3.toml");
+    std::fs::write(&path, text).unwrap();
+    path
+}
+
+/// What [`identify_hidden_fr3`] found.
+pub struct HiddenFit {
+    /// Per joint, the identified rotor inertia and the hidden FR3's (kg m²).
+    pub armature: Vec<(f64, f64)>,
+    /// Per joint, the identified dry friction and the hidden FR3's (N m).
+    pub coulomb: Vec<(f64, f64)>,
+    /// The identified preset's set-point latency (s).
+    pub latency: f64,
+    /// The replay's joint RMS on the stock preset (rad).
+    pub stock_rms: f64,
+    /// The same on the identified preset (rad).
+    pub identified_rms: f64,
+}
+
+impl HiddenFit {
+    /// Asserts every identified value within `relative` of the hidden one, plus `absolute` (kg m²
+    /// for the rotor inertia, N m for the friction: the floor a small value is held to), and the
+    /// replay on the identified preset at least three times closer to the robot than on the stock.
+    pub fn assert_within(&self, armature: (f64, f64), coulomb: (f64, f64)) {
+        for (name, values, (relative, absolute)) in [
+            ("armature", &self.armature, armature),
+            ("coulomb", &self.coulomb, coulomb),
+        ] {
+            for (j, (fitted, hidden)) in values.iter().enumerate() {
+                assert!(
+                    (fitted - hidden).abs() <= relative * hidden + absolute,
+                    "joint {}: {name} {fitted} against {hidden}",
+                    j + 1
+                );
+            }
+        }
+        assert!(
+            self.identified_rms * 3.0 <= self.stock_rms,
+            "replay {} rad identified against {} rad on the stock preset",
+            self.identified_rms,
+            self.stock_rms
+        );
+    }
+}
+
+/// `spg identify --params PARAMS` (`armature,coulomb`, and `latency` if asked) on `rrd`, a
+/// robot's run of the identification motion on the hidden FR3 ([`hidden_fr3_preset`]), from the
+/// preset of `scene` (the run's scene: the identification scene, or a variant of it naming
+/// another law); then the run replayed on that preset and on the identified one. Prints what it
+/// found.
+pub fn identify_hidden_fr3(dir: &Path, rrd: &Path, scene: &str, params: &str) -> HiddenFit {
+    let text = |o: &Output| {
+        format!(
+            "{}{}",
+            String::from_utf8_lossy(&o.stdout),
+            String::from_utf8_lossy(&o.stderr)
+        )
+    };
+    let fitted = dir.join("fitted.toml");
+    let o = spg(&[
+        "identify",
+        rrd.to_str().unwrap(),
+        "--scene",
+        scene,
+        "--params",
+        params,
+        "--out",
+        fitted.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", text(&o));
+    eprintln!("{}", String::from_utf8_lossy(&o.stdout));
+    let stock = spg_workbench::scene::Scene::load(root().join(scene)).unwrap();
+    let preset = stock.file.robot.ifc.preset.clone().unwrap();
+    let identified = write_scene(
+        dir,
+        "identified.toml",
+        &std::fs::read_to_string(root().join(scene))
+            .unwrap()
+            .edit(
+                &format!("preset = \"{preset}\""),
+                &format!("preset = \"{}\"", fitted.display()),
+            )
+            .replace(
+                "urdf = \"../../assets/fr3/fr3.urdf\"",
+                &format!(
+                    "urdf = \"{}\"",
+                    root().join("assets/fr3/fr3.urdf").display()
+                ),
+            ),
+    );
+    let ifc = spg_workbench::scene::Scene::load(&identified)
+        .unwrap()
+        .sim
+        .ifc;
+    let latency = match &ifc.law {
+        spg_sim::Law::Discrete(l) => l.setpoint_latency,
+        spg_sim::Law::Implicit => 0.0,
+    };
+    let pairs = |fitted: &[f64], hidden: &dyn Fn(usize) -> f64| -> Vec<(f64, f64)> {
+        (0..7).map(|j| (fitted[j], hidden(j))).collect()
+    };
+    let armature = pairs(&ifc.armature, &|j| ARMATURE[j] * ARMATURE_FACTOR);
+    let coulomb = pairs(&ifc.coulomb, &|j| COULOMB[j] * COULOMB_FACTOR[j]);
+    for j in 0..7 {
+        let ((a, a_true), (c, c_true)) = (armature[j], coulomb[j]);
+        eprintln!(
+            "joint {}: armature {a:.4} against {a_true:.4} ({:+.1} %), coulomb {c:.4} against \
+             {c_true:.4} ({:+.1} %)",
+            j + 1,
+            100.0 * (a / a_true - 1.0),
+            100.0 * (c / c_true - 1.0)
+        );
+    }
+    let replay_rms = |scene: &str, folder: &str| {
+        let folder = dir.join(folder);
+        let o = spg(&[
+            "replay",
+            rrd.to_str().unwrap(),
+            "--no-record",
+            "--scene",
+            scene,
+            "--out",
+            folder.to_str().unwrap(),
+        ]);
+        assert!(o.status.success(), "{}", text(&o));
+        let name = Path::new(scene).file_stem().unwrap().to_string_lossy();
+        let path = folder.join(format!("{name}.replay.json"));
+        let c: serde_json::Value =
+            serde_json::from_str(&std::fs::read_to_string(path).unwrap()).unwrap();
+        c["q_rms"].as_f64().unwrap()
+    };
+    let fit = HiddenFit {
+        armature,
+        coulomb,
+        latency,
+        stock_rms: replay_rms(scene, "replay_stock"),
+        identified_rms: replay_rms(&identified, "replay_identified"),
+    };
+    eprintln!(
+        "replay q RMS {:.4} mrad on the stock preset, {:.4} mrad identified",
+        1e3 * fit.stock_rms,
+        1e3 * fit.identified_rms
+    );
+    fit
+}

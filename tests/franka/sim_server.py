@@ -8,7 +8,21 @@ contact force the robot exerts on the table — MuJoCo's own, read on the physic
 every step (franka-sim reports no external wrench) — to a CSV: `time,fx,fy,fz` (s, N, base
 axes). Runs in wall-clock real time until SIGTERM or SIGINT.
 
+`--lockstep` ties the physics to the robot's clock: one physics step per state sent. franka-sim
+paces its physics to the wall clock on a thread of its own (dropping the steps it misses when
+it falls behind), while the clock it reports over FCI counts the states its state thread
+sends, nominally one per millisecond: on a loaded machine either falls behind the wall clock on
+its own, and the physics' time parts from the time the client sees, which a real robot's does
+not. Measured on a loaded 2-core machine: the state thread sent 0.78 states per millisecond
+and the physics ran 6.6 s ahead of the reported clock after 22.9 s of it; in lockstep 2 ms at
+most. In lockstep the state thread takes franka-sim's own physics iteration (publish the state,
+apply the latest torque, step) just before each state goes out, once the client's answer to
+the previous state is in (franka-sim's drain gate waits for it): the torque for the state of
+cycle k acts from cycle k + 1, as in the free-running server when the answer is in time, and a
+state's time is its physics' time however slow the machine.
+
 Usage: sim_server.py --port N --contacts FILE.csv [--table X Y Z SX SY SZ] [--friction MU]
+                     [--surface K C] [--preset FILE] [--lockstep]
 """
 
 import argparse
@@ -30,6 +44,9 @@ def main():
     parser.add_argument("--friction", type=float, default=0.3)
     parser.add_argument("--surface", type=float, nargs=2, metavar=("K", "C"))
     parser.add_argument("--preset", help="the arm's drives: a preset file (default: franka)")
+    parser.add_argument(
+        "--lockstep", action="store_true", help="one physics step per state sent (see above)"
+    )
     args = parser.parse_args()
 
     work = tempfile.mkdtemp(prefix="spg-franka-sim-")
@@ -73,6 +90,8 @@ def main():
         log.write(f"{data.time:.6f},{total[0]:.6f},{total[1]:.6f},{total[2]:.6f}\n")
 
     mujoco_franka_sim.MujocoFrankaSim._read_and_publish_state = publish_and_log
+    if args.lockstep:
+        lock_physics_to_states(mujoco, mujoco_franka_sim)
 
     server = FrankaSimServer(
         host="127.0.0.1",
@@ -94,6 +113,39 @@ def main():
             server.stop()
         finally:
             log.close()
+
+
+def lock_physics_to_states(mujoco, mujoco_franka_sim):
+    """One physics step per state sent, taken by the state thread just before the send."""
+    import time
+
+    from franka_sim import franka_sim_server
+
+    def idle(self):
+        # The physics loop's thread only waits: the state thread steps the model.
+        while self.running:
+            time.sleep(0.01)
+
+    mujoco_franka_sim.MujocoFrankaSim.run_simulation = idle
+
+    server_class = franka_sim_server.FrankaSimServer
+    account = server_class._account_for_communication_cycle
+
+    def step_then_account(self):
+        sim = self.physics_sim
+        # franka-sim's physics iteration: publish the state, apply the latest torque, step.
+        sim._read_and_publish_state()
+        sim._apply_control()
+        mujoco.mj_step(sim.model, sim.data)
+        state = sim.get_robot_state()
+        self.robot_state.state.update(
+            {f: v for f, v in state.items() if f not in self._server_owned_state_fields}
+        )
+        self._publish_commanded_pose(state)
+        self._publish_elbow(state)
+        account(self)
+
+    server_class._account_for_communication_cycle = step_then_account
 
 
 if __name__ == "__main__":

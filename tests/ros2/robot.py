@@ -2,7 +2,8 @@
 """A simulated ROS 2 robot for the workbench's tests, speaking only DDS (Eclipse Cyclone DDS,
 `cyclonedds` from PyPI) with ROS 2's names and types — no code of the workbench on its side.
 
-The workbench's FR3 in MuJoCo (`assets/fr3/fr3_mjcf.py`, optionally with a table), gravity
+The workbench's FR3 in MuJoCo (`assets/fr3/fr3_mjcf.py`, optionally with a table, its drives
+the `franka` preset's or, with `--preset FILE`, a preset file's), gravity
 compensated, as a ros2_control robot with a joint-impedance controller would be: it publishes
 `sensor_msgs/JointState` on `joint_states` at `--rate` Hz (stamped with its simulated time), and
 applies the last `std_msgs/Float64MultiArray` set-point received on `--command` through
@@ -23,7 +24,7 @@ the stamp of S (a clock that stopped). `--view-log FILE` logs what the SPG's vie
 `topic,values…` per message.
 
 Usage: robot.py [--domain D] [--namespace NS] [--rate HZ] [--q0 Q1,…,Q7] [--table X Y Z SX SY SZ
-       [--friction MU] [--surface K C]] [--contacts FILE] [--commands FILE] [faults]
+       [--friction MU] [--surface K C]] [--preset FILE] [--contacts FILE] [--commands FILE] [faults]
 """
 
 import argparse
@@ -61,7 +62,7 @@ def urdf_joints():
     return [j.get("name") for j in joints], np.array([float(j.find("limit").get("effort")) for j in joints])
 
 
-def model(table, friction, surface=None):
+def model(table, friction, surface=None, preset=None):
     work = tempfile.mkdtemp(prefix="spg-ros2-robot-")
     path = os.path.join(work, "fr3.xml")
     cmd = [sys.executable, os.path.join(ROOT, "assets", "fr3", "fr3_mjcf.py"), path]
@@ -69,6 +70,8 @@ def model(table, friction, surface=None):
         cmd += ["--table", *map(str, table), "--friction", str(friction)]
         if surface:
             cmd += ["--surface", *map(str, surface)]
+    if preset:
+        cmd += ["--preset", preset]
     subprocess.run(cmd, check=True)
     spec = mujoco.MjSpec.from_file(path)
     for body in spec.bodies:
@@ -90,6 +93,7 @@ def main():
     p.add_argument("--friction", type=float, default=0.3)
     p.add_argument("--surface", type=float, nargs=2, metavar=("K", "C"),
                    help="the table's stiffness (N/m) and damping (N s/m); default: the engine contact")
+    p.add_argument("--preset", help="the arm's drives: a preset file (default: franka)")
     p.add_argument("--contacts")
     p.add_argument("--commands")
     p.add_argument("--order", choices=["urdf", "reversed"], default="urdf")
@@ -113,7 +117,7 @@ def main():
         published[names.index(old)] = new
     order = list(range(len(names)))[::-1] if args.order == "reversed" else list(range(len(names)))
 
-    m = model(args.table, args.friction, args.surface)
+    m = model(args.table, args.friction, args.surface, args.preset)
     d = mujoco.MjData(m)
     n = len(names)
     assert m.nv == n, (m.nv, n)

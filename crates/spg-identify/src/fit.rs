@@ -6,6 +6,7 @@ use std::sync::atomic::{AtomicUsize, Ordering};
 
 use levenberg_marquardt::{LeastSquaresProblem, LevenbergMarquardt};
 use nalgebra_lm::{DMatrix, DVector, Dyn, Owned};
+use spg_sim::SimConfig;
 use spg_workbench::replay::{Mode, RobotRecord, simulate};
 use spg_workbench::scene::Scene;
 
@@ -52,11 +53,45 @@ fn softplus_inverse(p: f64) -> f64 {
 /// The residuals at one point, or why they could not be computed.
 type Residuals = Result<Vec<f64>, IdentifyError>;
 
+/// The residuals `q_sim − q_robot` of every recorded step and joint, all recordings one after
+/// the other, with the simulated robot `sim`.
+fn residuals(scene: &Scene, sim: &SimConfig, records: &[RobotRecord]) -> Residuals {
+    let mut out = Vec::new();
+    for record in records {
+        let trace = simulate(scene, sim.clone(), record, Mode::OpenLoop)?;
+        if trace.q.len() != record.len() {
+            return Err(IdentifyError::Recordings {
+                file: record.recording.clone(),
+                reason: format!(
+                    "the replay covered {} of its {} steps",
+                    trace.q.len(),
+                    record.len()
+                ),
+            });
+        }
+        for (sim_q, robot_q) in trace.q.iter().zip(&record.q) {
+            out.extend(sim_q.iter().zip(robot_q).map(|(a, b)| a - b));
+        }
+    }
+    Ok(out)
+}
+
+/// The replays' joint position RMS over every recorded step and joint with `sim` (rad).
+pub(crate) fn replay_rms(
+    scene: &Scene,
+    sim: &SimConfig,
+    records: &[RobotRecord],
+) -> Result<f64, IdentifyError> {
+    Ok(rms(&residuals(scene, sim, records)?))
+}
+
 /// The least-squares problem: the parameters `p` (physical units, kept in their bounds), the
 /// residuals `q_sim − q_robot` of every recorded step and joint, all recordings one after the
 /// other.
 struct Problem<'a> {
     scene: &'a Scene,
+    /// The simulated robot the parameters are set in (the scene's, or a variant of it).
+    base: &'a SimConfig,
     records: &'a [RobotRecord],
     slots: Vec<Slot>,
     /// LM's coordinates of the parameters (softplus).
@@ -87,7 +122,7 @@ impl Problem<'_> {
     fn residuals_at(&self, p: &[f64]) -> Result<Vec<f64>, IdentifyError> {
         let p = self.clamp(p);
         let n = self.scene.model.dof();
-        let mut sim = self.scene.sim.clone();
+        let mut sim = self.base.clone();
         for parameter in Parameter::ALL {
             let mut values = parameter.values(&sim.ifc, n);
             let mut touched = false;
@@ -101,23 +136,7 @@ impl Problem<'_> {
                 parameter.set(&mut sim.ifc, values);
             }
         }
-        let mut out = Vec::new();
-        for record in self.records {
-            let trace = simulate(self.scene, sim.clone(), record, Mode::OpenLoop)?;
-            if trace.q.len() != record.len() {
-                return Err(IdentifyError::Recordings {
-                    file: record.recording.clone(),
-                    reason: format!(
-                        "the replay covered {} of its {} steps",
-                        trace.q.len(),
-                        record.len()
-                    ),
-                });
-            }
-            for (sim_q, robot_q) in trace.q.iter().zip(&record.q) {
-                out.extend(sim_q.iter().zip(robot_q).map(|(a, b)| a - b));
-            }
-        }
+        let out = residuals(self.scene, &sim, self.records)?;
         self.replays.fetch_add(1, Ordering::Relaxed);
         Ok(out)
     }
@@ -269,9 +288,11 @@ fn rms(r: &[f64]) -> f64 {
     (r.iter().map(|x| x * x).sum::<f64>() / r.len().max(1) as f64).sqrt()
 }
 
-/// Fits the parameters; see the crate's documentation.
+/// Fits the parameters of `sim` (the scene's simulated robot, or a variant of it), from its
+/// values; see the crate's documentation.
 pub(crate) fn fit(
     scene: &Scene,
+    sim: &SimConfig,
     records: &[RobotRecord],
     options: &Options,
 ) -> Result<Fitted, IdentifyError> {
@@ -279,7 +300,7 @@ pub(crate) fn fit(
     let mut slots = Vec::new();
     let mut start = Vec::new();
     for parameter in &options.params {
-        let stock = parameter.values(&scene.sim.ifc, n);
+        let stock = parameter.values(&sim.ifc, n);
         for (joint, value) in stock.into_iter().enumerate() {
             slots.push(Slot {
                 parameter: *parameter,
@@ -295,6 +316,7 @@ pub(crate) fn fit(
     };
     let problem = Problem {
         scene,
+        base: sim,
         records,
         slots: slots.clone(),
         // A parameter the preset has at zero starts a little above it (softplus is never 0).

@@ -14,6 +14,14 @@
 //! forward differences of whole replays run in parallel. Bounds are kept by clamping: each
 //! parameter lies in `[0, upper]` ([`Parameter::upper`]).
 //!
+//! The controller's set-point latency (`latency`: the time from the SPG's command to the
+//! controller's using it, `setpoint_latency` of a discrete law) is fitted by profile, not by LM:
+//! the set-point arrives on a physics step, so the replay is a step function of it and has no
+//! derivative to follow. Each of `0, 1, …,` [`LATENCY_STEPS`] physics steps is tried with a fit
+//! of the other parameters at it, and the latency whose fit leaves the smallest RMS is kept
+//! (its profile is reported, each latency's RMS). A latency is what a fit of friction alone
+//! would otherwise absorb: both make the joints lag the set-point.
+//!
 //! The uncertainty of each parameter is the fit's: `σ² (JᵀJ)⁻¹` at the optimum, σ² the
 //! residuals' mean square — optimistic where the residuals are correlated in time (they are:
 //! it is a lower bound), and infinite where the motion does not excite the parameter (a joint
@@ -75,8 +83,8 @@ impl Parameter {
             .ok_or_else(|| IdentifyError::Options {
                 field: "params".into(),
                 reason: format!(
-                    "no parameter '{name}' (there are: armature, coulomb, viscous; the \
-                     controller's delay and a payload are not fitted yet)"
+                    "no parameter '{name}' (there are: armature, coulomb, viscous, and latency, \
+                     the controller's set-point latency; a payload is not fitted yet)"
                 ),
             })
     }
@@ -117,11 +125,17 @@ impl Parameter {
     }
 }
 
+/// The set-point latencies a latency profile tries: 0 to this many physics steps.
+pub const LATENCY_STEPS: usize = 4;
+
 /// What [`identify`] fits and how hard it tries.
 #[derive(Clone, Debug)]
 pub struct Options {
     /// The parameters fitted (each for every joint).
     pub params: Vec<Parameter>,
+    /// Whether the controller's set-point latency is fitted too (by profile: see the crate's
+    /// documentation).
+    pub latency: bool,
     /// Largest number of Levenberg–Marquardt iterations (each a Jacobian: one replay per
     /// parameter).
     pub max_iterations: usize,
@@ -133,9 +147,59 @@ impl Default for Options {
     fn default() -> Options {
         Options {
             params: Parameter::ALL.to_vec(),
+            latency: false,
             max_iterations: 20,
             threads: 0,
         }
+    }
+}
+
+impl Options {
+    /// The options fitting what `names` names (`armature`, `coulomb`, `viscous`, `latency`), the
+    /// others at their defaults.
+    pub fn fitting<S: AsRef<str>>(names: &[S]) -> Result<Options, IdentifyError> {
+        let mut options = Options {
+            params: Vec::new(),
+            ..Options::default()
+        };
+        for name in names {
+            match name.as_ref().trim() {
+                "latency" => options.latency = true,
+                other => {
+                    let p = Parameter::parse(other)?;
+                    if !options.params.contains(&p) {
+                        options.params.push(p);
+                    }
+                }
+            }
+        }
+        Ok(options)
+    }
+}
+
+/// The set-point latency's profile: each latency tried and the RMS its fit left.
+#[derive(Clone, Debug, Serialize)]
+pub struct LatencyProfile {
+    /// The scene's preset's latency (s).
+    pub stock: f64,
+    /// The latencies tried (s).
+    pub latencies: Vec<f64>,
+    /// The replays' joint RMS each one's fit left (rad; NaN where that fit did not converge).
+    pub rms: Vec<f64>,
+    /// The latency kept: the smallest RMS (s).
+    pub value: f64,
+}
+
+impl LatencyProfile {
+    /// Each latency tried with its RMS (`0.0 ms: 0.2838 mrad, 1.0 ms: …`).
+    pub fn tried(&self) -> String {
+        let tried: Vec<String> = self
+            .latencies
+            .iter()
+            .zip(&self.rms)
+            .map(|(t, r)| format!("{:.1} ms: {:.4} mrad", t * 1e3, r * 1e3))
+            .collect();
+        tried.join(", ")
     }
 }
 
@@ -190,6 +254,8 @@ pub struct Identification {
     pub joints: Vec<String>,
     /// Every fitted parameter.
     pub estimates: Vec<Estimate>,
+    /// The set-point latency's profile, when it was fitted.
+    pub latency: Option<LatencyProfile>,
     /// The replays' joint position RMS over every recorded step and joint with the stock
     /// preset (rad).
     pub rms_before: f64,
@@ -244,12 +310,24 @@ impl Identification {
                 }
             );
         }
+        if let Some(l) = &self.latency {
+            let _ = writeln!(
+                out,
+                "  set-point latency {:.1} ms (stock {:.1} ms; tried {})",
+                l.value * 1e3,
+                l.stock * 1e3,
+                l.tried()
+            );
+        }
+        let less = match self.improvement() {
+            f if f > 1e6 => "the replay exact to round-off".to_string(),
+            f => format!("{f:.1}× less"),
+        };
         let _ = writeln!(
             out,
-            "  replay joint RMS {:.4} mrad with the stock preset, {:.4} mrad fitted ({:.1}× less)",
+            "  replay joint RMS {:.4} mrad with the stock preset, {:.4} mrad fitted ({less})",
             self.rms_before * 1e3,
             self.rms_after * 1e3,
-            self.improvement()
         );
         out
     }
@@ -298,7 +376,7 @@ pub fn identify(
             reason: "give at least one recording".into(),
         });
     };
-    if options.params.is_empty() {
+    if options.params.is_empty() && !options.latency {
         return Err(IdentifyError::Options {
             field: "params".into(),
             reason: "give at least one parameter".into(),
@@ -316,9 +394,18 @@ pub fn identify(
             });
         }
     }
-    let fitted = fit::fit(scene, records, options)?;
+    let (fitted, sim, latency) = if options.latency {
+        let (fitted, sim, profile) = latency_profile(scene, records, options)?;
+        (fitted, sim, Some(profile))
+    } else {
+        (
+            fit::fit(scene, &scene.sim, records, options)?,
+            scene.sim.clone(),
+            None,
+        )
+    };
     let n = scene.model.dof();
-    let mut ifc = scene.sim.ifc.clone();
+    let mut ifc = sim.ifc;
     for p in &options.params {
         let values = (0..n)
             .map(|j| {
@@ -347,10 +434,106 @@ pub fn identify(
         robots: records.iter().map(|r| r.robot.clone()).collect(),
         joints: first.joints.clone(),
         estimates: fitted.estimates,
+        latency,
         rms_before: fitted.rms_before,
         rms_after: fitted.rms_after,
         replays: fitted.replays,
         termination: fitted.termination,
         ifc,
     })
+}
+
+/// The set-point latency by profile: the other parameters fitted at each of `0 …`
+/// [`LATENCY_STEPS`] physics steps of latency (or, when there are none, the replay at each),
+/// and the latency whose fit leaves the smallest RMS kept. Returns its fit, the simulated robot
+/// with that latency, and the profile. A latency whose fit does not converge counts as not
+/// fitting (NaN in the profile); when none does, nor does the whole.
+fn latency_profile(
+    scene: &Scene,
+    records: &[RobotRecord],
+    options: &Options,
+) -> Result<(fit::Fitted, spg_sim::SimConfig, LatencyProfile), IdentifyError> {
+    let spg_sim::Law::Discrete(law) = &scene.sim.ifc.law else {
+        return Err(IdentifyError::Options {
+            field: "params".into(),
+            reason: format!(
+                "latency: {}'s robot applies its set-points at once (law = \"implicit\", the \
+                 ideal robot): a latency needs a controller of its own (law = \"discrete\")",
+                scene.path.display()
+            ),
+        });
+    };
+    let stock = law.setpoint_latency;
+    let rms_before = fit::replay_rms(scene, &scene.sim, records)?;
+    let latencies: Vec<f64> = (0..=LATENCY_STEPS)
+        .map(|k| k as f64 * scene.sim.dt)
+        .collect();
+    let mut rms = Vec::new();
+    let mut best: Option<(fit::Fitted, spg_sim::SimConfig)> = None;
+    let mut replays = 1;
+    let mut last_refusal = None;
+    for &latency in &latencies {
+        let mut sim = scene.sim.clone();
+        if let spg_sim::Law::Discrete(l) = &mut sim.ifc.law {
+            l.setpoint_latency = latency;
+        }
+        let fitted = if options.params.is_empty() {
+            let r = fit::replay_rms(scene, &sim, records)?;
+            Ok(fit::Fitted {
+                estimates: Vec::new(),
+                rms_before,
+                rms_after: r,
+                replays: 1,
+                termination: "the replay at each latency".into(),
+            })
+        } else {
+            fit::fit(scene, &sim, records, options)
+        };
+        match fitted {
+            Ok(f) => {
+                replays += f.replays;
+                rms.push(f.rms_after);
+                if best.as_ref().is_none_or(|(b, _)| f.rms_after < b.rms_after) {
+                    best = Some((f, sim));
+                }
+            }
+            Err(IdentifyError::NotConverged { reason }) => {
+                rms.push(f64::NAN);
+                last_refusal = Some(reason);
+            }
+            Err(e) => return Err(e),
+        }
+    }
+    let Some((mut fitted, sim)) = best else {
+        return Err(IdentifyError::NotConverged {
+            reason: format!(
+                "at no latency from 0 to {:.1} ms: {}",
+                latencies.last().copied().unwrap_or(0.0) * 1e3,
+                last_refusal.unwrap_or_default()
+            ),
+        });
+    };
+    let value = match &sim.ifc.law {
+        spg_sim::Law::Discrete(l) => l.setpoint_latency,
+        spg_sim::Law::Implicit => 0.0,
+    };
+    // The whole's before is the stock preset's, latency included.
+    fitted.rms_before = rms_before;
+    fitted.replays = replays;
+    if fitted.rms_after.partial_cmp(&rms_before) != Some(std::cmp::Ordering::Less) {
+        return Err(IdentifyError::NotConverged {
+            reason: format!(
+                "no latency improved the replay (RMS {:.4} mrad at best, {:.4} mrad before)",
+                fitted.rms_after * 1e3,
+                rms_before * 1e3
+            ),
+        });
+    }
+    let profile = LatencyProfile {
+        stock,
+        latencies,
+        rms,
+        value,
+    };
+    Ok((fitted, sim, profile))
 }

@@ -50,6 +50,15 @@ pub fn text(id: &Identification) -> String {
             }
         );
     }
+    if let Some(l) = &id.latency {
+        let _ = writeln!(
+            out,
+            "#   setpoint_latency: {:.6} s by profile (stock {:.6} s; the RMS at each: {})",
+            l.value,
+            l.stock,
+            l.tried()
+        );
+    }
     out.push_str(&keys(&id.ifc));
     out
 }

@@ -6,7 +6,7 @@ use std::path::PathBuf;
 use numpy::PyArray1;
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
-use spg_identify::{IdentifyError, Options, Parameter};
+use spg_identify::{IdentifyError, Options};
 use spg_workbench::replay::{ReplayError, RobotRecord};
 
 use crate::convert::to_python;
@@ -19,12 +19,14 @@ fn error(e: IdentifyError) -> PyErr {
     }
 }
 
-/// Fits the drives (`params`: any of `"armature"`, `"coulomb"`, `"viscous"`; all by default)
+/// Fits the drives (`params`: any of `"armature"`, `"coulomb"`, `"viscous"`; all by default;
+/// `"latency"` the controller's set-point latency too, by profile)
 /// of the scene's simulated robot to the robot's runs `recordings` (recordings or summaries of
 /// `spg drive`), from the scene's preset (`scene`: default the first run's). Returns a dict:
 /// `estimates` (a list of dicts: parameter, joint, stock, value, std_error, …), per parameter
 /// an array of its fitted values per joint (`armature`, …) and of their standard errors
-/// (`armature_std_error`, …), `rms_before` and `rms_after` (rad). `out` writes the preset file
+/// (`armature_std_error`, …), `rms_before` and `rms_after` (rad), with `"latency"` the
+/// latency kept (s) and its profile (`latency_profile`: latencies tried, their RMS). `out` writes the preset file
 /// there; `self_check` fits runs of the simulation too. The GIL is released while it fits.
 #[pyfunction]
 #[pyo3(signature = (recordings, scene = None, params = None, out = None, max_iterations = 20, self_check = false))]
@@ -37,14 +39,12 @@ pub fn identify<'py>(
     max_iterations: usize,
     self_check: bool,
 ) -> PyResult<Bound<'py, PyAny>> {
-    let params = match params {
-        None => Parameter::ALL.to_vec(),
-        Some(names) => names
-            .iter()
-            .map(|p| Parameter::parse(p))
-            .collect::<Result<Vec<_>, _>>()
-            .map_err(error)?,
+    let mut options = match params {
+        None => Options::default(),
+        Some(names) => Options::fitting(&names).map_err(error)?,
     };
+    options.max_iterations = max_iterations;
+    let params = options.params.clone();
     let id = py.detach(|| -> PyResult<_> {
         let records = recordings
             .iter()
@@ -56,16 +56,7 @@ pub fn identify<'py>(
         };
         let scene = spg_workbench::scene::Scene::load(scene.as_ref().unwrap_or(&first.scene_file))
             .map_err(|e| scene_error(&e))?;
-        let id = spg_identify::identify(
-            &scene,
-            &records,
-            &Options {
-                params: params.clone(),
-                max_iterations,
-                threads: 0,
-            },
-        )
-        .map_err(error)?;
+        let id = spg_identify::identify(&scene, &records, &options).map_err(error)?;
         if let Some(out) = &out {
             spg_identify::preset::write(&id, out).map_err(error)?;
         }
@@ -87,6 +78,10 @@ pub fn identify<'py>(
             format!("{}_std_error", p.name()),
             PyArray1::from_vec(py, of(&|e| e.std_error)),
         )?;
+    }
+    if let Some(l) = &id.latency {
+        d.set_item("latency", l.value)?;
+        d.set_item("latency_profile", to_python(py, &value["latency"])?)?;
     }
     d.set_item("rms_before", id.rms_before)?;
     d.set_item("rms_after", id.rms_after)?;

@@ -44,6 +44,19 @@ def test_what_is_no_robots_run_is_refused(tmp_path):
     assert not list(tmp_path.glob("*replay*"))
 
 
+def run_identification_motion(tmp_path, name, preset_text):
+    """The identification motion's first 4 s in simulation on the preset `preset_text` (written
+    as `<name>.toml`); returns the run's recording."""
+    (tmp_path / f"{name}.toml").write_text(preset_text)
+    scene = (SCENES / "fr3" / "identify.toml").read_text()
+    scene = scene.replace('preset = "franka"', f'preset = "{tmp_path / f"{name}.toml"}"')
+    scene = scene.replace('urdf = "../../assets/fr3/fr3.urdf"',
+                          f'urdf = "{SCENES.parent / "assets" / "fr3" / "fr3.urdf"}"')
+    (tmp_path / f"{name}_run.toml").write_text(scene)
+    spg.Scene.load(tmp_path / f"{name}_run.toml").run(duration=4.0, out=tmp_path)
+    return tmp_path / f"{name}_run.rrd"
+
+
 def test_identify_recovers_a_hidden_rotor_inertia(tmp_path):
     """The FR3's rotor inertia ×0.7 (a preset file), run through the identification motion's
     first 4 s, identified from the stock `franka` preset: the arrays hold the hidden values."""
@@ -53,14 +66,7 @@ def test_identify_recovers_a_hidden_rotor_inertia(tmp_path):
     hidden = [0.7 * a for a in stock]
     lines = [f"armature = {hidden}" if l.startswith("armature =") else l
              for l in text.splitlines()]
-    (tmp_path / "hidden.toml").write_text("\n".join(lines) + "\n")
-    scene = (SCENES / "fr3" / "identify.toml").read_text()
-    scene = scene.replace('preset = "franka"', f'preset = "{tmp_path / "hidden.toml"}"')
-    scene = scene.replace('urdf = "../../assets/fr3/fr3.urdf"',
-                          f'urdf = "{SCENES.parent / "assets" / "fr3" / "fr3.urdf"}"')
-    (tmp_path / "hidden_run.toml").write_text(scene)
-    spg.Scene.load(tmp_path / "hidden_run.toml").run(duration=4.0, out=tmp_path)
-    rrd = tmp_path / "hidden_run.rrd"
+    rrd = run_identification_motion(tmp_path, "hidden", "\n".join(lines) + "\n")
     with pytest.raises(spg.SpgError, match="a run of the simulation"):
         spg.identify([rrd], scene=SCENES / "fr3" / "identify.toml", params=["armature"])
     r = spg.identify([rrd], scene=SCENES / "fr3" / "identify.toml", params=["armature"],
@@ -70,3 +76,21 @@ def test_identify_recovers_a_hidden_rotor_inertia(tmp_path):
     assert r["rms_after"] * 3 < r["rms_before"]
     assert "armature = [" in (tmp_path / "fitted.toml").read_text()
     assert [e["parameter"] for e in r["estimates"]] == ["armature"] * 7
+
+
+def test_identify_finds_a_hidden_set_point_latency(tmp_path):
+    """Set-points reaching the controller 2 ms late (the `franka` preset otherwise), over the
+    identification motion's first 4 s: the latency's profile keeps 2 ms, the replay there
+    exact to round-off."""
+    text = (SCENES.parent / "assets" / "ifc" / "franka.toml").read_text()
+    assert "setpoint_latency = 0.0" in text
+    rrd = run_identification_motion(
+        tmp_path, "late", text.replace("setpoint_latency = 0.0", "setpoint_latency = 0.002"))
+    r = spg.identify([rrd], scene=SCENES / "fr3" / "identify.toml", params=["latency"],
+                     self_check=True)
+    assert r["latency"] == 0.002
+    profile = r["latency_profile"]
+    assert profile["latencies"] == pytest.approx([0.0, 0.001, 0.002, 0.003, 0.004])
+    assert profile["stock"] == 0.0
+    assert r["rms_after"] < 1e-12 < r["rms_before"]
+    assert r["estimates"] == []

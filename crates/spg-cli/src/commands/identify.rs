@@ -5,7 +5,7 @@ use std::path::PathBuf;
 
 use anyhow::{Result, bail};
 
-use spg_identify::{Options, Parameter, identify, preset};
+use spg_identify::{Options, identify, preset};
 use spg_workbench::replay::RobotRecord;
 use spg_workbench::scene::Scene;
 
@@ -19,7 +19,9 @@ pub struct IdentifyArgs {
     /// preset is where the fit starts.
     #[arg(long)]
     pub scene: Option<PathBuf>,
-    /// The parameters fitted, each for every joint: `armature`, `coulomb`, `viscous`.
+    /// The parameters fitted: `armature`, `coulomb`, `viscous`, each for every joint, and
+    /// `latency`, the controller's set-point latency (by profile over 0 to 4 physics steps, each
+    /// with a fit of the others: five fits).
     #[arg(
         long,
         default_value = "armature,coulomb,viscous",
@@ -40,11 +42,8 @@ pub struct IdentifyArgs {
 
 /// Runs `spg identify`.
 pub fn run(args: &IdentifyArgs) -> Result<()> {
-    let params = args
-        .params
-        .iter()
-        .map(|p| Parameter::parse(p))
-        .collect::<Result<Vec<_>, _>>()?;
+    let mut options = Options::fitting(&args.params)?;
+    options.max_iterations = args.max_iterations;
     if args.max_iterations == 0 {
         bail!("--max-iterations: at least 1");
     }
@@ -55,15 +54,7 @@ pub fn run(args: &IdentifyArgs) -> Result<()> {
         .collect::<Result<Vec<_>, _>>()?;
     let scene = Scene::load(args.scene.as_ref().unwrap_or(&records[0].scene_file))?;
     let started = std::time::Instant::now();
-    let id = identify(
-        &scene,
-        &records,
-        &Options {
-            params,
-            max_iterations: args.max_iterations,
-            threads: 0,
-        },
-    )?;
+    let id = identify(&scene, &records, &options)?;
     print!("{}", id.describe());
     println!("  took {:.1} s", started.elapsed().as_secs_f64());
     let out = args.out.clone().unwrap_or_else(|| {
