@@ -75,8 +75,9 @@ impl Parameter {
         }
     }
 
-    /// The parameter named `name` (`armature`, `coulomb`, `viscous`).
-    pub fn parse(name: &str) -> Result<Parameter, IdentifyError> {
+    /// The per-joint parameter named `name` (`armature`, `coulomb`, `viscous`; the options read
+    /// `latency` too, [`Options::fitting`]).
+    fn parse(name: &str) -> Result<Parameter, IdentifyError> {
         Parameter::ALL
             .into_iter()
             .find(|p| p.name() == name.trim())
