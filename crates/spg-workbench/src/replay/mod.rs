@@ -345,7 +345,6 @@ fn open_loop(
 ) -> Result<Trace, ReplayError> {
     struct OpenLoop<'a> {
         record: &'a RobotRecord,
-        dt: f64,
         next: usize,
         q: Vec<Vec<f64>>,
         qdot: Vec<Vec<f64>>,
@@ -354,7 +353,7 @@ fn open_loop(
     }
     impl Controller for OpenLoop<'_> {
         fn control(&mut self, state: &RobotState<'_>, q_v: &mut [f64]) -> Flow {
-            let period = (state.time / self.dt).round().max(0.0) as usize;
+            let period = self.record.period_at(state.time);
             // Recorded steps the simulation's periods passed (none: it steps every period).
             if self.next >= self.record.len() {
                 return Flow::Finish;
@@ -375,7 +374,6 @@ fn open_loop(
     }
     let mut driver = OpenLoop {
         record,
-        dt: record.dt,
         next: 0,
         q: Vec::with_capacity(record.len()),
         qdot: Vec::with_capacity(record.len()),
@@ -412,7 +410,7 @@ fn closed_loop(
     }
     impl Observer for AtRecordedSteps<'_> {
         fn observe(&mut self, s: &Sample<'_>) {
-            let period = (s.t / self.record.dt).round() as usize;
+            let period = self.record.period_at(s.t);
             if self.record.step_in(period, &mut self.next).is_some() {
                 self.trace.q.push(s.state.q.to_vec());
                 self.trace.qdot.push(s.state.qdot.to_vec());

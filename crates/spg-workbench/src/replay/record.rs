@@ -105,7 +105,12 @@ impl RobotRecord {
 
     /// The SPG period each step ran in (its time over the period, rounded).
     pub fn period(&self, k: usize) -> usize {
-        (self.times[k] / self.dt).round().max(0.0) as usize
+        self.period_at(self.times[k])
+    }
+
+    /// The SPG period the time `t` (s) falls in, on the run's period.
+    pub fn period_at(&self, t: f64) -> usize {
+        (t / self.dt).round().max(0.0) as usize
     }
 
     /// The recorded step that ran in SPG period `period`, if one did, for a caller going through
