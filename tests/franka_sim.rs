@@ -247,20 +247,7 @@ fn a_free_space_scene_runs_over_fci() {
     // (measured), with the ideal robot (no rotor inertia, no friction) 2.3 mrad: the replay sees
     // the drives.
     let replay_rms = |scene: Option<&str>, folder: &str| {
-        let folder = dir.join(folder);
-        let mut args = vec!["replay", rrd.to_str().unwrap(), "--no-record", "--out"];
-        args.push(folder.to_str().unwrap());
-        if let Some(scene) = scene {
-            args.extend(["--scene", scene]);
-        }
-        let o = spg(&args);
-        assert!(o.status.success(), "{}", text(&o));
-        let name = Path::new(scene.unwrap_or("waypoints.toml"))
-            .file_stem()
-            .unwrap()
-            .to_string_lossy()
-            .into_owned();
-        let c = summary(&folder.join(format!("{name}.replay.json")));
+        let c = replay_comparison(&rrd, scene, false, &dir.join(folder));
         assert_eq!(c["steps"], s["steps"], "every step compared: {c}");
         c["q_rms"].as_f64().unwrap()
     };

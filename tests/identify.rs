@@ -30,25 +30,9 @@ fn replay_rms(dir: &Path, rrd: &Path, scene: &str) -> f64 {
         "replay-{}",
         Path::new(scene).file_stem().unwrap().to_string_lossy()
     ));
-    let o = spg(&[
-        "replay",
-        rrd.to_str().unwrap(),
-        "--self-check",
-        "--no-record",
-        "--scene",
-        scene,
-        "--out",
-        out.to_str().unwrap(),
-    ]);
-    assert!(o.status.success(), "{}", stderr(&o));
-    let name = Path::new(scene)
-        .file_stem()
+    replay_comparison(rrd, Some(scene), true, &out)["q_rms"]
+        .as_f64()
         .unwrap()
-        .to_string_lossy()
-        .into_owned();
-    let text = std::fs::read_to_string(out.join(format!("{name}.replay.json"))).unwrap();
-    let c: serde_json::Value = serde_json::from_str(&text).unwrap();
-    c["q_rms"].as_f64().unwrap()
 }
 
 /// Runs the identification scene on the preset file `preset` in simulation (`dir/<name>.toml`),

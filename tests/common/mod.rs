@@ -578,22 +578,9 @@ pub fn identify_hidden_fr3(dir: &Path, rrd: &Path, scene: &str, params: &str) ->
         );
     }
     let replay_rms = |scene: &str, folder: &str| {
-        let folder = dir.join(folder);
-        let o = spg(&[
-            "replay",
-            rrd.to_str().unwrap(),
-            "--no-record",
-            "--scene",
-            scene,
-            "--out",
-            folder.to_str().unwrap(),
-        ]);
-        assert!(o.status.success(), "{}", text(&o));
-        let name = Path::new(scene).file_stem().unwrap().to_string_lossy();
-        let path = folder.join(format!("{name}.replay.json"));
-        let c: serde_json::Value =
-            serde_json::from_str(&std::fs::read_to_string(path).unwrap()).unwrap();
-        c["q_rms"].as_f64().unwrap()
+        replay_comparison(rrd, Some(scene), false, &dir.join(folder))["q_rms"]
+            .as_f64()
+            .unwrap()
     };
     let fit = HiddenFit {
         armature,
@@ -608,4 +595,38 @@ pub fn identify_hidden_fr3(dir: &Path, rrd: &Path, scene: &str, params: &str) ->
         1e3 * fit.identified_rms
     );
     fit
+}
+
+/// `spg replay RRD [--scene SCENE] [--self-check] --no-record --out OUT` (asserting that it
+/// succeeds); returns the comparison it wrote (`<scene>.replay.json`, the scene the recording's
+/// own without `scene`).
+pub fn replay_comparison(
+    rrd: &Path,
+    scene: Option<&str>,
+    self_check: bool,
+    out: &Path,
+) -> serde_json::Value {
+    let mut args = vec!["replay", rrd.to_str().unwrap(), "--no-record"];
+    args.extend(["--out", out.to_str().unwrap()]);
+    if let Some(scene) = scene {
+        args.extend(["--scene", scene]);
+    }
+    if self_check {
+        args.push("--self-check");
+    }
+    let o = spg(&args);
+    assert!(
+        o.status.success(),
+        "{}{}",
+        String::from_utf8_lossy(&o.stdout),
+        String::from_utf8_lossy(&o.stderr)
+    );
+    let name = Path::new(scene.unwrap_or(rrd.to_str().unwrap()))
+        .file_stem()
+        .unwrap()
+        .to_string_lossy()
+        .into_owned();
+    let path = out.join(format!("{name}.replay.json"));
+    serde_json::from_str(&std::fs::read_to_string(&path).unwrap())
+        .unwrap_or_else(|e| panic!("{}: {e}", path.display()))
 }
